@@ -57,7 +57,7 @@ def test_point_masses_take_no_part_in_the_sph_sums():
     h = np.full(n, 0.4)
     spec = kernel_spec("gaussian", dim)
     p = Particles(x, None, m, h, device="cpu", point_masses=1)
-    grid = NeighbourGrid(p.position, dim, spec.q_max * 0.4)
+    grid = NeighbourGrid(p.position, dim, spec.q_max * 0.4, count=p.gas_count)
     grid.build(spec.q_max * 0.4)
     compute_density(p, grid, spec, 0.4)
     gas = slice(0, n - 1)

@@ -1,4 +1,4 @@
-"""Morton re-ordering changes where particles sit in memory, not the physics."""
+"""Re-ordering by neighbour-grid bucket changes where particles sit in memory, not the physics."""
 
 import numpy as np
 

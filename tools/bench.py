@@ -1,6 +1,6 @@
-"""Benchmark of the warpsph step (issue 2, "Speed"): density + pressure force + integration in 3D.
+"""Benchmark of the warpsph step (issue 6): density + pressure force + integration in 3D, and gravity.
 
-    python tools/bench.py --device cuda:0 --sizes 131072,1048576,8388608 --precision float32
+    python tools/bench.py --device cuda:0 --sizes 1048576,8388608 --order random,cell --cells-per-radius 1,2
     python tools/bench.py --device cuda:0 --sizes 131072,1048576,8388608 --precision float32,float64 \
         --float64-sizes 131072,1048576 --breakdown --out bench.md
     python tools/bench.py --device cpu --sizes 4096            # the CPU works too, at small sizes
@@ -9,22 +9,30 @@ The scene is built through the public API: `warpsph.config.resolve` with builder
 shape "box", N particles uniform at random in a box of unit number density (side N^(1/3)), a fixed
 h chosen so that a sphere of radius 3h (the Gaussian's cut-off) holds `--neighbours` particles on
 average (58 by default), the symmetric pressure force (2.23) and an isothermal gas (c = 1, at rest).
-Each size runs with the particles in the builder's random order and once sorted by the hash cell
-of their initial position (in numpy at set-up, before any step, with the cell width and grid shape
-of the Simulation's own grid); the particles are never re-sorted during the timing.
+Each case puts the particles in one order once, before any step, and never re-sorts them:
+    random   the builder's order
+    morton   sorted along a Morton curve (the tree's sort, warpsph.physics.tree_gravity.morton_sort)
+    cell     the engine's own order, the neighbour grid's buckets (warpsph.ordering.CellOrder,
+             `[run] sort_interval`)
+and with each `--cells-per-radius` (`[run] cells_per_radius`: the grid's cell is 3h / that).
 
 Two things are timed, each as the median of `--repeats` calls after `--warmup` calls, with the
 device synchronised before and after each call (host wall clock, so launch costs count):
     density+force   the bare density (2.5) and pressure-force passes over a built grid
     full step       one step as `Simulation` runs it: h rule, grid build, density, EOS, force,
                     time-step reduction (A12), kick, drift (no diagnostics, no output)
-`--breakdown` adds a second table with each part of the full step timed alone. Order "morton" is
-the engine's own re-ordering (warpsph.ordering.MortonOrder, `[run] sort_interval`), applied once.
+`--breakdown` adds a second table with each part of the full step timed alone.
+
+The floor: the device's copy bandwidth and FP32 FMA rate are measured first (two Warp kernels);
+the least time a step can take is the larger of (bytes it must move)/(bandwidth) and (flops the
+physics needs per neighbour pair x pairs)/(FMA rate), with the bytes and flops of FLOOR below
+(each array read or written once; see tools/BENCH_NOTES.md). "of floor" = that least time /
+the measured time.
 
 `--gravity-sizes` adds self-gravity, one evaluation of accelerations and potentials on N particles
 of a Gaussian cloud (physics/gravity.py, tiled direct sum: pair interactions/s = N^2/time;
 physics/tree_gravity.py, Barnes-Hut, theta = 0.5, build + walk: particles/s), beside each other.
-The mean neighbour number (others within 3h) and the mean number of candidates the hash-grid query
+The mean neighbour number (others within 3h) and the mean number of candidates the grid query
 visits per particle are counted over all particles by a Warp kernel. particles/s = N / time;
 pairs/s = N * (mean neighbours) / time, one pair visit per particle and neighbour per step.
 """
@@ -49,36 +57,105 @@ from warpsph import runtime  # noqa: E402
 from warpsph.config import resolve  # noqa: E402
 from warpsph.eos import compute_pressure  # noqa: E402
 from warpsph.physics.density import compute_density  # noqa: E402
-from warpsph.ordering import MortonOrder  # noqa: E402
+from warpsph.neighbors import cell_span, span_count  # noqa: E402
+from warpsph.ordering import CellOrder  # noqa: E402
 from warpsph.physics.gravity import compute_gravity  # noqa: E402
 from warpsph.physics.pressure import compute_pressure_force  # noqa: E402
-from warpsph.physics.tree_gravity import GravityTree  # noqa: E402
+from warpsph.physics.tree_gravity import GravityTree, morton_sort  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
-from warpsph.state import Particles  # noqa: E402
+from warpsph.state import Particles, reorder  # noqa: E402
 
 Q_MAX = 3.0  # the Gaussian's cut-off in units of h
 REFERENCE = ("reference: H200, warp 1.19, float32, cell-sorted, 58 neighbours: density+force passes "
              "at 4.4e8 particles/s for 8.4 M particles (about 19 ms)")
 
 
+# Least bytes per particle (float32; float64 moves twice the scalars) and flops per neighbour pair.
+FLOOR = {
+    # density: x, m, h read, rho written; force: x, m, h, rho, p, fixed read, a written;
+    # EOS: rho read, p written; time step: a, c, h read; kick + drift: v, x read and written, a read;
+    # grid build: x read, a bucket key written, a radix sort of (key, index) pairs over three
+    # 8-bit digits (read and write 8 bytes each pass), the counts and the order's scan.
+    "bytes": {"float32": (24 + 44 + 8 + 20 + 60 + 16 + 48 + 12),
+              "float64": (44 + 80 + 16 + 40 + 120 + 28 + 48 + 12)},
+    # density: difference, r^2, exponent, m W (~10); force (2.23): grad W r_ij, two P/rho^2 terms (~25).
+    "flops_per_pair": 35,
+}
+
+
 @wp.kernel
-def neighbour_count_kernel(grid: wp.uint64, x: wp.array(dtype=Any), radius: Any,
+def neighbour_count_kernel(cells: Any, x: wp.array(dtype=Any), radius: Any,
                            neighbours: wp.array(dtype=wp.int32), candidates: wp.array(dtype=wp.int32)):
     """Per particle: other particles within `radius`, and all points the grid query visits."""
     i = wp.tid()
     xi = x[i]
     inside = int(0)
     visited = int(0)
-    query = wp.hash_grid_query(grid, xi, radius)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        visited += 1
-        if j != i:
-            d = xi - x[j]
-            if wp.dot(d, d) < radius * radius:
-                inside += 1
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            j = cells.order[k]
+            visited += 1
+            if j != i:
+                d = xi - x[j]
+                if wp.dot(d, d) < radius * radius:
+                    inside += 1
     neighbours[i] = inside
     candidates[i] = visited
+
+
+@wp.kernel
+def copy_kernel(source: wp.array(dtype=wp.vec4), target: wp.array(dtype=wp.vec4)):
+    i = wp.tid()
+    target[i] = source[i]
+
+
+@wp.kernel
+def fma_kernel(seed: float, iterations: int, out: wp.array(dtype=float)):
+    """Eight independent FMA chains per thread (16 flops per iteration)."""
+    i = wp.tid()
+    a0 = seed + float(i) * 1.0e-9
+    a1 = a0 + 0.1
+    a2 = a0 + 0.2
+    a3 = a0 + 0.3
+    a4 = a0 + 0.4
+    a5 = a0 + 0.5
+    a6 = a0 + 0.6
+    a7 = a0 + 0.7
+    for _ in range(iterations):
+        a0 = a0 * 0.999999 + 1.0e-7
+        a1 = a1 * 0.999999 + 1.0e-7
+        a2 = a2 * 0.999999 + 1.0e-7
+        a3 = a3 * 0.999999 + 1.0e-7
+        a4 = a4 * 0.999999 + 1.0e-7
+        a5 = a5 * 0.999999 + 1.0e-7
+        a6 = a6 * 0.999999 + 1.0e-7
+        a7 = a7 * 0.999999 + 1.0e-7
+    out[i] = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7
+
+
+def device_rates(device: str, args) -> dict:
+    """Measured copy bandwidth (bytes/s: read + write) and FP32 FMA rate (flops/s) of the device."""
+    cuda = wp.get_device(device).is_cuda
+    n = (1 << 26) if cuda else (1 << 20)  # 1 GiB (16 MiB) per buffer
+    source = wp.zeros(n, dtype=wp.vec4, device=device)
+    target = wp.zeros_like(source)
+    copy = median_time(lambda: wp.launch(copy_kernel, dim=n, device=device, inputs=[source, target]),
+                       device, args.repeats, 1)
+    threads, iterations = ((1 << 22) if cuda else (1 << 12)), 1024
+    out = wp.zeros(threads, dtype=float, device=device)
+    fma = median_time(lambda: wp.launch(fma_kernel, dim=threads, device=device, inputs=[1.0, iterations, out]),
+                      device, args.repeats, 1)
+    del source, target, out
+    return {"bandwidth": 2 * 16 * n / copy, "flops": 16.0 * threads * iterations / fma}
+
+
+def floor_seconds(n: int, precision: str, neighbours: float, measured: str, rates: dict) -> float:
+    """The least time of one measured case: bytes over bandwidth or flops over rate, the larger."""
+    bytes_per = FLOOR["bytes"][precision]
+    if measured == "density+force":
+        bytes_per = {"float32": 24 + 44, "float64": 44 + 80}[precision]
+    return max(n * bytes_per / rates["bandwidth"], n * neighbours * FLOOR["flops_per_pair"] / rates["flops"])
 
 
 # ---- set-up ----------------------------------------------------------------------------------
@@ -97,28 +174,20 @@ def bench_config(n: int, precision: str, neighbours: float, seed: int) -> dict:
     })
 
 
-def hash_cell_order(position: np.ndarray, cell_width: float, shape) -> np.ndarray:
-    """The permutation that sorts points by Warp's hash-grid cell index (stable within a cell):
-    cell c = floor(x / width) per axis, wrapped mod the grid shape, index (cz*ny + cy)*nx + cx."""
-    cells = np.floor(position / cell_width).astype(np.int64) % np.asarray(shape, np.int64)
-    key = (cells[:, 2] * shape[1] + cells[:, 1]) * shape[0] + cells[:, 0]
-    return np.argsort(key, kind="stable")
-
-
-def make_simulation(n: int, precision: str, order: str, device: str, neighbours: float, seed: int):
-    """The Simulation of one case; "sorted": its particles put in hash-cell order before any step.
-    The sort uses the Simulation's own initial arrays (read back once, in numpy) and its grid's
-    shape and cell width, so the order is exactly the one its hash grid builds."""
-    sim = Simulation(bench_config(n, precision, neighbours, seed), device=device)
-    if order == "sorted":
-        p = sim.particles
-        arrays = {"position": p.position.numpy(), "velocity_half_step": p.velocity_half_step.numpy(),
-                  "mass": p.mass.numpy()}
-        perm = hash_cell_order(arrays["position"].astype(np.float64), sim.kernel.q_max * sim.smoothing.h_max,
-                               sim.grid.shape)
-        p.set_arrays({name: a[perm] for name, a in arrays.items()})
+def make_simulation(n: int, precision: str, order: str, cells_per_radius: int, device: str,
+                    neighbours: float, seed: int):
+    """The Simulation of one case, its particles put in `order` once before any step."""
+    config = bench_config(n, precision, neighbours, seed)
+    config["run"]["cells_per_radius"] = cells_per_radius
+    sim = Simulation(config, device=device)
+    p = sim.particles
+    if order == "cell":
+        CellOrder(p, sim.grid).apply()
     elif order == "morton":
-        MortonOrder(sim.particles).apply()
+        keys = wp.zeros(2 * p.count, dtype=wp.uint64, device=p.device)
+        index = wp.zeros(2 * p.count, dtype=wp.int32, device=p.device)
+        morton_sort(p.position, p.count, keys, index)
+        reorder(p, index[: p.count])
     return sim
 
 
@@ -130,7 +199,7 @@ def count_neighbours(sim) -> tuple[float, float]:
     inside = wp.zeros(p.count, dtype=wp.int32, device=p.device)
     visited = wp.zeros(p.count, dtype=wp.int32, device=p.device)
     wp.launch(neighbour_count_kernel, dim=p.count, device=p.device,
-              inputs=[wp.uint64(sim.grid.id), p.position, p.scalar(radius), inside, visited])
+              inputs=[sim.grid.cells, p.position, p.scalar(radius), inside, visited])
     return float(inside.numpy().astype(np.int64).mean()), float(visited.numpy().astype(np.int64).mean())
 
 
@@ -149,8 +218,8 @@ def median_time(fn, device: str, repeats: int, warmup: int) -> float:
     return statistics.median(times)
 
 
-def bench_case(n, precision, order, device, args) -> tuple[list[dict], dict | None]:
-    sim = make_simulation(n, precision, order, device, args.neighbours, args.seed)
+def bench_case(n, precision, order, cells_per_radius, device, args, rates) -> tuple[list[dict], dict | None]:
+    sim = make_simulation(n, precision, order, cells_per_radius, device, args.neighbours, args.seed)
     p, k, grid = sim.particles, sim.kernel, sim.grid
     form = sim.config["sph"]["pressure_force"]
     mean_nb, mean_cand = count_neighbours(sim)
@@ -165,10 +234,12 @@ def bench_case(n, precision, order, device, args) -> tuple[list[dict], dict | No
         sim.evaluate_forces()
         sim.advance(math.inf)  # never lands on an output time: a plain step of dt from (A12)
 
-    base = {"N": n, "precision": precision, "order": {"sorted": "cell-sorted"}.get(order, order),
+    base = {"N": n, "precision": precision, "order": order, "cells": cells_per_radius,
             "neighbours": mean_nb, "candidates": mean_cand}
     rows = [{**base, "measured": "density+force", "seconds": median_time(passes, device, args.repeats, args.warmup)},
             {**base, "measured": "full step", "seconds": median_time(full_step, device, args.repeats, args.warmup)}]
+    for row in rows:
+        row["floor"] = floor_seconds(n, precision, mean_nb, row["measured"], rates)
 
     parts = None
     if args.breakdown:  # each part of the full step alone (positions move a little between parts)
@@ -213,18 +284,19 @@ def markdown_table(header: list[str], lines: list[list[str]]) -> str:
 
 
 def main_table(rows: list[dict], device: str) -> str:
-    header = ["device", "N", "precision", "order", "neighbours", "candidates", "measured", "ms/step",
-              "particles/s", "pairs/s"]
-    lines = [[device, f"{r['N']:,}", r["precision"], r["order"], f"{r['neighbours']:.1f}",
+    header = ["device", "N", "precision", "order", "cells/radius", "neighbours", "candidates", "measured",
+              "ms/step", "particles/s", "pairs/s", "floor ms", "of floor"]
+    lines = [[device, f"{r['N']:,}", r["precision"], r["order"], str(r["cells"]), f"{r['neighbours']:.1f}",
               f"{r['candidates']:.0f}", r["measured"], f"{1e3 * r['seconds']:.3f}",
-              f"{r['N'] / r['seconds']:.3g}", f"{r['N'] * r['neighbours'] / r['seconds']:.3g}"] for r in rows]
+              f"{r['N'] / r['seconds']:.3g}", f"{r['N'] * r['neighbours'] / r['seconds']:.3g}",
+              f"{1e3 * r['floor']:.3f}", f"{r['floor'] / r['seconds']:.3f}"] for r in rows]
     return markdown_table(header, lines)
 
 
 def breakdown_table(parts: list[dict]) -> str:
     names = ["h rule", "grid build", "density", "EOS", "force", "time step", "kick", "drift"]
-    header = ["N", "precision", "order", *names, "sum", "full step"]
-    lines = [[f"{q['N']:,}", q["precision"], q["order"], *(f"{1e3 * q[m]:.3f}" for m in names),
+    header = ["N", "precision", "order", "cells/radius", *names, "sum", "full step"]
+    lines = [[f"{q['N']:,}", q["precision"], q["order"], str(q["cells"]), *(f"{1e3 * q[m]:.3f}" for m in names),
               f"{1e3 * sum(q[m] for m in names):.3f}", f"{1e3 * q['full step']:.3f}"] for q in parts]
     return markdown_table(header, lines)
 
@@ -279,7 +351,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="131072,1048576,8388608", help="particle counts, comma-separated")
     ap.add_argument("--precision", default="float32", help="float32, float64 or both, comma-separated")
     ap.add_argument("--float64-sizes", default=None, help="sizes for float64 (default: --sizes)")
-    ap.add_argument("--order", default="random,sorted", help="random, sorted or both (default)")
+    ap.add_argument("--order", default="random,cell", help="random, morton, cell: comma-separated")
+    ap.add_argument("--cells-per-radius", default="1", help="grid cells per search radius, comma-separated")
     ap.add_argument("--repeats", type=int, default=10, help="timed calls per measurement (median)")
     ap.add_argument("--warmup", type=int, default=2, help="untimed calls before them")
     ap.add_argument("--neighbours", type=float, default=58.0, help="target mean neighbours within 3h")
@@ -295,8 +368,14 @@ def main(argv=None) -> int:
     orders = [s.strip() for s in args.order.split(",") if s.strip()]
     if not precisions or any(s not in ("float32", "float64") for s in precisions):
         raise SystemExit(f"bench.py: --precision {args.precision!r}: allowed: float32, float64")
-    if not orders or any(s not in ("random", "sorted", "morton") for s in orders):
-        raise SystemExit(f"bench.py: --order {args.order!r}: allowed: random, sorted, morton")
+    if not orders or any(s not in ("random", "morton", "cell") for s in orders):
+        raise SystemExit(f"bench.py: --order {args.order!r}: allowed: random, morton, cell")
+    try:
+        cell_counts = [int(c) for c in args.cells_per_radius.split(",") if c.strip()]
+    except ValueError:
+        cell_counts = []
+    if not cell_counts or any(c not in (1, 2, 3, 4) for c in cell_counts):
+        raise SystemExit(f"bench.py: --cells-per-radius {args.cells_per_radius!r}: allowed: 1, 2, 3, 4")
     if args.repeats < 1 or args.warmup < 0:
         raise SystemExit("bench.py: --repeats must be >= 1 and --warmup >= 0")
     sizes = {"float32": parse_sizes(args.sizes),
@@ -310,18 +389,22 @@ def main(argv=None) -> int:
     print(f"# warpsph benchmark on {name} ({device}), warp {wp.config.version}"
           + ("; Warp's CPU backend runs each launch on one thread" if device == "cpu" else ""), flush=True)
 
+    rates = device_rates(device, args)
+    print(f"  measured: copy {rates['bandwidth'] / 1e9:.0f} GB/s, FP32 FMA {rates['flops'] / 1e12:.2f} TFLOP/s",
+          flush=True)
     rows, parts = [], []
     for precision in precisions if not args.skip_hydro else []:
         for n in sizes[precision]:
             for order in orders:
-                start = time.perf_counter()
-                case_rows, case_parts = bench_case(n, precision, order, device, args)
-                rows += case_rows
-                if case_parts:
-                    parts.append(case_parts)
-                print(f"  N = {n:,} {precision} {order}: "
-                      + ", ".join(f"{r['measured']} {1e3 * r['seconds']:.3f} ms" for r in case_rows)
-                      + f" ({time.perf_counter() - start:.1f} s with set-up)", flush=True)
+                for cells in cell_counts:
+                    start = time.perf_counter()
+                    case_rows, case_parts = bench_case(n, precision, order, cells, device, args, rates)
+                    rows += case_rows
+                    if case_parts:
+                        parts.append(case_parts)
+                    print(f"  N = {n:,} {precision} {order} cells/radius {cells}: "
+                          + ", ".join(f"{r['measured']} {1e3 * r['seconds']:.3f} ms" for r in case_rows)
+                          + f" ({time.perf_counter() - start:.1f} s with set-up)", flush=True)
 
     grav = []
     for n in (parse_sizes(args.gravity_sizes) if args.gravity_sizes else []):
@@ -336,8 +419,10 @@ def main(argv=None) -> int:
             f"Gaussian kernel cut at {Q_MAX:g}h, fixed h for {args.neighbours:g} neighbours within {Q_MAX:g}h, "
             "symmetric pressure force (2.23), isothermal EOS. Median of "
             f"{args.repeats} device-synchronised calls after {args.warmup} warm-up calls. "
-            "neighbours: mean others within 3h; candidates: mean points the hash-grid query visits; "
-            "pairs/s = N x neighbours / time.", "",
+            "neighbours: mean others within 3h; candidates: mean points the grid query visits; "
+            "pairs/s = N x neighbours / time. Floor: the larger of bytes moved / measured copy bandwidth "
+            f"({rates['bandwidth'] / 1e9:.0f} GB/s) and physics flops / measured FP32 FMA rate "
+            f"({rates['flops'] / 1e12:.2f} TFLOP/s); 'of floor' = floor / measured.", "",
             *hydro]
     if parts:
         text += ["", "Parts of the full step, each timed alone (ms):", "", breakdown_table(parts)]

@@ -30,7 +30,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import BIAS_REDUCING_GAUSSIAN, GAUSSIAN, GAUSSIAN_FAMILY, KernelSpec, kernel_shape, kernel_spec, kernel_w
-from .neighbors import NeighbourGrid, grid_shape
+from .neighbors import CellGrid, NeighbourGrid, cell_span, grid_shape, span_count
 from .runtime import default_device, init_warp
 from .units import dimensions
 
@@ -39,7 +39,7 @@ _DIMENSION_OF = {"density": "density", "pressure": "pressure", "speed": "velocit
 _AXES = {"x": (1, 2, 0), "y": (0, 2, 1), "z": (0, 1, 2)}  # map axes (u, v, normal) looking along each axis
 _TABLE_SIZE = 4097  # nodes of F in s^2 on [0, q_max^2] for compact kernels: interpolation errs < 1e-6
 _SIMPSON_STEPS = 256  # intervals of the line-of-sight integral per node
-_CELL_FRACTION = 0.5  # hash cells of half the query radius: 2.5^2 r^2 of candidates, not 3^2 r^2
+_CELLS_PER_RADIUS = 2  # cells of half the query radius: 2.5^2 r^2 of candidates, not 3^2 r^2
 BINS = wp.constant(1024)  # sort bins per axis of a view: particles of one bin lie together in memory
 CULLED = wp.constant(1 << 20)  # the sort key of particles a view does not see, above every bin
 
@@ -136,7 +136,7 @@ def _gather(x: wp.array(dtype=wp.vec3d), h: wp.array(dtype=wp.float64), weight: 
 
 
 @wp.kernel
-def _map_kernel(grid: wp.uint64, x: wp.array(dtype=wp.vec3), h: wp.array(dtype=float),
+def _map_kernel(cells: CellGrid, x: wp.array(dtype=wp.vec3), h: wp.array(dtype=float),
                 weight: wp.array(dtype=float), radius: float, kind: int, dim: int, q_max: float, norm: float,
                 column: int, table: wp.array(dtype=float), first: wp.vec3, step: wp.vec3,
                 image: wp.array3d(dtype=float)):
@@ -145,15 +145,16 @@ def _map_kernel(grid: wp.uint64, x: wp.array(dtype=wp.vec3), h: wp.array(dtype=f
     p = first + wp.cw_mul(wp.vec3(float(i), float(j), float(k)), step)
     edge = wp.exp(-q_max * q_max)
     total = float(0.0)
-    query = wp.hash_grid_query(grid, p, radius)
-    n = int(0)
-    while wp.hash_grid_query_next(query, n):
-        d = p - x[n]
-        hn = h[n]
-        if column == 1:
-            total += weight[n] * norm * column_shape(kind, wp.dot(d, d) / (hn * hn), q_max, edge, table) / (hn * hn)
-        else:
-            total += weight[n] * kernel_w(kind, dim, q_max, norm, wp.length(d), hn)
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, p, radius, span)
+        for k_slot in range(slots[0], slots[1]):
+            n = cells.order[k_slot]
+            d = p - x[n]
+            hn = h[n]
+            if column == 1:
+                total += weight[n] * norm * column_shape(kind, wp.dot(d, d) / (hn * hn), q_max, edge, table) / (hn * hn)
+            else:
+                total += weight[n] * kernel_w(kind, dim, q_max, norm, wp.length(d), hn)
     image[k, j, i] = total
 
 
@@ -268,14 +269,15 @@ def interpolate(view: View, position, h, weight, kernel: KernelSpec, column: boo
     wp.launch(_gather, dim=seen, device=device,
               inputs=[x64, h64, w64, index, *frame, int(column), wp.float64(length), wp.float64(scale), x, hs, ws])
     radius = kernel.q_max * h_max / length
-    cell = _CELL_FRACTION * radius
     grid_dim = 2 if column else kernel.dim
-    grid = NeighbourGrid(x, grid_dim, cell, grid_shape(grid_dim, view.width / length + 2 * radius, cell))
-    grid.build(cell)
+    grid = NeighbourGrid(x, grid_dim, radius, grid_shape(grid_dim, view.width / length + 2 * radius,
+                                                         radius / _CELLS_PER_RADIUS),
+                         cells_per_radius=_CELLS_PER_RADIUS)
+    grid.build(radius)
     out = wp.zeros(view.pixels[::-1], dtype=float, device=device)
     step = view.width / np.array(view.pixels) / length
     wp.launch(_map_kernel, dim=out.shape, device=device,
-              inputs=[wp.uint64(grid.id), x, hs, ws, float(radius), kernel.kind, kernel.dim, float(kernel.q_max),
+              inputs=[grid.cells, x, hs, ws, float(radius), kernel.kind, kernel.dim, float(kernel.q_max),
                       float(kernel.norm), int(column), _column_table(kernel, device),
                       wp.vec3(*(0.5 * step - 0.5 * view.width / length)), wp.vec3(*step), out])
     return out.numpy().astype(np.float64) * (scale / length ** (2 if column else kernel.dim))

@@ -1,13 +1,34 @@
-"""Hash-grid neighbour search, shaped to the problem's dimension.
+"""Cell-list neighbour search: particles sorted by hashed cell, queried row by row.
 
-Warp hashes each axis as `cell mod dim`; 1D and 2D data get a grid of shape (nx, 1, 1) or
-(nx, ny, 1) so that occupied cells do not collide (a cubic grid hashes 1D data many times slower).
-The grid shape is fixed when the grid is made, from the particles' extent then; the cell width
-follows the search radius at every build. Neither changes which neighbours a query finds, only how
-fast it finds them.
+Space is cut into cubic cells of width w = (search radius) / `cells_per_radius`; cell (cx, cy, cz)
+goes to bucket ((cz mod nz) ny + (cy mod ny)) nx + (cx mod nx) of a table of shape (nx, ny, nz),
+fixed when the grid is made from the particles' extent (one bucket on the unused axes of 1D and
+2D data, so that occupied cells do not collide). A build sorts the particles by bucket (a stable
+radix sort: the order, hence every sum, depends only on the positions) and counts them per bucket;
+an exclusive prefix sum of the counts gives `start[b]`, the first sorted slot of bucket b, for
+every bucket, empty or not, with start[nx ny nz] = count.
+
+Because x is the fastest-varying axis of the bucket index, the cells cx - s ... cx + s of one row
+(s = ceil(radius / w)) are consecutive buckets, and their particles one contiguous run of slots
+start[first] ... start[last + 1]: a query walks (2s + 1)^(d-1) rows, each one or (where the row
+wraps round the table) two contiguous spans, not (2s + 1)^d separate cells. Smaller cells
+(cells_per_radius 2: candidates within a (5/2)^3 r^3 box instead of 3^3 r^3) cost only more rows.
+
+A loop over the neighbours of a point xi within `radius` (no more than the build's):
+
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            j = cells.order[k]   # then test |xi - x[j]| < radius
+
+Candidates from colliding cells (far cells sharing a bucket) are rejected by that distance test.
+The grid covers the first `count` points of its position array (the gas: point masses are last).
+Where the particles themselves are kept in bucket order (warpsph.ordering), order[k] is nearly k
+and each span reads contiguous memory.
 """
 
 import math
+from typing import Any
 
 import numpy as np
 import warp as wp
@@ -15,8 +36,18 @@ import warp as wp
 _MAX_CELLS = {1: 1 << 20, 2: 2048, 3: 256}
 
 
+@wp.struct
+class CellGrid:
+    """What a neighbour loop reads: bucket starts, the sorted order, the table's shape and 1/w."""
+
+    start: wp.array(dtype=wp.int32)
+    order: wp.array(dtype=wp.int32)
+    shape: wp.vec3i
+    inv_width: wp.float64
+
+
 def grid_shape(dim: int, extent: np.ndarray, cell_width: float) -> tuple[int, int, int]:
-    """Cells per axis: enough to cover twice the extent, capped, one cell on unused axes."""
+    """Buckets per axis: enough to cover twice the extent, capped, one on unused axes."""
     shape = [1, 1, 1]
     for axis in range(dim):
         cells = int(math.ceil(2.0 * extent[axis] / cell_width)) + 1
@@ -24,25 +55,135 @@ def grid_shape(dim: int, extent: np.ndarray, cell_width: float) -> tuple[int, in
     return tuple(shape)
 
 
-class NeighbourGrid:
-    """A Warp HashGrid over one position array, rebuilt with the current search radius."""
+@wp.func
+def wrap(c: int, n: int):
+    """c mod n in 0 ... n-1, for negative c too."""
+    r = c % n
+    if r < 0:
+        r += n
+    return r
 
-    def __init__(self, positions: wp.array, dim: int, search_radius: float, shape=None):
-        """`shape` restores a grid's shape (restarts); by default it follows the particles' extent."""
-        if shape is None:
-            points = positions.numpy()
-            shape = grid_shape(dim, points.max(axis=0) - points.min(axis=0), search_radius)
-        self.shape = tuple(int(n) for n in shape)
-        scalar = positions.dtype._wp_scalar_type_
-        self.grid = wp.HashGrid(*self.shape, device=positions.device, dtype=scalar)
+
+@wp.func
+def cell_index(cells: CellGrid, coordinate: Any):
+    """The (unwrapped) cell of one coordinate."""
+    c = wp.floor(wp.float64(coordinate) * cells.inv_width)
+    return int(wp.clamp(c, wp.float64(-1.0e9), wp.float64(1.0e9)))
+
+
+@wp.func
+def reach(cells: CellGrid, radius: Any):
+    """Cells on each side of a point's own cell that a query of `radius` must visit."""
+    return int(wp.ceil(wp.float64(radius) * cells.inv_width))
+
+
+@wp.func
+def axis_cells(n: int, s: int):
+    """Distinct buckets visited along an axis of n buckets for reach s."""
+    return wp.min(2 * s + 1, n)
+
+
+@wp.func
+def axis_bucket(c: int, n: int, s: int, k: int):
+    """The k-th bucket along an axis around cell c (the whole axis once where the reach covers it)."""
+    if 2 * s + 1 >= n:
+        return k
+    return wrap(c - s + k, n)
+
+
+@wp.func
+def span_count(cells: CellGrid, radius: Any):
+    """Spans a query of `radius` walks: two per row (the second empty unless the row wraps)."""
+    s = reach(cells, radius)
+    return 2 * axis_cells(cells.shape[1], s) * axis_cells(cells.shape[2], s)
+
+
+@wp.func
+def cell_span(cells: CellGrid, xi: Any, radius: Any, span: int):
+    """Sorted slots [begin, end) of span `span` (0 ... span_count - 1) of the query at xi."""
+    s = reach(cells, radius)
+    nx = cells.shape[0]
+    ny = cells.shape[1]
+    nz = cells.shape[2]
+    row = span / 2
+    part = span - 2 * row
+    rows_y = axis_cells(ny, s)
+    y = axis_bucket(cell_index(cells, xi[1]), ny, s, row % rows_y)
+    z = axis_bucket(cell_index(cells, xi[2]), nz, s, row / rows_y)
+    base = (z * ny + y) * nx
+    first = int(0)
+    last = int(-1)
+    if 2 * s + 1 >= nx:
+        if part == 0:
+            last = nx - 1
+    else:
+        x0 = wrap(cell_index(cells, xi[0]) - s, nx)
+        x1 = x0 + 2 * s
+        if part == 0:
+            first = x0
+            last = wp.min(x1, nx - 1)
+        elif x1 >= nx:
+            last = x1 - nx
+    if last < first:
+        return wp.vec2i(0, 0)
+    return wp.vec2i(cells.start[base + first], cells.start[base + last + 1])
+
+
+@wp.kernel
+def _bucket_kernel(x: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype=wp.int32),
+                   counts: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    nx = cells.shape[0]
+    ny = cells.shape[1]
+    nz = cells.shape[2]
+    xi = x[i]
+    b = (wrap(cell_index(cells, xi[2]), nz) * ny + wrap(cell_index(cells, xi[1]), ny)) * nx \
+        + wrap(cell_index(cells, xi[0]), nx)
+    keys[i] = b
+    cells.order[i] = i
+    wp.atomic_add(counts, b, 1)
+
+
+class NeighbourGrid:
+    """The cell list of the first `count` points of one position array, rebuilt each step."""
+
+    def __init__(self, positions: wp.array, dim: int, search_radius: float, shape=None, count=None,
+                 cells_per_radius: int = 1):
+        """`shape` restores a grid's shape (restarts); by default it follows the points' extent.
+        `count` defaults to every point; `cells_per_radius` (1, 2, 3) sets the cell width."""
+        if cells_per_radius < 1:
+            raise ValueError(f"cells_per_radius {cells_per_radius} is not allowed; allowed: 1, 2, 3, ...")
         self.positions = positions
+        self.count = len(positions) if count is None else int(count)
+        self.cells_per_radius = int(cells_per_radius)
+        if shape is None:
+            points = positions.numpy()[: self.count]
+            extent = points.max(axis=0) - points.min(axis=0) if self.count else np.zeros(3)
+            shape = grid_shape(dim, extent, search_radius / self.cells_per_radius)
+        self.shape = tuple(int(n) for n in shape)
+        device = positions.device
+        buckets = self.shape[0] * self.shape[1] * self.shape[2]
+        self._keys = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
+        self._counts = wp.zeros(buckets + 1, dtype=wp.int32, device=device)
+        self._key_bits = max(1, int(buckets).bit_length())
+        self.cells = CellGrid()
+        self.cells.start = wp.zeros(buckets + 1, dtype=wp.int32, device=device)
+        self.cells.order = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
+        self.cells.shape = wp.vec3i(*self.shape)
         self.radius = search_radius
 
     @property
-    def id(self):
-        return self.grid.id
+    def order(self) -> wp.array:
+        """Sorted slot -> point index, for the first `count` slots."""
+        return self.cells.order[: self.count]
 
     def build(self, search_radius: float) -> None:
-        """Sort the points into cells of width `search_radius` (the largest query radius)."""
+        """Sort the points by bucket for queries of radius up to `search_radius`."""
         self.radius = search_radius
-        self.grid.build(self.positions, search_radius)
+        self.cells.inv_width = wp.float64(self.cells_per_radius / search_radius)
+        self._counts.zero_()
+        if self.count:
+            wp.launch(_bucket_kernel, dim=self.count, device=self.positions.device,
+                      inputs=[self.positions, self.cells, self._keys, self._counts])
+            wp.utils.radix_sort_pairs(self._keys, self.cells.order, self.count, end_bit=self._key_bits)
+        wp.utils.array_scan(self._counts, self.cells.start, inclusive=False)

@@ -23,7 +23,7 @@ from .integrate import Leapfrog
 from .io import load_snapshot, write_snapshot
 from .kernels import kernel_spec
 from .neighbors import NeighbourGrid
-from .ordering import MortonOrder
+from .ordering import CellOrder
 from .physics.density import compute_density
 from .physics.grad_h import GradH
 from .physics.gravity import compute_gravity
@@ -95,7 +95,8 @@ class Simulation:
             self.next_output = integ["next_output_index"]
             grid_shape = tuple(integ["grid_shape"])
         h_max = float(np.max(self.particles.smoothing_length.numpy()))
-        self.grid = NeighbourGrid(self.particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape)
+        self.grid = NeighbourGrid(self.particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
+                                  self.particles.gas_count, run["cells_per_radius"])
         self.smoothing = SmoothingLength(hcfg["rule"], hcfg["method"], sph["gaussian_cutoff"], self.particles,
                                          self.grid, integ)
         self.integrator = Leapfrog(self.particles, run["courant"], integ["dt_previous"], run["damping"])
@@ -107,7 +108,7 @@ class Simulation:
             if code["gravity"]["method"] == "tree":
                 self.tree = GravityTree(self.particles, code["gravity"]["opening_angle"])
         self.diagnostics = Diagnostics(self.particles, self.eos, self.potential)
-        self.ordering = MortonOrder(self.particles) if run["sort_interval"] > 0 else None
+        self.ordering = CellOrder(self.particles, self.grid) if run["sort_interval"] > 0 else None
         self._restarted_at = None if snapshot is None else self.step_count
 
     @classmethod

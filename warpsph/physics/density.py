@@ -9,29 +9,31 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_w
+from ..neighbors import CellGrid, cell_span, span_count
 
 
 @wp.kernel
-def density_kernel(grid: wp.uint64, x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any),
-                   radius: Any, kind: int, dim: int, q_max: Any, norm: Any, n_gas: int, rho: wp.array(dtype=Any)):
+def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any),
+                   radius: Any, kind: int, dim: int, q_max: Any, norm: Any, rho: wp.array(dtype=Any)):
     i = wp.tid()
     xi = x[i]
     total = m.dtype(0.0)
-    query = wp.hash_grid_query(grid, xi, radius)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        d = xi - x[j]
-        r2 = wp.dot(d, d)
-        # The grid returns every particle of the nearby cells: test the distance before loading more.
-        if r2 < radius * radius and j < n_gas:
-            total += m[j] * kernel_w(kind, dim, q_max, norm, wp.sqrt(r2), h[j])
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            j = cells.order[k]
+            d = xi - x[j]
+            r2 = wp.dot(d, d)
+            # The spans hold every particle of the nearby cells: test the distance before loading more.
+            if r2 < radius * radius:
+                total += m[j] * kernel_w(kind, dim, q_max, norm, wp.sqrt(r2), h[j])
     rho[i] = total
 
 
 def compute_density(particles, grid, kernel, h_max: float) -> None:
-    """Fill particles.density of the gas; `grid` is built over particles.position, h_max the largest h."""
+    """Fill particles.density of the gas; `grid` is built over the gas's positions, h_max the largest h."""
     s = particles.scalar
     wp.launch(density_kernel, dim=particles.gas_count, device=particles.device,
-              inputs=[wp.uint64(grid.id), particles.position, particles.mass, particles.smoothing_length,
+              inputs=[grid.cells, particles.position, particles.mass, particles.smoothing_length,
                       s(kernel.q_max * h_max), kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
-                      particles.gas_count, particles.density])
+                      particles.density])

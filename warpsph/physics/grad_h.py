@@ -27,12 +27,13 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_dh
+from ..neighbors import CellGrid, cell_span, span_count
 
 
 @wp.kernel
-def grad_h_parts_kernel(grid: wp.uint64, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
+def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
                         rho: wp.array(dtype=Any), p: wp.array(dtype=Any), h: Any, radius: Any, q_rule: Any,
-                        kind: int, dim: int, q_max: Any, norm: Any, gravity_factor: Any, n_gas: int,
+                        kind: int, dim: int, q_max: Any, norm: Any, gravity_factor: Any,
                         rule_gradient: wp.array(dtype=Any), lagrangian_dh: wp.array(dtype=wp.float64)):
     """Per particle: sum_i r_ki e_ki (of dg/dr_k) and its part of dL/dh; gravity_factor is
     G (2/sqrt(pi))/(2 h^2) with single-h gravity, else 0."""
@@ -41,13 +42,13 @@ def grad_h_parts_kernel(grid: wp.uint64, x: wp.array(dtype=Any), m: wp.array(dty
     s = xi - xi
     drho = m.dtype(0.0)
     near = m.dtype(0.0)
-    query = wp.hash_grid_query(grid, xi, radius)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        rij = xi - x[j]
-        r = wp.length(rij)
-        q2 = r * r / (h * h)
-        if j < n_gas:
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            j = cells.order[k]
+            rij = xi - x[j]
+            r = wp.length(rij)
+            q2 = r * r / (h * h)
             if q2 < q_rule * q_rule:
                 s += wp.exp(-q2) * rij
                 if j != i:
@@ -80,9 +81,9 @@ class GradH:
         s = p.scalar
         gravity_factor = 1.0 / (math.sqrt(math.pi) * h * h) if gravity_single else 0.0
         wp.launch(grad_h_parts_kernel, dim=p.gas_count, device=p.device,
-                  inputs=[wp.uint64(grid.id), p.position, p.mass, p.density, p.pressure, s(h),
+                  inputs=[grid.cells, p.position, p.mass, p.density, p.pressure, s(h),
                           s(max(kernel.q_max, smoothing.q_max) * h), s(smoothing.q_max), kernel.kind, kernel.dim,
-                          s(kernel.q_max), s(kernel.norm), s(gravity_factor), p.gas_count, self._gradient,
+                          s(kernel.q_max), s(kernel.norm), s(gravity_factor), self._gradient,
                           self._lagrangian])
         dl_dh = float(wp.utils.array_sum(self._lagrangian))
         dg_dh = smoothing.rule_h_derivative()

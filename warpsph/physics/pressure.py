@@ -15,6 +15,7 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_grad_factor
+from ..neighbors import CellGrid, cell_span, span_count
 
 DIRECT = wp.constant(0)
 SQRT = wp.constant(1)
@@ -38,7 +39,7 @@ def pair_pressure_acceleration(form: int, kind: int, dim: int, q_max: Any, norm:
 
 
 @wp.kernel
-def pressure_force_kernel(grid: wp.uint64, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
+def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
                           h: wp.array(dtype=Any), rho: wp.array(dtype=Any), p: wp.array(dtype=Any),
                           fixed: wp.array(dtype=wp.int32), radius: Any, form: int, kind: int, dim: int,
                           q_max: Any, norm: Any, n_gas: int, acc: wp.array(dtype=Any)):
@@ -46,14 +47,18 @@ def pressure_force_kernel(grid: wp.uint64, x: wp.array(dtype=Any), m: wp.array(d
     xi = x[i]
     total = xi - xi
     if fixed[i] == 0 and i < n_gas:
-        query = wp.hash_grid_query(grid, xi, radius)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            rij = xi - x[j]
-            r2 = wp.dot(rij, rij)
-            if r2 < radius * radius and j != i and j < n_gas:
-                total += pair_pressure_acceleration(form, kind, dim, q_max, norm, rij, wp.sqrt(r2), m[j],
-                                                    h[i], h[j], rho[i], rho[j], p[i], p[j])
+        hi = h[i]
+        rhoi = rho[i]
+        pi = p[i]
+        for span in range(span_count(cells, radius)):
+            slots = cell_span(cells, xi, radius, span)
+            for k in range(slots[0], slots[1]):
+                j = cells.order[k]
+                rij = xi - x[j]
+                r2 = wp.dot(rij, rij)
+                if r2 < radius * radius and j != i:
+                    total += pair_pressure_acceleration(form, kind, dim, q_max, norm, rij, wp.sqrt(r2), m[j],
+                                                        hi, h[j], rhoi, rho[j], pi, p[j])
     acc[i] = total
 
 
@@ -62,7 +67,7 @@ def compute_pressure_force(particles, grid, kernel, form: str, h_max: float) -> 
     point masses)."""
     s = particles.scalar
     wp.launch(pressure_force_kernel, dim=particles.count, device=particles.device,
-              inputs=[wp.uint64(grid.id), particles.position, particles.mass, particles.smoothing_length,
+              inputs=[grid.cells, particles.position, particles.mass, particles.smoothing_length,
                       particles.density, particles.pressure, particles.fixed, s(kernel.q_max * h_max),
                       FORM_IDS[form], kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
                       particles.gas_count, particles.acceleration])

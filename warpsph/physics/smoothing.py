@@ -8,20 +8,20 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_w
+from ..neighbors import CellGrid, cell_span, span_count
 
 
 @wp.kernel
-def smoothed_velocity_kernel(grid: wp.uint64, x: wp.array(dtype=Any), v: wp.array(dtype=Any),
+def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.array(dtype=Any),
                              m: wp.array(dtype=Any), h: wp.array(dtype=Any), rho: wp.array(dtype=Any),
-                             radius: Any, kind: int, dim: int, q_max: Any, norm: Any, n_gas: int,
-                             vs: wp.array(dtype=Any)):
+                             radius: Any, kind: int, dim: int, q_max: Any, norm: Any, vs: wp.array(dtype=Any)):
     i = wp.tid()
     xi = x[i]
     total = v[i] - v[i]
-    query = wp.hash_grid_query(grid, xi, radius)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j < n_gas:
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            j = cells.order[k]
             total += m[j] / rho[j] * kernel_w(kind, dim, q_max, norm, wp.length(xi - x[j]), h[j]) * v[j]
     vs[i] = total
 
@@ -30,6 +30,6 @@ def compute_smoothed_velocity(particles, grid, kernel, h_max: float) -> None:
     """Fill particles.smoothed_velocity from the half-step velocities and current densities."""
     s = particles.scalar
     wp.launch(smoothed_velocity_kernel, dim=particles.gas_count, device=particles.device,
-              inputs=[wp.uint64(grid.id), particles.position, particles.velocity_half_step, particles.mass,
+              inputs=[grid.cells, particles.position, particles.velocity_half_step, particles.mass,
                       particles.smoothing_length, particles.density, s(kernel.q_max * h_max), kernel.kind,
-                      kernel.dim, s(kernel.q_max), s(kernel.norm), particles.gas_count, particles.smoothed_velocity])
+                      kernel.dim, s(kernel.q_max), s(kernel.norm), particles.smoothed_velocity])

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from ..neighbors import CellGrid, cell_span, span_count
+
 _NEWTON_ITERATIONS = 50
 # Relative tolerance on (4.1)/(4.4), reachable in each precision. A solve that starts from a
 # converged h then leaves it untouched, which is what lets a restart repeat a run bit for bit.
@@ -31,8 +33,7 @@ _TOLERANCE = {"float64": 1e-10, "float32": 1e-5}
 
 
 @wp.kernel
-def global_h_sums_kernel(grid: wp.uint64, x: wp.array(dtype=Any), v: wp.array(dtype=Any), h: Any, q_max: Any,
-                         n_gas: int,
+def global_h_sums_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.array(dtype=Any), h: Any, q_max: Any,
                          count: wp.array(dtype=wp.float64), count_dh: wp.array(dtype=wp.float64),
                          rv: wp.array(dtype=wp.float64), rr: wp.array(dtype=wp.float64)):
     """Per-particle parts of (A4) and its h-derivative, and of the two sums of the (A5) rate."""
@@ -42,18 +43,20 @@ def global_h_sums_kernel(grid: wp.uint64, x: wp.array(dtype=Any), v: wp.array(dt
     ds = wp.float64(0.0)
     a = wp.float64(0.0)
     b = wp.float64(0.0)
-    query = wp.hash_grid_query(grid, xi, q_max * h)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        rij = xi - x[j]
-        r2 = wp.dot(rij, rij)
-        q2 = r2 / (h * h)
-        if q2 < q_max * q_max and j < n_gas:
-            e = wp.float64(wp.exp(-q2))
-            s += e - wp.float64(wp.exp(-q_max * q_max))
-            ds += wp.float64(type(h)(2.0) * q2 / h) * e
-            a += wp.float64(wp.dot(rij, v[i] - v[j])) * e
-            b += wp.float64(r2) * e
+    radius = q_max * h
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            j = cells.order[k]
+            rij = xi - x[j]
+            r2 = wp.dot(rij, rij)
+            q2 = r2 / (h * h)
+            if q2 < q_max * q_max:
+                e = wp.float64(wp.exp(-q2))
+                s += e - wp.float64(wp.exp(-q_max * q_max))
+                ds += wp.float64(type(h)(2.0) * q2 / h) * e
+                a += wp.float64(wp.dot(rij, v[i] - v[j])) * e
+                b += wp.float64(r2) * e
     count[i] = s
     count_dh[i] = ds
     rv[i] = a
@@ -61,39 +64,40 @@ def global_h_sums_kernel(grid: wp.uint64, x: wp.array(dtype=Any), v: wp.array(dt
 
 
 @wp.func
-def gaussian_neighbour_sum(grid: wp.uint64, x: wp.array(dtype=Any), xi: Any, h: Any, q_max: Any, n_gas: int):
+def gaussian_neighbour_sum(cells: CellGrid, x: wp.array(dtype=Any), xi: Any, h: Any, q_max: Any):
     """The left side of (4.4), sum_i exp(-|x_i - xi|^2/h^2) over q < q_max, and its h-derivative."""
     s = type(h)(0.0)
     ds = type(h)(0.0)
-    query = wp.hash_grid_query(grid, xi, q_max * h)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        rij = xi - x[j]
-        q2 = wp.dot(rij, rij) / (h * h)
-        if q2 < q_max * q_max and j < n_gas:
-            e = wp.exp(-q2)
-            s += e - wp.exp(-q_max * q_max)
-            ds += type(h)(2.0) * q2 / h * e
+    radius = q_max * h
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            rij = xi - x[cells.order[k]]
+            q2 = wp.dot(rij, rij) / (h * h)
+            if q2 < q_max * q_max:
+                e = wp.exp(-q2)
+                s += e - wp.exp(-q_max * q_max)
+                ds += type(h)(2.0) * q2 / h * e
     return s, ds
 
 
 @wp.kernel
-def neighbour_count_kernel(grid: wp.uint64, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: Any,
-                           n_gas: int, count: wp.array(dtype=Any)):
+def neighbour_count_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: Any,
+                           count: wp.array(dtype=Any)):
     i = wp.tid()
-    s, _ds = gaussian_neighbour_sum(grid, x, x[i], h[i], q_max, n_gas)
+    s, _ds = gaussian_neighbour_sum(cells, x, x[i], h[i], q_max)
     count[i] = s
 
 
 @wp.kernel
-def per_particle_h_kernel(grid: wp.uint64, x: wp.array(dtype=Any), sigma: Any, q_max: Any, iterations: int,
-                          tolerance: Any, n_gas: int, h: wp.array(dtype=Any)):
+def per_particle_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), sigma: Any, q_max: Any, iterations: int,
+                          tolerance: Any, h: wp.array(dtype=Any)):
     """Newton iteration of (4.4) for each particle's own h, from its previous value."""
     i = wp.tid()
     hi = h[i]
     two = type(hi)(2.0)
     for _it in range(iterations):
-        s, ds = gaussian_neighbour_sum(grid, x, x[i], hi, q_max, n_gas)
+        s, ds = gaussian_neighbour_sum(cells, x, x[i], hi, q_max)
         g = s - sigma
         if wp.abs(g) <= tolerance * sigma:
             break
@@ -164,8 +168,8 @@ class SmoothingLength:
         self.grid.build(self.q_max * h)
         parts = [wp.zeros(p.count, dtype=wp.float64, device=p.device) for _ in range(4)]
         wp.launch(global_h_sums_kernel, dim=p.gas_count, device=p.device,
-                  inputs=[wp.uint64(self.grid.id), p.position, p.velocity_half_step, p.scalar(h),
-                          p.scalar(self.q_max), p.gas_count, *parts])
+                  inputs=[self.grid.cells, p.position, p.velocity_half_step, p.scalar(h),
+                          p.scalar(self.q_max), *parts])
         return [float(wp.utils.array_sum(a)) for a in parts]
 
     def rule_h_derivative(self) -> float:
@@ -178,8 +182,7 @@ class SmoothingLength:
         self.grid.build(self.q_max * self.h_max)
         count = wp.zeros_like(p.smoothing_length)
         wp.launch(neighbour_count_kernel, dim=p.gas_count, device=p.device,
-                  inputs=[wp.uint64(self.grid.id), p.position, p.smoothing_length, p.scalar(self.q_max),
-                          p.gas_count, count])
+                  inputs=[self.grid.cells, p.position, p.smoothing_length, p.scalar(self.q_max), count])
         return count.numpy()[: p.gas_count]
 
     def solve(self) -> float:
@@ -202,9 +205,8 @@ class SmoothingLength:
         elif self.rule == "per_particle":
             self.grid.build(self.q_max * self.h_max)
             wp.launch(per_particle_h_kernel, dim=p.gas_count, device=p.device,
-                      inputs=[wp.uint64(self.grid.id), p.position, p.scalar(self.sigma), p.scalar(self.q_max),
-                              _NEWTON_ITERATIONS, p.scalar(_TOLERANCE[p.precision]), p.gas_count,
-                              p.smoothing_length])
+                      inputs=[self.grid.cells, p.position, p.scalar(self.sigma), p.scalar(self.q_max),
+                              _NEWTON_ITERATIONS, p.scalar(_TOLERANCE[p.precision]), p.smoothing_length])
             self.h_max = largest(p.smoothing_length)
         return self.h_max
 

@@ -1,0 +1,100 @@
+"""The cell list finds every pair within the radius exactly once, as a brute-force search does."""
+
+from typing import Any
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warpsph.neighbors import NeighbourGrid, cell_span, span_count
+
+
+@wp.kernel
+def neighbour_stats_kernel(cells: Any, x: wp.array(dtype=wp.vec3d), radius: wp.float64,
+                           count: wp.array(dtype=wp.int32), index_sum: wp.array(dtype=wp.int64),
+                           visits: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    xi = x[i]
+    n = int(0)
+    total = wp.int64(0)
+    seen = int(0)
+    for span in range(span_count(cells, radius)):
+        slots = cell_span(cells, xi, radius, span)
+        for k in range(slots[0], slots[1]):
+            j = cells.order[k]
+            seen += 1
+            d = xi - x[j]
+            if wp.dot(d, d) < radius * radius:
+                n += 1
+                total += wp.int64(j) * wp.int64(j) + wp.int64(1)
+    count[i] = n
+    index_sum[i] = total
+    visits[i] = seen
+
+
+def stats(grid, x, radius):
+    n = len(x)
+    out = [wp.zeros(n, dtype=t, device="cpu") for t in (wp.int32, wp.int64, wp.int32)]
+    wp.launch(neighbour_stats_kernel, dim=n, device="cpu", inputs=[grid.cells, x, wp.float64(radius), *out])
+    return [a.numpy() for a in out]
+
+
+def brute(points, radius):
+    d2 = ((points[:, None, :] - points[None, :, :]) ** 2).sum(-1)
+    inside = d2 < radius * radius
+    j = np.arange(len(points), dtype=np.int64)
+    return inside.sum(1), (inside * (j * j + 1)[None, :]).sum(1)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("cells_per_radius", [1, 2, 3])
+@pytest.mark.parametrize("shape", [None, "small"])
+def test_cell_list_finds_each_neighbour_once(dim, cells_per_radius, shape):
+    """Random points, some far outside the first cells (negative coordinates, rows that wrap round
+    a small table); a query radius below the build's too."""
+    rng = np.random.default_rng(10 * dim + cells_per_radius)
+    n = 300
+    points = np.zeros((n, 3))
+    points[:, :dim] = rng.uniform(-3.0, 5.0, (n, dim))
+    points[:20, :dim] += 40.0  # a far clump: colliding buckets in a small table
+    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    table = None if shape is None else tuple([4, 5, 6][a] if a < dim else 1 for a in range(3))
+    grid = NeighbourGrid(x, dim, 1.0, shape=table, cells_per_radius=cells_per_radius)
+    grid.build(1.0)
+    for radius in (1.0, 0.6):
+        count, index_sum, visits = stats(grid, x, radius)
+        expected_count, expected_sum = brute(points, radius)
+        np.testing.assert_array_equal(count, expected_count)
+        np.testing.assert_array_equal(index_sum, expected_sum)
+        assert np.all(visits <= n)
+
+
+def test_grid_covers_only_its_first_points():
+    """count = 200 of 210: the last ten (point masses) are never candidates."""
+    rng = np.random.default_rng(3)
+    points = rng.uniform(0.0, 2.0, (210, 3))
+    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    grid = NeighbourGrid(x, 3, 0.5, count=200)
+    grid.build(0.5)
+    count, _, _ = stats(grid, x, 0.5)
+    np.testing.assert_array_equal(count[:200], brute(points[:200], 0.5)[0])
+    assert sorted(grid.order.numpy()) == list(range(200))
+
+
+def test_smaller_cells_visit_fewer_candidates():
+    """Cells of r/2 visit a (5/2)^3 r^3 box on average, not 3^3 r^3: fewer candidates."""
+    rng = np.random.default_rng(5)
+    points = rng.uniform(0.0, 12.0, (4000, 3))
+    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    visited = []
+    for cells_per_radius in (1, 2):
+        grid = NeighbourGrid(x, 3, 1.0, cells_per_radius=cells_per_radius)
+        grid.build(1.0)
+        visited.append(stats(grid, x, 1.0)[2].mean())
+    assert visited[1] < 0.7 * visited[0]
+
+
+def test_bad_cells_per_radius_is_refused():
+    x = wp.zeros(4, dtype=wp.vec3d, device="cpu")
+    with pytest.raises(ValueError, match="cells_per_radius 0"):
+        NeighbourGrid(x, 3, 1.0, cells_per_radius=0)
