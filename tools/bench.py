@@ -29,7 +29,8 @@ physics needs per neighbour pair x pairs)/(FMA rate), with the bytes and flops o
 (each array read or written once; see tools/BENCH_NOTES.md). "of floor" = that least time /
 the measured time.
 
-`--gravity-sizes` adds self-gravity, one evaluation of accelerations and potentials on N particles
+`--accuracy-size N` adds the tree's force error against the direct sum (median, 99th percentile,
+largest) for theta = 0.3, 0.5, 0.7 on a Gaussian cloud of N particles. `--gravity-sizes` adds self-gravity, one evaluation of accelerations and potentials on N particles
 of a Gaussian cloud (physics/gravity.py, tiled direct sum: pair interactions/s = N^2/time;
 physics/tree_gravity.py, Barnes-Hut, theta = 0.5, build + walk: particles/s), beside each other.
 The mean neighbour number (others within 3h) and the mean number of candidates the grid query
@@ -308,23 +309,54 @@ def gravity_rows(n: int, precision: str, device: str, args) -> list[dict]:
     h = 0.5 * n ** (-1.0 / 3.0)
     p = Particles(x, None, np.full(n, 1.0 / n), np.full(n, h), precision=precision, device=device)
     acc, phi = wp.zeros_like(p.acceleration), wp.zeros_like(p.mass)
-    tree = GravityTree(p, 0.5)
 
     def direct():
         compute_gravity(p, acc, 1.0, "single", h=h, accumulate=False, potential=phi, include_self=False)
-
-    def barnes_hut():
-        tree.build()
-        tree.walk(acc, 1.0, "single", h, accumulate=False, potential=phi)
 
     repeats = max(1, min(args.repeats, 3))
     out = []
     if n <= args.direct_limit:
         out.append({"N": n, "precision": precision, "method": "direct (tiled)",
                     "seconds": median_time(direct, device, repeats, 1)})
-    out.append({"N": n, "precision": precision, "method": "tree, theta = 0.5",
-                "seconds": median_time(barnes_hut, device, repeats, 1)})
+    for group in args.walk_groups:
+        tree = GravityTree(p, 0.5, group)
+
+        def barnes_hut():
+            tree.build()
+            tree.walk(acc, 1.0, "single", h, accumulate=False, potential=phi)
+
+        out.append({"N": n, "precision": precision, "method": f"tree, theta = 0.5, group {group}",
+                    "seconds": median_time(barnes_hut, device, repeats, 1)})
     return out
+
+
+def accuracy_rows(n: int, device: str, args) -> list[dict]:
+    """Relative force error of the tree against the direct sum, theta = 0.3, 0.5, 0.7, float64."""
+    rng = np.random.default_rng(args.seed)
+    h = 0.5 * n ** (-1.0 / 3.0)
+    p = Particles(rng.normal(size=(n, 3)), None, np.full(n, 1.0 / n), np.full(n, h), precision="float64",
+                  device=device)
+    reference = wp.zeros_like(p.acceleration)
+    compute_gravity(p, reference, 1.0, "single", h=h, accumulate=False, include_self=False)
+    a_ref = reference.numpy()
+    out = []
+    for group in args.walk_groups:
+        for theta in (0.3, 0.5, 0.7):
+            acc = wp.zeros_like(p.acceleration)
+            tree = GravityTree(p, theta, group)
+            tree.build()
+            tree.walk(acc, 1.0, "single", h, accumulate=False)
+            err = np.linalg.norm(acc.numpy() - a_ref, axis=1) / np.linalg.norm(a_ref, axis=1)
+            out.append({"N": n, "group": group, "theta": theta, "median": float(np.median(err)),
+                        "p99": float(np.percentile(err, 99)), "max": float(err.max())})
+    return out
+
+
+def accuracy_table(rows: list[dict]) -> str:
+    header = ["N", "walk group", "theta", "median |da|/|a|", "99th percentile", "largest"]
+    lines = [[f"{r['N']:,}", str(r["group"]), f"{r['theta']:g}", f"{r['median']:.2e}", f"{r['p99']:.2e}",
+              f"{r['max']:.2e}"] for r in rows]
+    return markdown_table(header, lines)
 
 
 def gravity_table(rows: list[dict], device: str) -> str:
@@ -335,14 +367,15 @@ def gravity_table(rows: list[dict], device: str) -> str:
     return markdown_table(header, lines)
 
 
-def parse_sizes(text: str) -> list[int]:
+def parse_counts(text: str, option: str, low: int) -> list[int]:
+    """Integers >= low separated by commas, or a one-line exit naming the option."""
     try:
-        sizes = [int(s) for s in text.split(",") if s.strip()]
+        values = [int(s) for s in text.split(",") if s.strip()]
     except ValueError:
-        raise SystemExit(f"bench.py: --sizes {text!r}: give integers separated by commas") from None
-    if not sizes or min(sizes) < 2:
-        raise SystemExit(f"bench.py: --sizes {text!r}: give particle counts >= 2")
-    return sizes
+        raise SystemExit(f"bench.py: {option} {text!r}: give integers separated by commas") from None
+    if not values or min(values) < low:
+        raise SystemExit(f"bench.py: {option} {text!r}: give integers >= {low}")
+    return values
 
 
 def main(argv=None) -> int:
@@ -361,6 +394,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="also write the report (markdown) to this file")
     ap.add_argument("--gravity-sizes", default="", help="particle counts for the gravity table (none: skip)")
     ap.add_argument("--direct-limit", type=int, default=1 << 21, help="largest N for the direct gravity sum")
+    ap.add_argument("--walk-groups", default="32", help="tree walk group sizes, comma-separated")
+    ap.add_argument("--accuracy-size", type=int, default=0, help="N of the tree-accuracy table (0: skip)")
     ap.add_argument("--skip-hydro", action="store_true", help="only the gravity table")
     args = ap.parse_args(argv)
 
@@ -370,16 +405,14 @@ def main(argv=None) -> int:
         raise SystemExit(f"bench.py: --precision {args.precision!r}: allowed: float32, float64")
     if not orders or any(s not in ("random", "morton", "cell") for s in orders):
         raise SystemExit(f"bench.py: --order {args.order!r}: allowed: random, morton, cell")
-    try:
-        cell_counts = [int(c) for c in args.cells_per_radius.split(",") if c.strip()]
-    except ValueError:
-        cell_counts = []
-    if not cell_counts or any(c not in (1, 2, 3, 4) for c in cell_counts):
+    cell_counts = parse_counts(args.cells_per_radius, "--cells-per-radius", 1)
+    if max(cell_counts) > 4:
         raise SystemExit(f"bench.py: --cells-per-radius {args.cells_per_radius!r}: allowed: 1, 2, 3, 4")
     if args.repeats < 1 or args.warmup < 0:
         raise SystemExit("bench.py: --repeats must be >= 1 and --warmup >= 0")
-    sizes = {"float32": parse_sizes(args.sizes),
-             "float64": parse_sizes(args.float64_sizes or args.sizes)}
+    args.walk_groups = parse_counts(args.walk_groups, "--walk-groups", 1)
+    sizes = {"float32": parse_counts(args.sizes, "--sizes", 2),
+             "float64": parse_counts(args.float64_sizes or args.sizes, "--float64-sizes", 2)}
     runtime.init_warp()
     try:
         device = runtime.check_device(args.device)
@@ -407,11 +440,13 @@ def main(argv=None) -> int:
                           + f" ({time.perf_counter() - start:.1f} s with set-up)", flush=True)
 
     grav = []
-    for n in (parse_sizes(args.gravity_sizes) if args.gravity_sizes else []):
+    for n in (parse_counts(args.gravity_sizes, "--gravity-sizes", 2) if args.gravity_sizes else []):
         start = time.perf_counter()
         grav += gravity_rows(n, precisions[0], device, args)
-        print(f"  gravity N = {n:,}: " + ", ".join(f"{r['method']} {1e3 * r['seconds']:.3f} ms" for r in grav[-2:])
+        print(f"  gravity N = {n:,}: " + ", ".join(f"{r['method']} {1e3 * r['seconds']:.3f} ms" for r in grav[-1 - len(args.walk_groups):])
               + f" ({time.perf_counter() - start:.1f} s)", flush=True)
+
+    accuracy = accuracy_rows(args.accuracy_size, device, args) if args.accuracy_size >= 2 else []
 
     hydro = [main_table(rows, name), "", REFERENCE] if rows else []
     text = [f"# warpsph benchmark: {name}", "",
@@ -429,6 +464,9 @@ def main(argv=None) -> int:
     if grav:
         text += ["", "Self-gravity, one evaluation (Gaussian cloud, single softening h = 0.5 N^-1/3):", "",
                  gravity_table(grav, name)]
+    if accuracy:
+        text += ["", "Tree force error against the direct sum (Gaussian cloud as above, float64, every particle):",
+                 "", accuracy_table(accuracy)]
     report = "\n".join(text) + "\n"
     print()
     print(report, end="")
