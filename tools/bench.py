@@ -21,7 +21,8 @@ device synchronised before and after each call (host wall clock, so launch costs
     density+force   the bare density (2.5) and pressure-force passes over a built grid
     full step       one step as `Simulation` runs it: h rule, grid build, density, EOS, force,
                     time-step reduction (A12), kick, drift (no diagnostics, no output)
-`--breakdown` adds a second table with each part of the full step timed alone.
+`--breakdown` adds a second table with each part of the full step timed alone. On a CUDA device,
+bytes/particle is what Warp's memory pool holds for the Simulation after one step, over N.
 
 The floor: the device's copy bandwidth and FP32 FMA rate are measured first (two Warp kernels);
 the least time a step can take is the larger of (bytes it must move)/(bandwidth) and (flops the
@@ -219,12 +220,23 @@ def median_time(fn, device: str, repeats: int, warmup: int) -> float:
     return statistics.median(times)
 
 
+def pool_bytes(device: str) -> int | None:
+    """Bytes Warp's CUDA memory pool holds now (None on the CPU)."""
+    return wp.get_mempool_used_mem_current(device) if wp.get_device(device).is_cuda else None
+
+
 def bench_case(n, precision, order, cells_per_radius, device, args, rates) -> tuple[list[dict], dict | None]:
+    gc.collect()
+    held_before = pool_bytes(device)
     sim = make_simulation(n, precision, order, cells_per_radius, device, args.neighbours, args.seed)
     p, k, grid = sim.particles, sim.kernel, sim.grid
     form = sim.config["sph"]["pressure_force"]
-    mean_nb, mean_cand = count_neighbours(sim)
     sim.evaluate_forces()  # compiles the passes and fills density, pressure and acceleration
+    sim.advance(math.inf)
+    wp.synchronize_device(device)
+    # Everything the Simulation holds after a step (particles, grid, diagnostics' scratch), per particle.
+    per_particle = None if held_before is None else (pool_bytes(device) - held_before) / n
+    mean_nb, mean_cand = count_neighbours(sim)
     h_max = sim.smoothing.h_max
 
     def passes():
@@ -236,7 +248,7 @@ def bench_case(n, precision, order, cells_per_radius, device, args, rates) -> tu
         sim.advance(math.inf)  # never lands on an output time: a plain step of dt from (A12)
 
     base = {"N": n, "precision": precision, "order": order, "cells": cells_per_radius,
-            "neighbours": mean_nb, "candidates": mean_cand}
+            "neighbours": mean_nb, "candidates": mean_cand, "bytes": per_particle}
     rows = [{**base, "measured": "density+force", "seconds": median_time(passes, device, args.repeats, args.warmup)},
             {**base, "measured": "full step", "seconds": median_time(full_step, device, args.repeats, args.warmup)}]
     for row in rows:
@@ -286,11 +298,12 @@ def markdown_table(header: list[str], lines: list[list[str]]) -> str:
 
 def main_table(rows: list[dict], device: str) -> str:
     header = ["device", "N", "precision", "order", "cells/radius", "neighbours", "candidates", "measured",
-              "ms/step", "particles/s", "pairs/s", "floor ms", "of floor"]
+              "ms/step", "particles/s", "pairs/s", "floor ms", "of floor", "bytes/particle"]
     lines = [[device, f"{r['N']:,}", r["precision"], r["order"], str(r["cells"]), f"{r['neighbours']:.1f}",
               f"{r['candidates']:.0f}", r["measured"], f"{1e3 * r['seconds']:.3f}",
               f"{r['N'] / r['seconds']:.3g}", f"{r['N'] * r['neighbours'] / r['seconds']:.3g}",
-              f"{1e3 * r['floor']:.3f}", f"{r['floor'] / r['seconds']:.3f}"] for r in rows]
+              f"{1e3 * r['floor']:.3f}", f"{r['floor'] / r['seconds']:.3f}",
+              "-" if r["bytes"] is None else f"{r['bytes']:.0f}"] for r in rows]
     return markdown_table(header, lines)
 
 
@@ -449,6 +462,12 @@ def main(argv=None) -> int:
     accuracy = accuracy_rows(args.accuracy_size, device, args) if args.accuracy_size >= 2 else []
 
     hydro = [main_table(rows, name), "", REFERENCE] if rows else []
+    held = [r["bytes"] for r in rows if r["bytes"] is not None and r["N"] == max(q["N"] for q in rows)]
+    if held:
+        total = wp.get_device(device).total_memory
+        hydro += ["", f"bytes/particle: Warp's memory pool after set-up and one step, over N (the largest N's "
+                      f"{max(held):.0f} B); this card's {total / 2**30:.0f} GiB would hold about "
+                      f"{0.95 * total / max(held):.2e} particles by that count."]
     text = [f"# warpsph benchmark: {name}", "",
             f"warp {wp.config.version}, device {device}; 3D uniform random box of unit number density, "
             f"Gaussian kernel cut at {Q_MAX:g}h, fixed h for {args.neighbours:g} neighbours within {Q_MAX:g}h, "
