@@ -24,6 +24,8 @@ import warp as wp
 
 from .eos import eos_internal_energy
 
+sums_vector = wp.types.vector(length=12, dtype=wp.float64)
+
 COLUMNS = ("kinetic", "internal", "gravitational", "energy", "momentum_x", "momentum_y", "momentum_z",
            "angular_x", "angular_y", "angular_z", "shock_invariant", "point_mass_potential")
 
@@ -32,55 +34,82 @@ COLUMNS = ("kinetic", "internal", "gravitational", "energy", "momentum_x", "mome
 def diagnostics_kernel(x: wp.array(dtype=Any), v: wp.array(dtype=Any), acc: wp.array(dtype=Any),
                        m: wp.array(dtype=Any), rho: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32),
                        phi: wp.array(dtype=Any), half_dt: Any, eos_kind: int, eos_a: Any, eos_b: Any,
-                       n_gas: int, out: wp.array2d(dtype=wp.float64)):
-    i = wp.tid()
-    vi = v[i]
-    if fixed[i] == 0:
-        vi = vi + half_dt * acc[i]
-    else:
-        vi = vi - vi
-    mi = wp.float64(m[i])
-    v2 = wp.float64(wp.dot(vi, vi))
-    u = wp.float64(0.0)
-    if i < n_gas:
-        u = wp.float64(eos_internal_energy(eos_kind, eos_a, eos_b, rho[i]))
-    r = x[i]
-    ang = wp.cross(r, vi)
-    grav = wp.float64(0.0)
-    if phi.shape[0] > 0:
-        grav = wp.float64(0.5) * mi * wp.float64(phi[i])
-    out[0, i] = wp.float64(0.5) * mi * v2
-    out[1, i] = mi * u
-    out[2, i] = grav
-    out[3, i] = out[0, i] + out[1, i] + grav
-    out[4, i] = mi * wp.float64(vi[0])
-    out[5, i] = mi * wp.float64(vi[1])
-    out[6, i] = mi * wp.float64(vi[2])
-    out[7, i] = mi * wp.float64(ang[0])
-    out[8, i] = mi * wp.float64(ang[1])
-    out[9, i] = mi * wp.float64(ang[2])
-    out[10, i] = wp.float64(0.5) * v2 + u
-    out[11, i] = wp.float64(0.0)
-    if i >= n_gas:
-        out[11, i] = wp.float64(2.0) * grav
+                       n: int, n_gas: int, out: wp.array2d(dtype=wp.float64)):
+    """Thread t sums particles t, t + T, t + 2T, ... (T threads: reads side by side) into out[:, t]."""
+    t = wp.tid()
+    stride = out.shape[1]
+    sums = sums_vector()
+    for i in range(t, n, stride):
+        vi = v[i]
+        if fixed[i] == 0:
+            vi = vi + half_dt * acc[i]
+        else:
+            vi = vi - vi
+        mi = wp.float64(m[i])
+        u = wp.float64(0.0)
+        if i < n_gas:
+            u = wp.float64(eos_internal_energy(eos_kind, eos_a, eos_b, rho[i]))
+        grav = wp.float64(0.0)
+        if phi.shape[0] > 0:
+            grav = wp.float64(0.5) * mi * wp.float64(phi[i])
+        v2 = wp.float64(wp.dot(vi, vi))
+        ang = wp.cross(x[i], vi)
+        kinetic = wp.float64(0.5) * mi * v2
+        sums[0] += kinetic
+        sums[1] += mi * u
+        sums[2] += grav
+        sums[3] += kinetic + mi * u + grav
+        sums[4] += mi * wp.float64(vi[0])
+        sums[5] += mi * wp.float64(vi[1])
+        sums[6] += mi * wp.float64(vi[2])
+        sums[7] += mi * wp.float64(ang[0])
+        sums[8] += mi * wp.float64(ang[1])
+        sums[9] += mi * wp.float64(ang[2])
+        sums[10] += wp.float64(0.5) * v2 + u
+        if i >= n_gas:
+            sums[11] += wp.float64(2.0) * grav
+    for c in range(12):
+        out[c, t] = sums[c]
+
+
+@wp.kernel
+def fold_kernel(parts: wp.array2d(dtype=wp.float64), out: wp.array2d(dtype=wp.float64)):
+    """out[c, t] = sum over j = t, t + T, ... of parts[c, j] (T = out's columns): the second level."""
+    c, t = wp.tid()
+    total = wp.float64(0.0)
+    for j in range(t, parts.shape[1], out.shape[1]):
+        total += parts[c, j]
+    out[c, t] = total
 
 
 class Diagnostics:
     """Sums of COLUMNS for one Particles set and equation of state; `potential` is the gravity
-    pass's per-particle potential (pairs j != k), or None without gravity."""
+    pass's per-particle potential (pairs j != k), or None without gravity.
+
+    The sums run in two fixed-order levels on the device (PARTS partial sums, then FOLDED), and the
+    last FOLDED per column are added on the host: deterministic, one read back per step, and no
+    per-particle scratch."""
+
+    PARTS = 16384
+    FOLDED = 128
 
     def __init__(self, particles, eos, potential=None):
         self.particles = particles
         self.eos = eos
         self.potential = potential if potential is not None else wp.empty(0, dtype=particles.scalar,
                                                                           device=particles.device)
-        self._parts = wp.zeros((len(COLUMNS), particles.count), dtype=wp.float64, device=particles.device)
+        parts = max(1, min(self.PARTS, particles.count))
+        self._parts = wp.zeros((len(COLUMNS), parts), dtype=wp.float64, device=particles.device)
+        self._folded = wp.zeros((len(COLUMNS), min(self.FOLDED, parts)), dtype=wp.float64,
+                                device=particles.device)
 
     def measure(self, dt_previous: float) -> dict:
         p = self.particles
         s = p.scalar
-        wp.launch(diagnostics_kernel, dim=p.count, device=p.device,
+        wp.launch(diagnostics_kernel, dim=self._parts.shape[1], device=p.device,
                   inputs=[p.position, p.velocity_half_step, p.acceleration, p.mass, p.density, p.fixed,
                           self.potential, s(0.5 * dt_previous), self.eos.kind, s(self.eos.a), s(self.eos.b),
-                          p.gas_count, self._parts])
-        return {name: float(wp.utils.array_sum(self._parts[k])) for k, name in enumerate(COLUMNS)}
+                          p.count, p.gas_count, self._parts])
+        wp.launch(fold_kernel, dim=self._folded.shape, device=p.device, inputs=[self._parts, self._folded])
+        totals = self._folded.numpy().sum(axis=1)
+        return {name: float(totals[k]) for k, name in enumerate(COLUMNS)}
