@@ -148,7 +148,6 @@ def device_rates(device: str, args) -> dict:
     out = wp.zeros(threads, dtype=float, device=device)
     fma = median_time(lambda: wp.launch(fma_kernel, dim=threads, device=device, inputs=[1.0, iterations, out]),
                       device, args.repeats, 1)
-    del source, target, out
     return {"bandwidth": 2 * 16 * n / copy, "flops": 16.0 * threads * iterations / fma}
 
 
@@ -270,8 +269,6 @@ def bench_case(n, precision, order, cells_per_radius, device, args, rates) -> tu
         ]
         parts = {**base, **{name: median_time(fn, device, args.repeats, args.warmup) for name, fn in components}}
         parts["full step"] = rows[1]["seconds"]
-    del sim, p, grid
-    gc.collect()
     return rows, parts
 
 
@@ -331,15 +328,14 @@ def gravity_rows(n: int, precision: str, device: str, args) -> list[dict]:
     if n <= args.direct_limit:
         out.append({"N": n, "precision": precision, "method": "direct (tiled)",
                     "seconds": median_time(direct, device, repeats, 1)})
-    for group in args.walk_groups:
-        tree = GravityTree(p, 0.5, group)
+    tree = GravityTree(p, 0.5)
 
-        def barnes_hut():
-            tree.build()
-            tree.walk(acc, 1.0, "single", h, accumulate=False, potential=phi)
+    def barnes_hut():
+        tree.build()
+        tree.walk(acc, 1.0, "single", h, accumulate=False, potential=phi)
 
-        out.append({"N": n, "precision": precision, "method": f"tree, theta = 0.5, group {group}",
-                    "seconds": median_time(barnes_hut, device, repeats, 1)})
+    out.append({"N": n, "precision": precision, "method": "tree, theta = 0.5",
+                "seconds": median_time(barnes_hut, device, repeats, 1)})
     return out
 
 
@@ -353,21 +349,20 @@ def accuracy_rows(n: int, device: str, args) -> list[dict]:
     compute_gravity(p, reference, 1.0, "single", h=h, accumulate=False, include_self=False)
     a_ref = reference.numpy()
     out = []
-    for group in args.walk_groups:
-        for theta in (0.3, 0.5, 0.7):
-            acc = wp.zeros_like(p.acceleration)
-            tree = GravityTree(p, theta, group)
-            tree.build()
-            tree.walk(acc, 1.0, "single", h, accumulate=False)
-            err = np.linalg.norm(acc.numpy() - a_ref, axis=1) / np.linalg.norm(a_ref, axis=1)
-            out.append({"N": n, "group": group, "theta": theta, "median": float(np.median(err)),
-                        "p99": float(np.percentile(err, 99)), "max": float(err.max())})
+    for theta in (0.3, 0.5, 0.7):
+        acc = wp.zeros_like(p.acceleration)
+        tree = GravityTree(p, theta)
+        tree.build()
+        tree.walk(acc, 1.0, "single", h, accumulate=False)
+        err = np.linalg.norm(acc.numpy() - a_ref, axis=1) / np.linalg.norm(a_ref, axis=1)
+        out.append({"N": n, "theta": theta, "median": float(np.median(err)),
+                    "p99": float(np.percentile(err, 99)), "max": float(err.max())})
     return out
 
 
 def accuracy_table(rows: list[dict]) -> str:
-    header = ["N", "walk group", "theta", "median |da|/|a|", "99th percentile", "largest"]
-    lines = [[f"{r['N']:,}", str(r["group"]), f"{r['theta']:g}", f"{r['median']:.2e}", f"{r['p99']:.2e}",
+    header = ["N", "theta", "median |da|/|a|", "99th percentile", "largest"]
+    lines = [[f"{r['N']:,}", f"{r['theta']:g}", f"{r['median']:.2e}", f"{r['p99']:.2e}",
               f"{r['max']:.2e}"] for r in rows]
     return markdown_table(header, lines)
 
@@ -398,7 +393,7 @@ def main(argv=None) -> int:
     ap.add_argument("--precision", default="float32", help="float32, float64 or both, comma-separated")
     ap.add_argument("--float64-sizes", default=None, help="sizes for float64 (default: --sizes)")
     ap.add_argument("--order", default="random,cell", help="random, morton, cell: comma-separated")
-    ap.add_argument("--cells-per-radius", default="1", help="grid cells per search radius, comma-separated")
+    ap.add_argument("--cells-per-radius", default="2", help="grid cells per search radius, comma-separated")
     ap.add_argument("--repeats", type=int, default=10, help="timed calls per measurement (median)")
     ap.add_argument("--warmup", type=int, default=2, help="untimed calls before them")
     ap.add_argument("--neighbours", type=float, default=58.0, help="target mean neighbours within 3h")
@@ -407,7 +402,6 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="also write the report (markdown) to this file")
     ap.add_argument("--gravity-sizes", default="", help="particle counts for the gravity table (none: skip)")
     ap.add_argument("--direct-limit", type=int, default=1 << 21, help="largest N for the direct gravity sum")
-    ap.add_argument("--walk-groups", default="32", help="tree walk group sizes, comma-separated")
     ap.add_argument("--accuracy-size", type=int, default=0, help="N of the tree-accuracy table (0: skip)")
     ap.add_argument("--skip-hydro", action="store_true", help="only the gravity table")
     args = ap.parse_args(argv)
@@ -423,7 +417,6 @@ def main(argv=None) -> int:
         raise SystemExit(f"bench.py: --cells-per-radius {args.cells_per_radius!r}: allowed: 1, 2, 3, 4")
     if args.repeats < 1 or args.warmup < 0:
         raise SystemExit("bench.py: --repeats must be >= 1 and --warmup >= 0")
-    args.walk_groups = parse_counts(args.walk_groups, "--walk-groups", 1)
     sizes = {"float32": parse_counts(args.sizes, "--sizes", 2),
              "float64": parse_counts(args.float64_sizes or args.sizes, "--float64-sizes", 2)}
     runtime.init_warp()
@@ -456,7 +449,7 @@ def main(argv=None) -> int:
     for n in (parse_counts(args.gravity_sizes, "--gravity-sizes", 2) if args.gravity_sizes else []):
         start = time.perf_counter()
         grav += gravity_rows(n, precisions[0], device, args)
-        print(f"  gravity N = {n:,}: " + ", ".join(f"{r['method']} {1e3 * r['seconds']:.3f} ms" for r in grav[-1 - len(args.walk_groups):])
+        print(f"  gravity N = {n:,}: " + ", ".join(f"{r['method']} {1e3 * r['seconds']:.3f} ms" for r in grav[-2:])
               + f" ({time.perf_counter() - start:.1f} s)", flush=True)
 
     accuracy = accuracy_rows(args.accuracy_size, device, args) if args.accuracy_size >= 2 else []

@@ -12,41 +12,33 @@ Build (every call; all passes are parallel, deterministic and run on the CPU dev
    mass and the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centre,
    in float64 with positions relative to the box centre.
 
-Walk (one thread per particle, a stack of nodes, particles in Morton order): the threads of a group
-of `group` consecutive particles (32 by default: one GPU warp) take every decision together, from the sphere that
-bounds the group (centre c, radius R), so they stay in step and read each node once between them.
-A node of size s whose centre of mass lies at distance d from c, and at distance delta from its
-cell's centre, is accepted when d - R > s/theta + delta (Barnes' criterion for every particle of
-the group, guarding against a centre of mass near a corner of a large cell) and its cell lies
-beyond `near` softening lengths of the group (d - R - sqrt(3) s > near h_pair, so the Gaussian
-softening of physics/gravity.py is negligible there: erfc(4) ~ 2e-8); each particle then takes
-the node's field at its own position, Newton's, monopole plus quadrupole:
+Walk (one thread per particle, a stack of nodes): a node of size s whose centre of mass lies at
+distance d, and at distance delta from its cell's centre, is accepted when d > s/theta + delta
+(Barnes' criterion, guarding against a centre of mass near a corner of a large cell) and its cell
+lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the Gaussian softening of
+physics/gravity.py is negligible there: erfc(4) ~ 2e-8);
+its field is then Newton's, monopole plus quadrupole:
 
     a = -G M dvec/d^3 + G [Q dvec/d^5 - (5/2) (dvec.Q.dvec) dvec/d^7],
     phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com.
 
-A node not accepted with at most LEAF particles is summed particle by particle, as are single
-particles; they interact through the softened pair force and energy of physics/gravity.py
-((A7)-(A8), or (A13)-(A15) with h per particle), so the near field is exactly the direct sum's.
-Otherwise the node's children are visited.
+Otherwise its children are visited; single particles (leaves) interact through the softened pair
+force and energy of physics/gravity.py ((A7)-(A8), or (A13)-(A15) with h per particle), so the
+near field is exactly the direct sum's.
 """
 
-import math
 from typing import Any
 
 import numpy as np
 import warp as wp
 
-from .gravity import SOFTENING_IDS, softened_pair
+from .gravity import PER_PARTICLE, SOFTENING_IDS, softened_pair
 from .smoothing_length import largest
 
 BITS = wp.constant(21)
 STACK = 128
 stack_vector = wp.types.vector(length=STACK, dtype=wp.int32)
-moments_vector = wp.types.vector(length=7, dtype=wp.float64)  # M, Qxx, Qyy, Qzz, Qxy, Qxz, Qyz
 NEAR_SOFTENING_LENGTHS = 4.0
-WALK_GROUP = 32  # particles that walk the tree together by default: one GPU warp
-LEAF = wp.constant(16)  # a node of at most this many particles is summed pair by pair
 
 
 @wp.func
@@ -237,12 +229,8 @@ def range_sum(prefix: wp.array2d(dtype=wp.float64), row: int, a: int, b: int):
 
 @wp.kernel
 def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dtype=wp.int32),
-                        last: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
-                        cell_centre: wp.array(dtype=wp.vec3d), theta: wp.float64,
-                        node_open: wp.array(dtype=wp.vec4d), node_reach: wp.array(dtype=wp.float64),
-                        moments: wp.array(dtype=moments_vector)):
-    """Node i's centre of mass with its opening radius s/theta + delta, sqrt(3) s, mass and the
-    traceless quadrupole about the centre of mass."""
+                        last: wp.array(dtype=wp.int32), mass: wp.array(dtype=wp.float64),
+                        com: wp.array(dtype=wp.vec3d), quad: wp.array2d(dtype=wp.float64)):
     i = wp.tid()
     a = first[i]
     b = last[i]
@@ -252,64 +240,50 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
     syy = range_sum(prefix, 5, a, b) - mt * c[1] * c[1]
     szz = range_sum(prefix, 6, a, b) - mt * c[2] * c[2]
     trace = sxx + syy + szz
-    three = wp.float64(3.0)
-    node_open[i] = wp.vec4d(c[0], c[1], c[2], size[i] / theta + wp.length(c - cell_centre[i]))
-    node_reach[i] = wp.float64(1.7320508075688772) * size[i]
-    moments[i] = moments_vector(mt, three * sxx - trace, three * syy - trace, three * szz - trace,
-                                three * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1]),
-                                three * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2]),
-                                three * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]))
-
-
-@wp.kernel
-def group_sphere_kernel(xs: wp.array(dtype=wp.vec3d), n: int, group: int, spheres: wp.array(dtype=wp.vec4d)):
-    """Centre and radius of the box round sorted particles group g ... group (g + 1) - 1."""
-    g = wp.tid()
-    lo = xs[g * group]
-    hi = lo
-    for k in range(g * group + 1, wp.min(n, (g + 1) * group)):
-        lo = wp.min(lo, xs[k])
-        hi = wp.max(hi, xs[k])
-    centre = wp.float64(0.5) * (lo + hi)
-    spheres[g] = wp.vec4d(centre[0], centre[1], centre[2], wp.float64(0.5) * wp.length(hi - lo))
+    mass[i] = mt
+    com[i] = c
+    quad[0, i] = wp.float64(3.0) * sxx - trace
+    quad[1, i] = wp.float64(3.0) * syy - trace
+    quad[2, i] = wp.float64(3.0) * szz - trace
+    quad[3, i] = wp.float64(3.0) * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1])
+    quad[4, i] = wp.float64(3.0) * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2])
+    quad[5, i] = wp.float64(3.0) * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2])
 
 
 @wp.func
-def multipole_field(dvec: wp.vec3d, mo: moments_vector, G: wp.float64):
-    """Acceleration and potential of a node (monopole + quadrupole) at dvec from its centre of mass."""
-    qd = wp.vec3d(mo[1] * dvec[0] + mo[4] * dvec[1] + mo[5] * dvec[2],
-                  mo[4] * dvec[0] + mo[2] * dvec[1] + mo[6] * dvec[2],
-                  mo[5] * dvec[0] + mo[6] * dvec[1] + mo[3] * dvec[2])
-    inv = wp.float64(1.0) / wp.length(dvec)
-    inv2 = inv * inv
-    inv3 = inv2 * inv
-    inv5 = inv3 * inv2
-    dqd = wp.dot(dvec, qd)
-    a = -G * mo[0] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
-    return a, -G * mo[0] * inv - wp.float64(0.5) * G * dqd * inv5
+def quadrupole_dot(quad: wp.array2d(dtype=wp.float64), i: int, d: wp.vec3d):
+    """Q d for the symmetric node quadrupole stored as (xx, yy, zz, xy, xz, yz)."""
+    return wp.vec3d(quad[0, i] * d[0] + quad[3, i] * d[1] + quad[4, i] * d[2],
+                    quad[3, i] * d[0] + quad[1, i] * d[1] + quad[5, i] * d[2],
+                    quad[4, i] * d[0] + quad[5, i] * d[1] + quad[2, i] * d[2])
 
 
 @wp.kernel
 def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
                      index: wp.array(dtype=wp.int32), n: int, left: wp.array(dtype=wp.int32),
-                     right: wp.array(dtype=wp.int32), first: wp.array(dtype=wp.int32),
-                     last: wp.array(dtype=wp.int32), node_open: wp.array(dtype=wp.vec4d),
-                     node_reach: wp.array(dtype=wp.float64), moments: wp.array(dtype=moments_vector),
-                     spheres: wp.array(dtype=wp.vec4d), group: int, near_reach: wp.float64, G: wp.float64, softening: int,
-                     g_single: wp.float64, accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
+                     right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
+                     cell_centre: wp.array(dtype=wp.vec3d), mass: wp.array(dtype=wp.float64),
+                     com: wp.array(dtype=wp.vec3d),
+                     quad: wp.array2d(dtype=wp.float64), theta: wp.float64, near: wp.float64,
+                     h_max: wp.float64, G: wp.float64, softening: int, g_single: wp.float64,
+                     accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
     """Acceleration and potential of sorted particle k (written at its original index)."""
     k = wp.tid()
     xk = xs[k]
     hk = hs[k]
-    sphere = spheres[k / group]
-    centre = wp.vec3d(sphere[0], sphere[1], sphere[2])
     a = wp.vec3d()
     potential = wp.float64(0.0)
+    h_near = wp.float64(1.0) / g_single
+    if softening == PER_PARTICLE:
+        h_near = wp.sqrt(hk * hk + h_max * h_max)
     stack = stack_vector()
-    stack[0] = 0
-    if n == 1:
+    top = int(0)
+    if n > 1:
+        stack[0] = 0
+        top = 1
+    else:
         stack[0] = n - 1  # one particle: the root is its leaf
-    top = int(1)
+        top = 1
     while top > 0:
         top -= 1
         node = stack[top]
@@ -320,19 +294,20 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
                 a += a_kj
                 potential += phi_kj
         else:
-            nd = node_open[node]
-            com = wp.vec3d(nd[0], nd[1], nd[2])
-            gap = wp.length(centre - com) - sphere[3]
-            if (gap > nd[3] and gap - node_reach[node] > near_reach) or top >= STACK - 2:
-                a_node, phi_node = multipole_field(xk - com, moments[node], G)
-                a += a_node
-                potential += phi_node
-            elif last[node] - first[node] < LEAF:
-                for j in range(first[node], last[node] + 1):
-                    if j != k:
-                        a_kj, phi_kj = softened_pair(xk - xs[j], ms[j], hk, hs[j], softening, g_single, G)
-                        a += a_kj
-                        potential += phi_kj
+            dvec = xk - com[node]
+            d = wp.length(dvec)
+            s = size[node]
+            offset = wp.length(com[node] - cell_centre[node])
+            if (d > s / theta + offset and d - wp.float64(1.7320508075688772) * s > near * h_near) \
+                    or top >= STACK - 2:
+                inv = wp.float64(1.0) / d
+                inv2 = inv * inv
+                inv3 = inv2 * inv
+                qd = quadrupole_dot(quad, node, dvec)
+                dqd = wp.dot(dvec, qd)
+                inv5 = inv3 * inv2
+                a += -G * mass[node] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
+                potential += -G * mass[node] * inv - wp.float64(0.5) * G * dqd * inv5
             else:
                 stack[top] = left[node]
                 stack[top + 1] = right[node]
@@ -351,11 +326,9 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
 class GravityTree:
     """Barnes-Hut gravity for one Particles set: build() then walk() each evaluation."""
 
-    def __init__(self, particles, theta: float = 0.5, group: int = WALK_GROUP):
-        """`group`: consecutive particles that take the walk's decisions together (1: each its own)."""
+    def __init__(self, particles, theta: float = 0.5):
         self.particles = particles
         self.theta = theta
-        self.group = int(group)
         n, dev = particles.count, particles.device
         self.keys = wp.zeros(2 * n, dtype=wp.uint64, device=dev)
         self.index = wp.zeros(2 * n, dtype=wp.int32, device=dev)
@@ -366,10 +339,9 @@ class GravityTree:
         self.last = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.size = wp.zeros(internal, dtype=wp.float64, device=dev)
         self.cell_centre = wp.zeros(internal, dtype=wp.vec3d, device=dev)
-        self.node_open = wp.zeros(internal, dtype=wp.vec4d, device=dev)
-        self.node_reach = wp.zeros(internal, dtype=wp.float64, device=dev)
-        self.moments = wp.zeros(internal, dtype=moments_vector, device=dev)
-        self.spheres = wp.zeros((n + self.group - 1) // self.group, dtype=wp.vec4d, device=dev)
+        self.mass = wp.zeros(internal, dtype=wp.float64, device=dev)
+        self.com = wp.zeros(internal, dtype=wp.vec3d, device=dev)
+        self.quad = wp.zeros((6, internal), dtype=wp.float64, device=dev)
         self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
         self.ms = wp.zeros(n, dtype=wp.float64, device=dev)
         self.hs = wp.zeros(n, dtype=wp.float64, device=dev)
@@ -392,9 +364,7 @@ class GravityTree:
             wp.utils.array_scan(self.parts[row], self.prefix[row], inclusive=True)
         if n > 1:
             wp.launch(node_moments_kernel, dim=n - 1, device=dev,
-                      inputs=[self.prefix, self.first, self.last, self.size, self.cell_centre,
-                              wp.float64(self.theta), self.node_open, self.node_reach, self.moments])
-        wp.launch(group_sphere_kernel, dim=len(self.spheres), device=dev, inputs=[self.xs, n, self.group, self.spheres])
+                      inputs=[self.prefix, self.first, self.last, self.mass, self.com, self.quad])
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
              potential=None) -> None:
@@ -403,10 +373,9 @@ class GravityTree:
         if softening == "single" and (h is None or not h > 0.0):
             raise ValueError("softening 'single' needs the smoothing length h > 0")
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=p.device)
-        # The group's decisions need one near-field radius for all its pairs: the largest pair h.
-        h_near = math.sqrt(2.0) * largest(p.smoothing_length) if softening == "per_particle" else h
+        h_max = largest(p.smoothing_length) if softening == "per_particle" else h
         wp.launch(tree_walk_kernel, dim=p.count, device=p.device,
-                  inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.left, self.right, self.first,
-                          self.last, self.node_open, self.node_reach, self.moments, self.spheres, self.group,
-                          wp.float64(NEAR_SOFTENING_LENGTHS * h_near), wp.float64(G), SOFTENING_IDS[softening],
+                  inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.left, self.right, self.size,
+                          self.cell_centre, self.mass, self.com, self.quad, wp.float64(self.theta), wp.float64(NEAR_SOFTENING_LENGTHS),
+                          wp.float64(h_max), wp.float64(G), SOFTENING_IDS[softening],
                           wp.float64(1.0 / h if softening == "single" else 0.0), int(accumulate), acceleration, phi])
