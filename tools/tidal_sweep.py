@@ -193,6 +193,9 @@ def table(results: list[dict]) -> str:
                          f"{r['sph_a']:.4g} | {r['theory_a']:.4g} | {r['sph_e']:.4f} | {r['theory_e']:.4f} | "
                          f"{100 * r['sph_stripped']:.0f}% | {r['energy_drift'] / r['binding']:.1e} | "
                          f"{r['wall_s']:.0f} |")
+        missing = [d for d in PERIASTRA if d not in {r["delta0"] for r in res["encounters"]}]
+        if missing:
+            lines += ["", "Not run at this N: delta0 = " + ", ".join(f"{d:g}" for d in missing) + "."]
         lines.append("")
     return "\n".join(lines)
 
