@@ -86,11 +86,11 @@ class Diagnostics:
     """Sums of COLUMNS for one Particles set and equation of state; `potential` is the gravity
     pass's per-particle potential (pairs j != k), or None without gravity.
 
-    The sums run in two fixed-order levels on the device (PARTS partial sums, then FOLDED), and the
-    last FOLDED per column are added on the host: deterministic, one read back per step, and no
-    per-particle scratch."""
+    The sums run in two fixed-order levels on the device (up to PARTS partial sums, one thread
+    each, then FOLDED), and the last FOLDED per column are added on the host: deterministic, one
+    read back per step, and a scratch of at most PARTS columns (25 MB) rather than one per particle."""
 
-    PARTS = 16384
+    PARTS = 1 << 18
     FOLDED = 128
 
     def __init__(self, particles, eos, potential=None):
