@@ -23,6 +23,7 @@ from typing import Any
 import warp as wp
 
 from .eos import eos_internal_energy
+from .reduction import ColumnSums
 
 sums_vector = wp.types.vector(length=12, dtype=wp.float64)
 
@@ -35,7 +36,7 @@ def diagnostics_kernel(x: wp.array(dtype=Any), v: wp.array(dtype=Any), acc: wp.a
                        m: wp.array(dtype=Any), rho: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32),
                        phi: wp.array(dtype=Any), half_dt: Any, eos_kind: int, eos_a: Any, eos_b: Any,
                        n: int, n_gas: int, out: wp.array2d(dtype=wp.float64)):
-    """Thread t sums particles t, t + T, t + 2T, ... (T threads: reads side by side) into out[:, t]."""
+    """Thread t sums particles t, t + T, t + 2T, ... into out[:, t] (warpsph.reduction)."""
     t = wp.tid()
     stride = out.shape[1]
     sums = sums_vector()
@@ -72,44 +73,25 @@ def diagnostics_kernel(x: wp.array(dtype=Any), v: wp.array(dtype=Any), acc: wp.a
         out[c, t] = sums[c]
 
 
-@wp.kernel
-def fold_kernel(parts: wp.array2d(dtype=wp.float64), out: wp.array2d(dtype=wp.float64)):
-    """out[c, t] = sum over j = t, t + T, ... of parts[c, j] (T = out's columns): the second level."""
-    c, t = wp.tid()
-    total = wp.float64(0.0)
-    for j in range(t, parts.shape[1], out.shape[1]):
-        total += parts[c, j]
-    out[c, t] = total
-
-
 class Diagnostics:
     """Sums of COLUMNS for one Particles set and equation of state; `potential` is the gravity
     pass's per-particle potential (pairs j != k), or None without gravity.
 
-    The sums run in two fixed-order levels on the device (up to PARTS partial sums, one thread
-    each, then FOLDED), and the last FOLDED per column are added on the host: deterministic, one
-    read back per step, and a scratch of at most PARTS columns (25 MB) rather than one per particle."""
-
-    PARTS = 1 << 18
-    FOLDED = 128
+    The sums are warpsph.reduction's: deterministic, one read back per step."""
 
     def __init__(self, particles, eos, potential=None):
         self.particles = particles
         self.eos = eos
         self.potential = potential if potential is not None else wp.empty(0, dtype=particles.scalar,
                                                                           device=particles.device)
-        parts = max(1, min(self.PARTS, particles.count))
-        self._parts = wp.zeros((len(COLUMNS), parts), dtype=wp.float64, device=particles.device)
-        self._folded = wp.zeros((len(COLUMNS), min(self.FOLDED, parts)), dtype=wp.float64,
-                                device=particles.device)
+        self._sums = ColumnSums(len(COLUMNS), particles.count, particles.device)
 
     def measure(self, dt_previous: float) -> dict:
         p = self.particles
         s = p.scalar
-        wp.launch(diagnostics_kernel, dim=self._parts.shape[1], device=p.device,
+        wp.launch(diagnostics_kernel, dim=self._sums.threads, device=p.device,
                   inputs=[p.position, p.velocity_half_step, p.acceleration, p.mass, p.density, p.fixed,
                           self.potential, s(0.5 * dt_previous), self.eos.kind, s(self.eos.a), s(self.eos.b),
-                          p.count, p.gas_count, self._parts])
-        wp.launch(fold_kernel, dim=self._folded.shape, device=p.device, inputs=[self._parts, self._folded])
-        totals = self._folded.numpy().sum(axis=1)
+                          p.count, p.gas_count, self._sums.parts])
+        totals = self._sums.totals()
         return {name: float(totals[k]) for k, name in enumerate(COLUMNS)}

@@ -25,6 +25,7 @@ import numpy as np
 import warp as wp
 
 from ..neighbors import CellGrid, cell_span, span_count
+from ..reduction import ColumnSums
 
 _NEWTON_ITERATIONS = 50
 # Relative tolerance on (4.1)/(4.4), reachable in each precision. A solve that starts from a
@@ -34,33 +35,34 @@ _TOLERANCE = {"float64": 1e-10, "float32": 1e-5}
 
 @wp.kernel
 def global_h_sums_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.array(dtype=Any), h: Any, q_max: Any,
-                         count: wp.array(dtype=wp.float64), count_dh: wp.array(dtype=wp.float64),
-                         rv: wp.array(dtype=wp.float64), rr: wp.array(dtype=wp.float64)):
-    """Per-particle parts of (A4) and its h-derivative, and of the two sums of the (A5) rate."""
-    i = wp.tid()
-    xi = x[i]
+                         n: int, parts: wp.array2d(dtype=wp.float64)):
+    """Parts of (A4) and its h-derivative, and of the two sums of the (A5) rate: thread t sums
+    particles t, t + T, ... (warpsph.reduction)."""
+    t = wp.tid()
     s = wp.float64(0.0)
     ds = wp.float64(0.0)
     a = wp.float64(0.0)
     b = wp.float64(0.0)
     radius = q_max * h
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, xi, radius, span)
-        for k in range(slots[0], slots[1]):
-            j = cells.order[k]
-            rij = xi - x[j]
-            r2 = wp.dot(rij, rij)
-            q2 = r2 / (h * h)
-            if q2 < q_max * q_max:
-                e = wp.float64(wp.exp(-q2))
-                s += e - wp.float64(wp.exp(-q_max * q_max))
-                ds += wp.float64(type(h)(2.0) * q2 / h) * e
-                a += wp.float64(wp.dot(rij, v[i] - v[j])) * e
-                b += wp.float64(r2) * e
-    count[i] = s
-    count_dh[i] = ds
-    rv[i] = a
-    rr[i] = b
+    for i in range(t, n, parts.shape[1]):
+        xi = x[i]
+        for span in range(span_count(cells, radius)):
+            slots = cell_span(cells, xi, radius, span)
+            for k in range(slots[0], slots[1]):
+                j = cells.order[k]
+                rij = xi - x[j]
+                r2 = wp.dot(rij, rij)
+                q2 = r2 / (h * h)
+                if q2 < q_max * q_max:
+                    e = wp.float64(wp.exp(-q2))
+                    s += e - wp.float64(wp.exp(-q_max * q_max))
+                    ds += wp.float64(type(h)(2.0) * q2 / h) * e
+                    a += wp.float64(wp.dot(rij, v[i] - v[j])) * e
+                    b += wp.float64(r2) * e
+    parts[0, t] = s
+    parts[1, t] = ds
+    parts[2, t] = a
+    parts[3, t] = b
 
 
 @wp.func
@@ -138,6 +140,7 @@ class SmoothingLength:
         self.q_max = gaussian_cutoff
         self.particles = particles
         self.grid = grid
+        self._sums = None  # the global rule's sums, made on first use
         h_present = float(np.max(particles.smoothing_length.numpy()))
         self.h_max = state.get("h_start") or h_present
         self.h_start = self.h_max
@@ -164,13 +167,15 @@ class SmoothingLength:
         self.w_last = energy
 
     def _global_sums(self, h: float):
+        """The sums of (A4) (less its constant), its h-derivative and the (A5) rate's two sums at h."""
         p = self.particles
         self.grid.build(self.q_max * h)
-        parts = [wp.zeros(p.count, dtype=wp.float64, device=p.device) for _ in range(4)]
-        wp.launch(global_h_sums_kernel, dim=p.gas_count, device=p.device,
+        if self._sums is None:
+            self._sums = ColumnSums(4, p.gas_count, p.device)
+        wp.launch(global_h_sums_kernel, dim=self._sums.threads, device=p.device,
                   inputs=[self.grid.cells, p.position, p.velocity_half_step, p.scalar(h),
-                          p.scalar(self.q_max), *parts])
-        return [float(wp.utils.array_sum(a)) for a in parts]
+                          p.scalar(self.q_max), p.gas_count, self._sums.parts])
+        return [float(v) for v in self._sums.totals()]
 
     def rule_h_derivative(self) -> float:
         """d/dh of the left side of (4.1) at the present h and positions (global rule)."""
