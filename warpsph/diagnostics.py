@@ -23,6 +23,7 @@ from typing import Any
 import warp as wp
 
 from .eos import eos_internal_energy
+from .launch import launch
 from .reduction import ColumnSums
 
 sums_vector = wp.types.vector(length=12, dtype=wp.float64)
@@ -89,9 +90,9 @@ class Diagnostics:
     def measure(self, dt_previous: float) -> dict:
         p = self.particles
         s = p.scalar
-        wp.launch(diagnostics_kernel, dim=self._sums.threads, device=p.device,
-                  inputs=[p.position, p.velocity_half_step, p.acceleration, p.mass, p.density, p.fixed,
-                          self.potential, s(0.5 * dt_previous), self.eos.kind, s(self.eos.a), s(self.eos.b),
-                          p.count, p.gas_count, self._sums.parts])
+        launch(diagnostics_kernel, dim=self._sums.threads, device=p.device,
+               inputs=[p.position, p.velocity_half_step, p.acceleration, p.mass, p.density, p.fixed,
+                       self.potential, s(0.5 * dt_previous), self.eos.kind, s(self.eos.a), s(self.eos.b),
+                       p.count, p.gas_count, self._sums.parts])
         totals = self._sums.totals()
         return {name: float(totals[k]) for k, name in enumerate(COLUMNS)}

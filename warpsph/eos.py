@@ -10,6 +10,8 @@ from typing import Any
 
 import warp as wp
 
+from .launch import launch
+
 ISOTHERMAL = wp.constant(0)
 POLYTROPIC = wp.constant(1)
 PRESSURELESS = wp.constant(2)
@@ -73,5 +75,5 @@ def eos_kernel(kind: int, a: Any, b: Any, rho: wp.array(dtype=Any),
 def compute_pressure(eos: EosSpec, particles) -> None:
     """Fill particles.pressure and particles.sound_speed from particles.density."""
     s = particles.scalar
-    wp.launch(eos_kernel, dim=particles.gas_count, device=particles.device,
-              inputs=[eos.kind, s(eos.a), s(eos.b), particles.density, particles.pressure, particles.sound_speed])
+    launch(eos_kernel, dim=particles.gas_count, device=particles.device,
+           inputs=[eos.kind, s(eos.a), s(eos.b), particles.density, particles.pressure, particles.sound_speed])

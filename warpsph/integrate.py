@@ -14,6 +14,8 @@ from typing import Any
 
 import warp as wp
 
+from .launch import launch
+
 
 @wp.kernel
 def kick_kernel(v: wp.array(dtype=Any), acc: wp.array(dtype=Any), vs: wp.array(dtype=Any),
@@ -69,22 +71,22 @@ class Leapfrog:
         """lambda * s from (A12), at the present velocities, forces and sound speeds."""
         p = self.particles
         self._s_min.fill_(1.0e300)
-        wp.launch(time_step_kernel, dim=p.count, device=p.device,
-                  inputs=[p.velocity_half_step, p.acceleration, p.smoothing_length, p.sound_speed, p.fixed,
-                          self._s_min])
+        launch(time_step_kernel, dim=p.count, device=p.device,
+               inputs=[p.velocity_half_step, p.acceleration, p.smoothing_length, p.sound_speed, p.fixed,
+                       self._s_min])
         return self.courant * float(self._s_min.numpy()[0])
 
     def kick(self, dt: float, alpha: float) -> None:
         """v^(n+1/2) from v^(n-1/2), with damping alpha < 1 blending in the smoothed velocity."""
         p = self.particles
-        wp.launch(kick_kernel, dim=p.count, device=p.device,
-                  inputs=[p.velocity_half_step, p.acceleration,
-                          p.smoothed_velocity if alpha < 1.0 else p.velocity_half_step, p.fixed,
-                          p.scalar(alpha), p.scalar(0.5 * (self.dt_previous + dt)), p.gas_count,
-                          p.scalar(self.damping)])
+        launch(kick_kernel, dim=p.count, device=p.device,
+               inputs=[p.velocity_half_step, p.acceleration,
+                       p.smoothed_velocity if alpha < 1.0 else p.velocity_half_step, p.fixed,
+                       p.scalar(alpha), p.scalar(0.5 * (self.dt_previous + dt)), p.gas_count,
+                       p.scalar(self.damping)])
 
     def drift(self, dt: float) -> None:
         p = self.particles
-        wp.launch(drift_kernel, dim=p.count, device=p.device, inputs=[p.position, p.velocity_half_step, p.fixed,
-                                                                      p.scalar(dt)])
+        launch(drift_kernel, dim=p.count, device=p.device, inputs=[p.position, p.velocity_half_step, p.fixed,
+                                                                   p.scalar(dt)])
         self.dt_previous = dt

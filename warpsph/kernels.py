@@ -21,6 +21,8 @@ from typing import Any
 
 import warp as wp
 
+from .launch import launch
+
 GAUSSIAN = wp.constant(0)
 POLYNOMIAL = wp.constant(1)
 BIAS_REDUCING_GAUSSIAN = wp.constant(2)
@@ -183,6 +185,6 @@ def evaluate(spec: KernelSpec, r, h: float, device: str = "cpu"):
     r_wp = wp.array(r, dtype=wp.float64, device=device)
     w = wp.zeros_like(r_wp)
     g = wp.zeros_like(r_wp)
-    wp.launch(_evaluate_kernel, dim=len(r), device=device,
-              inputs=[spec.kind, spec.dim, wp.float64(spec.q_max), wp.float64(spec.norm), wp.float64(h), r_wp, w, g])
+    launch(_evaluate_kernel, dim=len(r), device=device,
+           inputs=[spec.kind, spec.dim, wp.float64(spec.q_max), wp.float64(spec.norm), wp.float64(h), r_wp, w, g])
     return w.numpy(), g.numpy()

@@ -30,6 +30,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import BIAS_REDUCING_GAUSSIAN, GAUSSIAN, GAUSSIAN_FAMILY, KernelSpec, kernel_shape, kernel_spec, kernel_w
+from .launch import launch
 from .neighbors import CellGrid, NeighbourGrid, cell_span, grid_shape, span_count
 from .runtime import default_device, init_warp
 from .units import dimensions
@@ -226,8 +227,8 @@ def _column_table(spec: KernelSpec, device) -> wp.array:
             _TABLES[key] = wp.zeros(2, dtype=float, device=device)
         else:
             table = wp.zeros(_TABLE_SIZE, dtype=float, device=device)
-            wp.launch(_tabulate_column, dim=_TABLE_SIZE, device=device,
-                      inputs=[spec.kind, wp.float64(spec.q_max), _SIMPSON_STEPS, table])
+            launch(_tabulate_column, dim=_TABLE_SIZE, device=device,
+                   inputs=[spec.kind, wp.float64(spec.q_max), _SIMPSON_STEPS, table])
             _TABLES[key] = table
     return _TABLES[key]
 
@@ -257,17 +258,17 @@ def interpolate(view: View, position, h, weight, kernel: KernelSpec, column: boo
     box = half + kernel.q_max * float(np.max(h, initial=0.0))
     keys, index = wp.empty(2 * n, dtype=int, device=device), wp.empty(2 * n, dtype=int, device=device)
     h_max, count = wp.zeros(1, dtype=wp.float64, device=device), wp.zeros(1, dtype=int, device=device)
-    wp.launch(_sort_keys, dim=n, device=device,
-              inputs=[x64, h64, w64, *frame, wp.vec3d(*half), wp.vec3d(*box), wp.float64(kernel.q_max), int(column),
-                      keys, index, h_max, count])
+    launch(_sort_keys, dim=n, device=device,
+           inputs=[x64, h64, w64, *frame, wp.vec3d(*half), wp.vec3d(*box), wp.float64(kernel.q_max), int(column),
+                   keys, index, h_max, count])
     seen, h_max = int(count.numpy()[0]), float(h_max.numpy()[0])
     if seen == 0:
         return np.zeros(view.pixels[::-1])
     wp.utils.radix_sort_pairs(keys, index, n, end_bit=21)
     length, scale = max(view.width.max(), h_max), float(np.abs(weight).max())
     x, hs, ws = (wp.empty(seen, dtype=t, device=device) for t in (wp.vec3, float, float))
-    wp.launch(_gather, dim=seen, device=device,
-              inputs=[x64, h64, w64, index, *frame, int(column), wp.float64(length), wp.float64(scale), x, hs, ws])
+    launch(_gather, dim=seen, device=device,
+           inputs=[x64, h64, w64, index, *frame, int(column), wp.float64(length), wp.float64(scale), x, hs, ws])
     radius = kernel.q_max * h_max / length
     grid_dim = 2 if column else kernel.dim
     grid = NeighbourGrid(x, grid_dim, radius, grid_shape(grid_dim, view.width / length + 2 * radius,
@@ -276,10 +277,10 @@ def interpolate(view: View, position, h, weight, kernel: KernelSpec, column: boo
     grid.build(radius)
     out = wp.zeros(view.pixels[::-1], dtype=float, device=device)
     step = view.width / np.array(view.pixels) / length
-    wp.launch(_map_kernel, dim=out.shape, device=device,
-              inputs=[grid.cells, x, hs, ws, float(radius), kernel.kind, kernel.dim, float(kernel.q_max),
-                      float(kernel.norm), int(column), _column_table(kernel, device),
-                      wp.vec3(*(0.5 * step - 0.5 * view.width / length)), wp.vec3(*step), out])
+    launch(_map_kernel, dim=out.shape, device=device,
+           inputs=[grid.cells, x, hs, ws, float(radius), kernel.kind, kernel.dim, float(kernel.q_max),
+                   float(kernel.norm), int(column), _column_table(kernel, device),
+                   wp.vec3(*(0.5 * step - 0.5 * view.width / length)), wp.vec3(*step), out])
     return out.numpy().astype(np.float64) * (scale / length ** (2 if column else kernel.dim))
 
 

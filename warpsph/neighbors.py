@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from .launch import launch
+
 _MAX_CELLS = {1: 1 << 20, 2: 2048, 3: 256}
 
 
@@ -183,7 +185,7 @@ class NeighbourGrid:
         self.cells.inv_width = wp.float64(self.cells_per_radius / search_radius)
         self._counts.zero_()
         if self.count:
-            wp.launch(_bucket_kernel, dim=self.count, device=self.positions.device,
-                      inputs=[self.positions, self.cells, self._keys, self._counts])
+            launch(_bucket_kernel, dim=self.count, device=self.positions.device,
+                   inputs=[self.positions, self.cells, self._keys, self._counts])
             wp.utils.radix_sort_pairs(self._keys, self.cells.order, self.count, end_bit=self._key_bits)
         wp.utils.array_scan(self._counts, self.cells.start, inclusive=False)

@@ -9,6 +9,8 @@ for bit), costs one read back of C x FOLDED values, and needs no per-particle sc
 
 import warp as wp
 
+from .launch import launch
+
 MAX_THREADS = 1 << 18  # one particle per thread up to this N; a GPU stays busy beyond it
 FOLDED = 128
 
@@ -34,5 +36,5 @@ class ColumnSums:
 
     def totals(self):
         """The C sums (numpy float64), after a kernel has filled `parts`."""
-        wp.launch(fold_kernel, dim=self._folded.shape, device=self.device, inputs=[self.parts, self._folded])
+        launch(fold_kernel, dim=self._folded.shape, device=self.device, inputs=[self.parts, self._folded])
         return self._folded.numpy().sum(axis=1)

@@ -52,6 +52,7 @@ import warp as wp
 
 from .integrate import Leapfrog
 from .kernels import evaluate, kernel_spec
+from .launch import launch
 from .neighbors import NeighbourGrid
 from .physics.density import compute_density
 from .physics.pressure import compute_pressure_force
@@ -155,11 +156,11 @@ def settle(positions, masses, h, target, n: int = 1, form: str = "direct", gamma
             h_max = rule.solve()
         grid.build(spec.q_max * h_max)
         compute_density(p, grid, spec, h_max)
-        wp.launch(pseudo_pressure_kernel, dim=count, device=device, inputs=[n, p.density, p.pressure, p.sound_speed])
+        launch(pseudo_pressure_kernel, dim=count, device=device, inputs=[n, p.density, p.pressure, p.sound_speed])
         compute_pressure_force(p, grid, spec, form, h_max)
         d_s, term = external(p.position.numpy()[:, :dim])
         ext.assign(_padded(term))
-        wp.launch(add_kernel, dim=count, device=device, inputs=[p.acceleration, ext])
+        launch(add_kernel, dim=count, device=device, inputs=[p.acceleration, ext])
         if step % _CHECK_EVERY == 0 or step == steps:
             c = p.sound_speed.numpy()
             v = np.linalg.norm(p.velocity_half_step.numpy(), axis=1)

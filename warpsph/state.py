@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from .launch import launch
 from .runtime import scalar_type
 
 _NUMPY = {"float64": np.float64, "float32": np.float32}
@@ -91,5 +92,5 @@ def reorder(particles: Particles, order: wp.array) -> None:
     for name in (*PER_PARTICLE, "smoothed_velocity", "fixed", "id"):
         array = getattr(particles, name)
         permuted = wp.empty_like(array)
-        wp.launch(_gather_kernel, dim=particles.count, device=particles.device, inputs=[array, order, permuted])
+        launch(_gather_kernel, dim=particles.count, device=particles.device, inputs=[array, order, permuted])
         array.assign(permuted)

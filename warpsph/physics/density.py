@@ -9,6 +9,7 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_w
+from ..launch import launch
 from ..neighbors import CellGrid, cell_span, span_count
 
 
@@ -33,7 +34,7 @@ def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=An
 def compute_density(particles, grid, kernel, h_max: float) -> None:
     """Fill particles.density of the gas; `grid` is built over the gas's positions, h_max the largest h."""
     s = particles.scalar
-    wp.launch(density_kernel, dim=particles.gas_count, device=particles.device,
-              inputs=[grid.cells, particles.position, particles.mass, particles.smoothing_length,
-                      s(kernel.q_max * h_max), kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
-                      particles.density])
+    launch(density_kernel, dim=particles.gas_count, device=particles.device,
+           inputs=[grid.cells, particles.position, particles.mass, particles.smoothing_length,
+                   s(kernel.q_max * h_max), kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
+                   particles.density])

@@ -27,6 +27,7 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_dh
+from ..launch import launch
 from ..neighbors import CellGrid, cell_span, span_count
 
 
@@ -80,12 +81,12 @@ class GradH:
         h = smoothing.h_max
         s = p.scalar
         gravity_factor = 1.0 / (math.sqrt(math.pi) * h * h) if gravity_single else 0.0
-        wp.launch(grad_h_parts_kernel, dim=p.gas_count, device=p.device,
-                  inputs=[grid.cells, p.position, p.mass, p.density, p.pressure, s(h),
-                          s(max(kernel.q_max, smoothing.q_max) * h), s(smoothing.q_max), kernel.kind, kernel.dim,
-                          s(kernel.q_max), s(kernel.norm), s(gravity_factor), self._gradient,
-                          self._lagrangian])
+        launch(grad_h_parts_kernel, dim=p.gas_count, device=p.device,
+               inputs=[grid.cells, p.position, p.mass, p.density, p.pressure, s(h),
+                       s(max(kernel.q_max, smoothing.q_max) * h), s(smoothing.q_max), kernel.kind, kernel.dim,
+                       s(kernel.q_max), s(kernel.norm), s(gravity_factor), self._gradient,
+                       self._lagrangian])
         dl_dh = float(wp.utils.array_sum(self._lagrangian))
         dg_dh = smoothing.rule_h_derivative()
-        wp.launch(add_grad_h_kernel, dim=p.count, device=p.device,
-                  inputs=[p.acceleration, p.mass, self._gradient, p.fixed, s(dl_dh * 4.0 / (h * h * dg_dh))])
+        launch(add_grad_h_kernel, dim=p.count, device=p.device,
+               inputs=[p.acceleration, p.mass, self._gradient, p.fixed, s(dl_dh * 4.0 / (h * h * dg_dh))])

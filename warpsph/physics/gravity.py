@@ -42,6 +42,8 @@ from typing import Any
 
 import warp as wp
 
+from ..launch import launch
+
 TILE = wp.constant(64)
 SINGLE = wp.constant(0)
 PER_PARTICLE = wp.constant(1)
@@ -169,10 +171,10 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
     s = particles.scalar
     phi = potential if potential is not None else wp.empty(0, dtype=s, device=particles.device)
     blocks = (n + TILE - 1) // TILE
-    wp.launch(gravity_direct_kernel, dim=blocks * TILE, block_dim=TILE, device=particles.device,
-              inputs=[particles.position, particles.mass, particles.smoothing_length, n, s(G),
-                      SOFTENING_IDS[softening], s(1.0 / h if softening == "single" else 0.0),
-                      int(accumulate), int(include_self), int(potential is not None), acceleration, phi])
+    launch(gravity_direct_kernel, dim=blocks * TILE, block_dim=TILE, device=particles.device,
+           inputs=[particles.position, particles.mass, particles.smoothing_length, n, s(G),
+                   SOFTENING_IDS[softening], s(1.0 / h if softening == "single" else 0.0),
+                   int(accumulate), int(include_self), int(potential is not None), acceleration, phi])
 
 
 def gravitational_energy(particles, potential) -> float:

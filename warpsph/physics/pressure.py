@@ -15,6 +15,7 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_grad_factor
+from ..launch import launch
 from ..neighbors import CellGrid, cell_span, span_count
 
 DIRECT = wp.constant(0)
@@ -66,8 +67,8 @@ def compute_pressure_force(particles, grid, kernel, form: str, h_max: float) -> 
     """Fill particles.acceleration with the pressure acceleration (zero on fixed particles and
     point masses)."""
     s = particles.scalar
-    wp.launch(pressure_force_kernel, dim=particles.count, device=particles.device,
-              inputs=[grid.cells, particles.position, particles.mass, particles.smoothing_length,
-                      particles.density, particles.pressure, particles.fixed, s(kernel.q_max * h_max),
-                      FORM_IDS[form], kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
-                      particles.gas_count, particles.acceleration])
+    launch(pressure_force_kernel, dim=particles.count, device=particles.device,
+           inputs=[grid.cells, particles.position, particles.mass, particles.smoothing_length,
+                   particles.density, particles.pressure, particles.fixed, s(kernel.q_max * h_max),
+                   FORM_IDS[form], kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
+                   particles.gas_count, particles.acceleration])

@@ -8,6 +8,7 @@ from typing import Any
 import warp as wp
 
 from ..kernels import kernel_w
+from ..launch import launch
 from ..neighbors import CellGrid, cell_span, span_count
 
 
@@ -29,7 +30,7 @@ def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.arra
 def compute_smoothed_velocity(particles, grid, kernel, h_max: float) -> None:
     """Fill particles.smoothed_velocity from the half-step velocities and current densities."""
     s = particles.scalar
-    wp.launch(smoothed_velocity_kernel, dim=particles.gas_count, device=particles.device,
-              inputs=[grid.cells, particles.position, particles.velocity_half_step, particles.mass,
-                      particles.smoothing_length, particles.density, s(kernel.q_max * h_max), kernel.kind,
-                      kernel.dim, s(kernel.q_max), s(kernel.norm), particles.smoothed_velocity])
+    launch(smoothed_velocity_kernel, dim=particles.gas_count, device=particles.device,
+           inputs=[grid.cells, particles.position, particles.velocity_half_step, particles.mass,
+                   particles.smoothing_length, particles.density, s(kernel.q_max * h_max), kernel.kind,
+                   kernel.dim, s(kernel.q_max), s(kernel.norm), particles.smoothed_velocity])

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from ..launch import launch
 from ..neighbors import CellGrid, cell_span, span_count
 from ..reduction import ColumnSums
 
@@ -124,7 +125,7 @@ def largest_kernel(values: wp.array(dtype=Any), out: wp.array(dtype=wp.float64))
 def largest(values) -> float:
     """The largest entry of a scalar array, reduced on its device (one value read back)."""
     out = wp.full(1, -np.inf, dtype=wp.float64, device=values.device)
-    wp.launch(largest_kernel, dim=len(values), device=values.device, inputs=[values, out])
+    launch(largest_kernel, dim=len(values), device=values.device, inputs=[values, out])
     return float(out.numpy()[0])
 
 
@@ -172,9 +173,9 @@ class SmoothingLength:
         self.grid.build(self.q_max * h)
         if self._sums is None:
             self._sums = ColumnSums(4, p.gas_count, p.device)
-        wp.launch(global_h_sums_kernel, dim=self._sums.threads, device=p.device,
-                  inputs=[self.grid.cells, p.position, p.velocity_half_step, p.scalar(h),
-                          p.scalar(self.q_max), p.gas_count, self._sums.parts])
+        launch(global_h_sums_kernel, dim=self._sums.threads, device=p.device,
+               inputs=[self.grid.cells, p.position, p.velocity_half_step, p.scalar(h),
+                       p.scalar(self.q_max), p.gas_count, self._sums.parts])
         return [float(v) for v in self._sums.totals()]
 
     def rule_h_derivative(self) -> float:
@@ -186,8 +187,8 @@ class SmoothingLength:
         p = self.particles
         self.grid.build(self.q_max * self.h_max)
         count = wp.zeros_like(p.smoothing_length)
-        wp.launch(neighbour_count_kernel, dim=p.gas_count, device=p.device,
-                  inputs=[self.grid.cells, p.position, p.smoothing_length, p.scalar(self.q_max), count])
+        launch(neighbour_count_kernel, dim=p.gas_count, device=p.device,
+               inputs=[self.grid.cells, p.position, p.smoothing_length, p.scalar(self.q_max), count])
         return count.numpy()[: p.gas_count]
 
     def solve(self) -> float:
@@ -209,9 +210,9 @@ class SmoothingLength:
             p.smoothing_length[: p.gas_count].fill_(p.scalar(self.h_max))
         elif self.rule == "per_particle":
             self.grid.build(self.q_max * self.h_max)
-            wp.launch(per_particle_h_kernel, dim=p.gas_count, device=p.device,
-                      inputs=[self.grid.cells, p.position, p.scalar(self.sigma), p.scalar(self.q_max),
-                              _NEWTON_ITERATIONS, p.scalar(_TOLERANCE[p.precision]), p.smoothing_length])
+            launch(per_particle_h_kernel, dim=p.gas_count, device=p.device,
+                   inputs=[self.grid.cells, p.position, p.scalar(self.sigma), p.scalar(self.q_max),
+                           _NEWTON_ITERATIONS, p.scalar(_TOLERANCE[p.precision]), p.smoothing_length])
             self.h_max = largest(p.smoothing_length)
         return self.h_max
 
@@ -220,6 +221,6 @@ class SmoothingLength:
         if self.rule == "global" and self.method == "update":
             _, _, rv, rr = self._global_sums(self.h_max)
             p = self.particles
-            wp.launch(scale_h_kernel, dim=p.count, device=p.device,
-                      inputs=[p.smoothing_length, p.scalar(rv), p.scalar(rr), p.scalar(dt)])
+            launch(scale_h_kernel, dim=p.count, device=p.device,
+                   inputs=[p.smoothing_length, p.scalar(rv), p.scalar(rr), p.scalar(dt)])
             self.h_max = float(p.smoothing_length[0:1].numpy()[0])

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from ..launch import launch
 from .gravity import PER_PARTICLE, SOFTENING_IDS, softened_pair
 from .smoothing_length import largest
 
@@ -121,11 +122,11 @@ def morton_sort(positions, count: int, keys, index):
     box, found on the device (one 48-byte read back)."""
     device = positions.device
     bounds = wp.array(np.array([[np.inf] * 3, [-np.inf] * 3]), dtype=wp.float64, device=device)
-    wp.launch(bounds_kernel, dim=count, device=device, inputs=[positions, bounds])
+    launch(bounds_kernel, dim=count, device=device, inputs=[positions, bounds])
     lo, hi = bounds.numpy()
     box = float(max(hi - lo)) * (1.0 + 1e-9) or 1.0
-    wp.launch(morton_kernel, dim=count, device=device,
-              inputs=[positions, wp.vec3d(*lo), wp.float64(float(1 << 21) / box), keys, index])
+    launch(morton_kernel, dim=count, device=device,
+           inputs=[positions, wp.vec3d(*lo), wp.float64(float(1 << 21) / box), keys, index])
     wp.utils.radix_sort_pairs(keys, index, count)
     return lo, hi, box
 
@@ -354,17 +355,17 @@ class GravityTree:
         lo, hi, box = morton_sort(p.position, n, self.keys, self.index)
         self.centre = wp.vec3d(*(0.5 * (lo + hi)))
         if n > 1:
-            wp.launch(radix_tree_kernel, dim=n - 1, device=dev,
-                      inputs=[self.keys, n, wp.float64(box), wp.vec3d(*(lo - 0.5 * (lo + hi))), self.left,
-                              self.right, self.first, self.last, self.size, self.cell_centre])
-        wp.launch(sorted_moments_kernel, dim=n, device=dev,
-                  inputs=[p.position, p.mass, p.smoothing_length, self.index, self.centre,
-                          self.xs, self.ms, self.hs, self.parts])
+            launch(radix_tree_kernel, dim=n - 1, device=dev,
+                   inputs=[self.keys, n, wp.float64(box), wp.vec3d(*(lo - 0.5 * (lo + hi))), self.left,
+                           self.right, self.first, self.last, self.size, self.cell_centre])
+        launch(sorted_moments_kernel, dim=n, device=dev,
+               inputs=[p.position, p.mass, p.smoothing_length, self.index, self.centre,
+                       self.xs, self.ms, self.hs, self.parts])
         for row in range(10):
             wp.utils.array_scan(self.parts[row], self.prefix[row], inclusive=True)
         if n > 1:
-            wp.launch(node_moments_kernel, dim=n - 1, device=dev,
-                      inputs=[self.prefix, self.first, self.last, self.mass, self.com, self.quad])
+            launch(node_moments_kernel, dim=n - 1, device=dev,
+                   inputs=[self.prefix, self.first, self.last, self.mass, self.com, self.quad])
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
              potential=None) -> None:
@@ -374,8 +375,8 @@ class GravityTree:
             raise ValueError("softening 'single' needs the smoothing length h > 0")
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=p.device)
         h_max = largest(p.smoothing_length) if softening == "per_particle" else h
-        wp.launch(tree_walk_kernel, dim=p.count, device=p.device,
-                  inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.left, self.right, self.size,
-                          self.cell_centre, self.mass, self.com, self.quad, wp.float64(self.theta), wp.float64(NEAR_SOFTENING_LENGTHS),
-                          wp.float64(h_max), wp.float64(G), SOFTENING_IDS[softening],
-                          wp.float64(1.0 / h if softening == "single" else 0.0), int(accumulate), acceleration, phi])
+        launch(tree_walk_kernel, dim=p.count, device=p.device,
+               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.left, self.right, self.size,
+                       self.cell_centre, self.mass, self.com, self.quad, wp.float64(self.theta), wp.float64(NEAR_SOFTENING_LENGTHS),
+                       wp.float64(h_max), wp.float64(G), SOFTENING_IDS[softening],
+                       wp.float64(1.0 / h if softening == "single" else 0.0), int(accumulate), acceleration, phi])
