@@ -141,7 +141,7 @@ class SmoothingLength:
         self.q_max = gaussian_cutoff
         self.particles = particles
         self.grid = grid
-        self._sums = None  # the global rule's sums, made on first use
+        self._sums = ColumnSums(4, particles.gas_count, particles.device) if rule == "global" else None
         h_present = float(np.max(particles.smoothing_length.numpy()))
         self.h_max = state.get("h_start") or h_present
         self.h_start = self.h_max
@@ -171,8 +171,6 @@ class SmoothingLength:
         """The sums of (A4) (less its constant), its h-derivative and the (A5) rate's two sums at h."""
         p = self.particles
         self.grid.build(self.q_max * h)
-        if self._sums is None:
-            self._sums = ColumnSums(4, p.gas_count, p.device)
         launch(global_h_sums_kernel, dim=self._sums.threads, device=p.device,
                inputs=[self.grid.cells, p.position, p.velocity_half_step, p.scalar(h),
                        p.scalar(self.q_max), p.gas_count, self._sums.parts])
