@@ -2,7 +2,8 @@
 
     python tools/tidal_sweep.py --n 80 --device cpu --out runs/tidal_sweep             # ~1 minute
     python tools/tidal_sweep.py --n 80,2000 --device cpu --out runs/tidal_sweep        # N = 2000: ~40 min on 2 cores
-    python tools/tidal_sweep.py --n 20000 --device cuda:0 --out runs/tidal_sweep       # the GPU machine
+    python tools/tidal_sweep.py --n 20000 --device cuda:0 --out runs/tidal_sweep       # the GPU machine:
+        # ~20 min on an H100 (relaxation 130 s, encounters 134-161 s each); split it with --periastra
     python tools/tidal_sweep.py --n 80,2000,20000 --out runs/tidal_sweep --report-only # table + figure from results
 
 For each N: the star of scenes/polytrope_relax.toml with N particles and h = h_scene (80/N)^(1/3)
@@ -20,12 +21,17 @@ theory, with run times) and RUN/tidal_capture.png (Fig. 7: e and 1/a against del
 on the normal-mode curves) from every RUN/N*/results.json present, so runs on different machines
 combine. A finished run folder with the same configuration is reused, and an unfinished one is
 continued from its last snapshot (bit for bit), so an interrupted sweep picks up where it stopped.
+Rows of RUN/N<N>/results.json for periastra not asked for are kept when their configuration is
+this sweep's, so a sweep can be split over calls or machines (`--periastra 6,7,8`, then
+`--periastra 10,12`); docs/tidal/N<N>_results.json hold the rows so far: copy one to
+RUN/N<N>/results.json to go on from it on a fresh machine.
 
 --set SECTION.KEY=VALUE changes both scenes (e.g. --set smoothing_length.grad_h_terms=true,
 --set run.precision=float32); --relax-time overrides the relaxation's end time.
 """
 
 import argparse
+import hashlib
 import json
 import math
 import signal
@@ -42,6 +48,7 @@ from warpsph.config import ConfigError, load_scene, resolve  # noqa: E402
 
 PERIASTRA = (4, 5, 6, 7, 8, 10, 12)
 SHARED_SECTIONS = ("units", "sph", "smoothing_length", "gravity", "eos")
+SPEED_ONLY = ("device", "cells_per_radius", "sort_interval")
 
 
 def parse_value(text: str, old):
@@ -69,6 +76,16 @@ def same_run(folder: Path, config: dict) -> bool:
     held = load_scene(folder / "config.toml")
     strip = lambda c: {**c, "run": {k: v for k, v in c["run"].items() if k != "device"}}  # noqa: E731
     return strip(held) == strip(config)
+
+
+def fingerprint(config: dict) -> str:
+    """A digest of a configuration, so that results from other machines can be matched: the
+    device, the speed-only settings (they change sums only in their order) and the star snapshot's
+    path (the relaxation's own digest stands for the star) aside."""
+    run = {k: v for k, v in config["run"].items() if k not in SPEED_ONLY}
+    initial = {k: v for k, v in config["initial"].items() if k != "star_snapshot"}
+    text = json.dumps({**config, "run": run, "initial": initial}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def run_or_reuse(config: dict, folder: Path, device: str, figures: bool) -> tuple[float, str]:
@@ -135,6 +152,18 @@ def encounter_config(relax: dict, star: Path, delta0: float, args) -> dict:
     return config
 
 
+def kept_encounters(path: Path, relax: dict, star: Path, args) -> list[dict]:
+    """Rows of an earlier results.json (this machine's or another's) for periastra not asked for
+    now, where the relaxation and the encounter's configuration are the ones this sweep would use."""
+    if not path.exists():
+        return []
+    earlier = json.loads(path.read_text())
+    if earlier.get("relax_config") != fingerprint(relax):
+        return []
+    return [r for r in earlier["encounters"] if r["delta0"] not in args.periastra
+            and r.get("config") == fingerprint(encounter_config(relax, star, r["delta0"], args))]
+
+
 def sweep(n: int, args) -> dict:
     from warpsph.analysis.tidal_capture import measure_encounter, measure_relaxed
     from warpsph.run_folder import RunFolder
@@ -146,21 +175,24 @@ def sweep(n: int, args) -> dict:
     relaxed = measure_relaxed(base / "relax", relax)
     print(f"N = {n}: relaxation {what} in {wall:.1f} s; kinetic energy left "
           f"{relaxed['kinetic'] / relaxed['binding']:.2e} of the binding energy", flush=True)
-    results = {"n": n, "device": args.device, "relax_wall_s": wall,
+    results = {"n": n, "device": args.device, "relax_wall_s": wall, "relax_config": fingerprint(relax),
                "relaxed": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in relaxed.items()},
                "h": relax["smoothing_length"]["h"], "rule": relax["smoothing_length"]["rule"],
-               "grad_h_terms": relax["smoothing_length"]["grad_h_terms"], "encounters": []}
+               "grad_h_terms": relax["smoothing_length"]["grad_h_terms"],
+               "encounters": kept_encounters(base / "results.json", relax, star, args)}
     for delta0 in args.periastra:
         config = encounter_config(relax, star, delta0, args)
         folder = base / f"delta{delta0:g}"
         wall, what = run_or_reuse(config, folder, args.device, args.figures)
         m = measure_encounter(folder, config)
-        row = {"delta0": delta0, "wall_s": wall, **{f"sph_{k}": v for k, v in m["mean"].items()},
+        row = {"delta0": delta0, "device": args.device, "config": fingerprint(config), "wall_s": wall,
+               **{f"sph_{k}": v for k, v in m["mean"].items()},
                **{f"spread_{k}": v for k, v in m["spread"].items()},
                **{f"theory_{k}": v for k, v in m["theory"].items()},
                "energy_drift": m["energy_drift"], "binding": m["binding"], "angular_drift": m["angular_drift"],
                "closest": m["closest"]}
-        results["encounters"].append(row)
+        results["encounters"] = sorted([r for r in results["encounters"] if r["delta0"] != delta0] + [row],
+                                       key=lambda r: r["delta0"])
         print(f"  delta0 = {delta0:g}: {what} in {wall:.1f} s; 1/a = {row['sph_inverse_a']:.4g} "
               f"(theory {row['theory_inverse_a']:.4g}), e = {row['sph_e']:.4f} (theory {row['theory_e']:.4f})",
               flush=True)
@@ -177,7 +209,8 @@ def table(results: list[dict]) -> str:
              "the total energy over the run, over the star's binding energy.", ""]
     for res in results:
         rel = res["relaxed"]
-        lines += [f"## N = {res['n']} ({res['device']}; h = {res['h']:.4g}, rule {res['rule']}, grad-h terms "
+        devices = ", ".join(sorted({r.get("device", res["device"]) for r in res["encounters"]} or {res["device"]}))
+        lines += [f"## N = {res['n']} ({devices}; h = {res['h']:.4g}, rule {res['rule']}, grad-h terms "
                   f"{'on' if res['grad_h_terms'] else 'off'}; relaxation {res['relax_wall_s']:.0f} s)", "",
                   "Relaxed star: mass radii 10/50/90% = "
                   + "/".join(f"{x:.2f}" for x in rel["mass_radii"]) + " (Lane-Emden "
