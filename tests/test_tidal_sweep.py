@@ -1,0 +1,30 @@
+"""tools/tidal_sweep.py splits over calls: earlier rows are kept only where their configuration is
+the sweep's (N = 80 on the CPU: a relaxation of ~2 s and encounters of ~1 s)."""
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
+
+import tidal_sweep  # noqa: E402
+
+
+def rows(out: Path) -> dict:
+    return {r["delta0"]: r for r in json.loads((out / "N80" / "results.json").read_text())["encounters"]}
+
+
+def test_a_split_sweep_keeps_matching_rows_and_drops_others(tmp_path):
+    common = ["--n", "80", "--out", str(tmp_path), "--relax-time", "20"]
+    assert tidal_sweep.main([*common, "--periastra", "12"]) == 0
+    first = rows(tmp_path)[12]
+    assert tidal_sweep.main([*common, "--periastra", "10"]) == 0
+    kept = rows(tmp_path)
+    assert sorted(kept) == [10, 12]
+    assert kept[12] == first  # carried over, not recomputed
+    # Another encounter configuration (fewer snapshots): the row of delta0 = 12 no longer matches.
+    assert tidal_sweep.main([*common, "--periastra", "10", "--snapshots", "20"]) == 0
+    assert sorted(rows(tmp_path)) == [10]
+    # Another relaxation: nothing earlier is kept.
+    assert tidal_sweep.main(["--n", "80", "--out", str(tmp_path), "--relax-time", "30", "--periastra", "12"]) == 0
+    assert sorted(rows(tmp_path)) == [12]
