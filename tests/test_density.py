@@ -1,4 +1,4 @@
-"""Hash-grid density (2.5)/(4.5) equals a brute-force sum over all pairs."""
+"""Cell-list density (2.5)/(4.5) equals a brute-force sum over all pairs."""
 
 import numpy as np
 import pytest

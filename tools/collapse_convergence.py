@@ -5,7 +5,7 @@
 
 Each N runs scenes/pressureless_collapse.toml with n_particles = N and the initial h scaled as
 N^(-1/3) from the paper's 7e13 m at N = 2000; gravity by the direct sum up to --direct-limit
-particles, by the Barnes-Hut tree (theta = 0.5) beyond; the gas re-sorted along a Morton curve
+particles, by the Barnes-Hut tree (theta = 0.5) beyond; the gas re-sorted into neighbour-grid order
 every 10 steps. It writes DIR/convergence.md (the table: median errors of radius, radial velocity
 and density against the exact solution smoothed with the run's h, by quarter of the mass; energy
 drift; wall time per unit of simulated time) and DIR/convergence.json for the figure, which

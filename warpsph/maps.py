@@ -16,7 +16,7 @@ s^2)): without the cut the column is the 2D Gaussian (1/(h sqrt(pi)))^2 exp(-R^2
 closed form for both Gaussians (erf to within float32's rounding); for the compact kernels it is
 integrated numerically once, into a table.
 
-Each map is a gather, deterministic: one thread per pixel sums over the particles that a hash-grid
+Each map is a gather, deterministic: one thread per pixel sums over the particles that a cell-list
 query finds. Slices and volumes query a grid over the positions in map coordinates, projections a
 grid over the positions projected onto the map plane (z = 0), a two-dimensional query. The Warp
 kernel runs in float32 on positions scaled by the view's size and weights m A / rho scaled by

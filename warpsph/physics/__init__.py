@@ -1,1 +1,1 @@
-"""Gather passes over hash-grid neighbours: one module per pass, pair physics in @wp.func."""
+"""Gather passes over cell-list neighbours (warpsph.neighbors): one module per pass, pair physics in @wp.func."""
