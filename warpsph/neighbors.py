@@ -150,7 +150,7 @@ class NeighbourGrid:
     """The cell list of the first `count` points of one position array, rebuilt each step."""
 
     def __init__(self, positions: wp.array, dim: int, search_radius: float, shape=None, count=None,
-                 cells_per_radius: int = 1):
+                 cells_per_radius: int = 2):
         """`shape` restores a grid's shape (restarts); by default it follows the points' extent.
         `count` defaults to every point; `cells_per_radius` (1, 2, 3) sets the cell width."""
         if cells_per_radius < 1:
