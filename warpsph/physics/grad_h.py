@@ -29,34 +29,39 @@ import warp as wp
 from ..kernels import kernel_dh
 from ..launch import launch
 from ..neighbors import CellGrid, cell_span, span_count
+from ..reduction import ColumnSums
 
 
 @wp.kernel
 def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
                         rho: wp.array(dtype=Any), p: wp.array(dtype=Any), h: Any, radius: Any, q_rule: Any,
                         kind: int, dim: int, q_max: Any, norm: Any, gravity_factor: Any,
-                        rule_gradient: wp.array(dtype=Any), lagrangian_dh: wp.array(dtype=wp.float64)):
-    """Per particle: sum_i r_ki e_ki (of dg/dr_k) and its part of dL/dh; gravity_factor is
-    G (2/sqrt(pi))/(2 h^2) with single-h gravity, else 0."""
-    i = wp.tid()
-    xi = x[i]
-    s = xi - xi
-    drho = m.dtype(0.0)
-    near = m.dtype(0.0)
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, xi, radius, span)
-        for k in range(slots[0], slots[1]):
-            j = cells.order[k]
-            rij = xi - x[j]
-            r = wp.length(rij)
-            q2 = r * r / (h * h)
-            if q2 < q_rule * q_rule:
-                s += wp.exp(-q2) * rij
-                if j != i:
-                    near += m[j] * wp.exp(-q2)
-            drho += m[j] * kernel_dh(kind, dim, q_max, norm, r, h)
-    rule_gradient[i] = s
-    lagrangian_dh[i] = -wp.float64(m[i] * p[i] / (rho[i] * rho[i]) * drho + gravity_factor * m[i] * near)
+                        n: int, rule_gradient: wp.array(dtype=Any), parts: wp.array2d(dtype=wp.float64)):
+    """Per particle: sum_i r_ki e_ki (of dg/dr_k); and dL/dh summed by thread t over particles
+    t, t + T, ... (warpsph.reduction). gravity_factor is G (2/sqrt(pi))/(2 h^2) with single-h
+    gravity, else 0."""
+    t = wp.tid()
+    lagrangian_dh = wp.float64(0.0)
+    for i in range(t, n, parts.shape[1]):
+        xi = x[i]
+        s = xi - xi
+        drho = m.dtype(0.0)
+        near = m.dtype(0.0)
+        for span in range(span_count(cells, radius)):
+            slots = cell_span(cells, xi, radius, span)
+            for k in range(slots[0], slots[1]):
+                j = cells.order[k]
+                rij = xi - x[j]
+                r = wp.length(rij)
+                q2 = r * r / (h * h)
+                if q2 < q_rule * q_rule:
+                    s += wp.exp(-q2) * rij
+                    if j != i:
+                        near += m[j] * wp.exp(-q2)
+                drho += m[j] * kernel_dh(kind, dim, q_max, norm, r, h)
+        rule_gradient[i] = s
+        lagrangian_dh -= wp.float64(m[i] * p[i] / (rho[i] * rho[i]) * drho + gravity_factor * m[i] * near)
+    parts[0, t] = lagrangian_dh
 
 
 @wp.kernel
@@ -73,7 +78,7 @@ class GradH:
     def __init__(self, particles):
         self.particles = particles
         self._gradient = wp.zeros_like(particles.acceleration)
-        self._lagrangian = wp.zeros(particles.count, dtype=wp.float64, device=particles.device)
+        self._lagrangian = ColumnSums(1, particles.gas_count, particles.device)
 
     def add(self, grid, kernel, smoothing, gravity_single: bool) -> None:
         """gravity_single: single-h self-gravity is on (G = 1), so its dW/dh enters dL/dh."""
@@ -81,12 +86,12 @@ class GradH:
         h = smoothing.h_max
         s = p.scalar
         gravity_factor = 1.0 / (math.sqrt(math.pi) * h * h) if gravity_single else 0.0
-        launch(grad_h_parts_kernel, dim=p.gas_count, device=p.device,
+        launch(grad_h_parts_kernel, dim=self._lagrangian.threads, device=p.device,
                inputs=[grid.cells, p.position, p.mass, p.density, p.pressure, s(h),
                        s(max(kernel.q_max, smoothing.q_max) * h), s(smoothing.q_max), kernel.kind, kernel.dim,
-                       s(kernel.q_max), s(kernel.norm), s(gravity_factor), self._gradient,
-                       self._lagrangian])
-        dl_dh = float(wp.utils.array_sum(self._lagrangian))
+                       s(kernel.q_max), s(kernel.norm), s(gravity_factor), p.gas_count, self._gradient,
+                       self._lagrangian.parts])
+        dl_dh = float(self._lagrangian.totals()[0])
         dg_dh = smoothing.rule_h_derivative()
         launch(add_grad_h_kernel, dim=p.count, device=p.device,
                inputs=[p.acceleration, p.mass, self._gradient, p.fixed, s(dl_dh * 4.0 / (h * h * dg_dh))])
