@@ -23,7 +23,11 @@ def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.arra
         slots = cell_span(cells, xi, radius, span)
         for k in range(slots[0], slots[1]):
             j = cells.order[k]
-            total += m[j] / rho[j] * kernel_w(kind, dim, q_max, norm, wp.length(xi - x[j]), h[j]) * v[j]
+            d = xi - x[j]
+            r2 = wp.dot(d, d)
+            # As in the density pass: the distance first, the neighbour's data only within the radius.
+            if r2 < radius * radius:
+                total += m[j] / rho[j] * kernel_w(kind, dim, q_max, norm, wp.sqrt(r2), h[j]) * v[j]
     vs[i] = total
 
 
