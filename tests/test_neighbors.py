@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpsph.neighbors import NeighbourGrid, cell_span, span_count
+from warpsph.neighbors import NeighbourGrid, cell_query, query_span
 
 
 @wp.kernel
@@ -18,8 +18,9 @@ def neighbour_stats_kernel(cells: Any, x: wp.array(dtype=wp.vec3d), radius: wp.f
     n = int(0)
     total = wp.int64(0)
     seen = int(0)
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, xi, radius, span)
+    query = cell_query(cells, xi, radius)
+    for span in range(query.spans):
+        slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             j = cells.order[k]
             seen += 1

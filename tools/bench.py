@@ -59,7 +59,7 @@ from warpsph import runtime  # noqa: E402
 from warpsph.config import resolve  # noqa: E402
 from warpsph.eos import compute_pressure  # noqa: E402
 from warpsph.physics.density import compute_density  # noqa: E402
-from warpsph.neighbors import cell_span, span_count  # noqa: E402
+from warpsph.neighbors import cell_query, query_span  # noqa: E402
 from warpsph.ordering import CellOrder  # noqa: E402
 from warpsph.physics.gravity import compute_gravity  # noqa: E402
 from warpsph.physics.pressure import compute_pressure_force  # noqa: E402
@@ -93,8 +93,9 @@ def neighbour_count_kernel(cells: Any, x: wp.array(dtype=Any), radius: Any,
     xi = x[i]
     inside = int(0)
     visited = int(0)
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, xi, radius, span)
+    query = cell_query(cells, xi, radius)
+    for span in range(query.spans):
+        slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             j = cells.order[k]
             visited += 1

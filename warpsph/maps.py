@@ -31,7 +31,7 @@ import warp as wp
 
 from .kernels import BIAS_REDUCING_GAUSSIAN, GAUSSIAN, GAUSSIAN_FAMILY, KernelSpec, kernel_shape, kernel_spec, kernel_w
 from .launch import launch
-from .neighbors import CellGrid, NeighbourGrid, cell_span, grid_shape, span_count
+from .neighbors import CellGrid, NeighbourGrid, cell_query, grid_shape, query_span
 from .runtime import default_device, init_warp
 from .units import dimensions
 
@@ -146,8 +146,9 @@ def _map_kernel(cells: CellGrid, x: wp.array(dtype=wp.vec3), h: wp.array(dtype=f
     p = first + wp.cw_mul(wp.vec3(float(i), float(j), float(k)), step)
     edge = wp.exp(-q_max * q_max)
     total = float(0.0)
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, p, radius, span)
+    query = cell_query(cells, p, radius)
+    for span in range(query.spans):
+        slots = query_span(cells, query, span)
         for k_slot in range(slots[0], slots[1]):
             n = cells.order[k_slot]
             d = p - x[n]

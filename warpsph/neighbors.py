@@ -16,8 +16,9 @@ wraps round the table) two contiguous spans, not (2s + 1)^d separate cells. Smal
 
 A loop over the neighbours of a point xi within `radius` (no more than the build's):
 
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, xi, radius, span)
+    query = cell_query(cells, xi, radius)
+    for span in range(query.spans):
+        slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             j = cells.order[k]   # then test |xi - x[j]| < radius
 
@@ -85,47 +86,64 @@ def axis_cells(n: int, s: int):
     return wp.min(2 * s + 1, n)
 
 
+@wp.struct
+class CellQuery:
+    """One point's query, worked out once: its first bucket along each axis and the rows to walk."""
+
+    x_first: int
+    x_last: int
+    y_first: int
+    z_first: int
+    rows_y: int
+    spans: int
+
+
 @wp.func
-def axis_bucket(c: int, n: int, s: int, k: int):
-    """The k-th bucket along an axis around cell c (the whole axis once where the reach covers it)."""
+def axis_first(c: int, n: int, s: int):
+    """The first bucket visited along an axis of n buckets around cell c for reach s."""
     if 2 * s + 1 >= n:
-        return k
-    return wrap(c - s + k, n)
+        return 0
+    return wrap(c - s, n)
 
 
 @wp.func
-def span_count(cells: CellGrid, radius: Any):
-    """Spans a query of `radius` walks: two per row (the second empty unless the row wraps)."""
+def cell_query(cells: CellGrid, xi: Any, radius: Any):
+    """The query of the points within `radius` of xi: (2s + 1)^2 rows (fewer where an axis is covered),
+    two spans per row (the second empty unless the row wraps round the table)."""
     s = reach(cells, radius)
-    return 2 * axis_cells(cells.shape[1], s) * axis_cells(cells.shape[2], s)
+    nx = cells.shape[0]
+    q = CellQuery()
+    q.x_first = axis_first(cell_index(cells, xi[0]), nx, s)
+    q.x_last = q.x_first + 2 * s
+    if 2 * s + 1 >= nx:
+        q.x_last = nx - 1
+    q.y_first = axis_first(cell_index(cells, xi[1]), cells.shape[1], s)
+    q.z_first = axis_first(cell_index(cells, xi[2]), cells.shape[2], s)
+    q.rows_y = axis_cells(cells.shape[1], s)
+    q.spans = 2 * q.rows_y * axis_cells(cells.shape[2], s)
+    return q
 
 
 @wp.func
-def cell_span(cells: CellGrid, xi: Any, radius: Any, span: int):
-    """Sorted slots [begin, end) of span `span` (0 ... span_count - 1) of the query at xi."""
-    s = reach(cells, radius)
+def query_span(cells: CellGrid, q: CellQuery, span: int):
+    """Sorted slots [begin, end) of span `span` (0 ... q.spans - 1) of query q."""
     nx = cells.shape[0]
     ny = cells.shape[1]
     nz = cells.shape[2]
     row = span / 2
-    part = span - 2 * row
-    rows_y = axis_cells(ny, s)
-    y = axis_bucket(cell_index(cells, xi[1]), ny, s, row % rows_y)
-    z = axis_bucket(cell_index(cells, xi[2]), nz, s, row / rows_y)
+    dz = row / q.rows_y
+    y = q.y_first + row - dz * q.rows_y
+    if y >= ny:
+        y -= ny
+    z = q.z_first + dz
+    if z >= nz:
+        z -= nz
     base = (z * ny + y) * nx
-    first = int(0)
-    last = int(-1)
-    if 2 * s + 1 >= nx:
-        if part == 0:
-            last = nx - 1
-    else:
-        x0 = wrap(cell_index(cells, xi[0]) - s, nx)
-        x1 = x0 + 2 * s
-        if part == 0:
-            first = x0
-            last = wp.min(x1, nx - 1)
-        elif x1 >= nx:
-            last = x1 - nx
+    first = q.x_first
+    last = wp.min(q.x_last, nx - 1)
+    if span - 2 * row == 1:
+        first = 0
+        last = q.x_last - nx
     if last < first:
         return wp.vec2i(0, 0)
     return wp.vec2i(cells.start[base + first], cells.start[base + last + 1])

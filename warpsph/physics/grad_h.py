@@ -28,7 +28,7 @@ import warp as wp
 
 from ..kernels import kernel_dh
 from ..launch import launch
-from ..neighbors import CellGrid, cell_span, span_count
+from ..neighbors import CellGrid, cell_query, query_span
 from ..reduction import ColumnSums
 
 
@@ -47,8 +47,9 @@ def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dty
         s = xi - xi
         drho = m.dtype(0.0)
         near = m.dtype(0.0)
-        for span in range(span_count(cells, radius)):
-            slots = cell_span(cells, xi, radius, span)
+        query = cell_query(cells, xi, radius)
+        for span in range(query.spans):
+            slots = query_span(cells, query, span)
             for k in range(slots[0], slots[1]):
                 j = cells.order[k]
                 rij = xi - x[j]

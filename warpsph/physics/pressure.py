@@ -16,7 +16,7 @@ import warp as wp
 
 from ..kernels import kernel_grad_factor
 from ..launch import launch
-from ..neighbors import CellGrid, cell_span, span_count
+from ..neighbors import CellGrid, cell_query, query_span
 
 DIRECT = wp.constant(0)
 SQRT = wp.constant(1)
@@ -51,8 +51,9 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(d
         hi = h[i]
         rhoi = rho[i]
         pi = p[i]
-        for span in range(span_count(cells, radius)):
-            slots = cell_span(cells, xi, radius, span)
+        query = cell_query(cells, xi, radius)
+        for span in range(query.spans):
+            slots = query_span(cells, query, span)
             for k in range(slots[0], slots[1]):
                 j = cells.order[k]
                 rij = xi - x[j]

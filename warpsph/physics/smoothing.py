@@ -9,7 +9,7 @@ import warp as wp
 
 from ..kernels import kernel_w
 from ..launch import launch
-from ..neighbors import CellGrid, cell_span, span_count
+from ..neighbors import CellGrid, cell_query, query_span
 
 
 @wp.kernel
@@ -19,8 +19,9 @@ def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.arra
     i = wp.tid()
     xi = x[i]
     total = v[i] - v[i]
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, xi, radius, span)
+    query = cell_query(cells, xi, radius)
+    for span in range(query.spans):
+        slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             j = cells.order[k]
             d = xi - x[j]

@@ -25,7 +25,7 @@ import numpy as np
 import warp as wp
 
 from ..launch import launch
-from ..neighbors import CellGrid, cell_span, span_count
+from ..neighbors import CellGrid, cell_query, query_span
 from ..reduction import ColumnSums
 
 _NEWTON_ITERATIONS = 50
@@ -47,8 +47,9 @@ def global_h_sums_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.array(dt
     radius = q_max * h
     for i in range(t, n, parts.shape[1]):
         xi = x[i]
-        for span in range(span_count(cells, radius)):
-            slots = cell_span(cells, xi, radius, span)
+        query = cell_query(cells, xi, radius)
+        for span in range(query.spans):
+            slots = query_span(cells, query, span)
             for k in range(slots[0], slots[1]):
                 j = cells.order[k]
                 rij = xi - x[j]
@@ -72,8 +73,9 @@ def gaussian_neighbour_sum(cells: CellGrid, x: wp.array(dtype=Any), xi: Any, h: 
     s = type(h)(0.0)
     ds = type(h)(0.0)
     radius = q_max * h
-    for span in range(span_count(cells, radius)):
-        slots = cell_span(cells, xi, radius, span)
+    query = cell_query(cells, xi, radius)
+    for span in range(query.spans):
+        slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             rij = xi - x[cells.order[k]]
             q2 = wp.dot(rij, rij) / (h * h)
