@@ -14,6 +14,7 @@ def init_warp() -> None:
     global _READY
     if not _READY:
         wp.config.log_level = 40  # errors only; keeps the CLI's output clean
+        wp.config.enable_backward = False  # no adjoints: warpsph differentiates nothing, and compiles faster
         sys.stderr.flush()
         saved = os.dup(2)
         devnull = os.open(os.devnull, os.O_WRONLY)
