@@ -43,6 +43,17 @@ def test_grid_shape_follows_dimension():
     assert NeighbourGrid(p.position, 2, 3.0).shape[2] == 1
 
 
+def test_grid_table_grows_with_the_number_of_points():
+    """256 buckets an axis in 3D, or more where 2 N^(1/3) asks for more: a box of 645^3 points
+    (2.7e8) with cells of 1.2 occupies 538 cells an axis, which must not share buckets."""
+    from warpsph.neighbors import grid_shape
+
+    extent = np.full(3, 645.0)
+    assert grid_shape(3, extent, 1.2) == (256, 256, 256)
+    shape = grid_shape(3, extent, 1.2, count=645 ** 3)
+    assert min(shape) >= 538 and shape[0] * shape[1] * shape[2] <= 2.1 * 645 ** 3
+
+
 def test_point_masses_take_no_part_in_the_sph_sums():
     """Point masses (listed last) add nothing to the gas density and feel no pressure (Sec. 5d)."""
     from warpsph.eos import EosSpec, compute_pressure

@@ -49,12 +49,15 @@ class CellGrid:
     inv_width: wp.float64
 
 
-def grid_shape(dim: int, extent: np.ndarray, cell_width: float) -> tuple[int, int, int]:
-    """Buckets per axis: enough to cover twice the extent, capped, one on unused axes."""
+def grid_shape(dim: int, extent: np.ndarray, cell_width: float, count: int = 0) -> tuple[int, int, int]:
+    """Buckets per axis: enough to cover twice the extent, one on unused axes, capped at the larger
+    of a fixed size (256 an axis in 3D) and (2 count)^(1/dim), so that a large set of `count`
+    points still finds a bucket for each occupied cell rather than sharing buckets among far cells."""
+    cap = max(_MAX_CELLS[dim], int(math.ceil((2.0 * count) ** (1.0 / dim))))
     shape = [1, 1, 1]
     for axis in range(dim):
         cells = int(math.ceil(2.0 * extent[axis] / cell_width)) + 1
-        shape[axis] = max(1, min(cells, _MAX_CELLS[dim]))
+        shape[axis] = max(1, min(cells, cap))
     return tuple(shape)
 
 
@@ -179,7 +182,7 @@ class NeighbourGrid:
         if shape is None:
             points = positions.numpy()[: self.count]
             extent = points.max(axis=0) - points.min(axis=0) if self.count else np.zeros(3)
-            shape = grid_shape(dim, extent, search_radius / self.cells_per_radius)
+            shape = grid_shape(dim, extent, search_radius / self.cells_per_radius, self.count)
         self.shape = tuple(int(n) for n in shape)
         device = positions.device
         buckets = self.shape[0] * self.shape[1] * self.shape[2]
