@@ -72,7 +72,7 @@ SECTIONS = {
         choice("precision", ("float64", "float32"), "float64"),
         Key("courant", float, 0.25, "a number in (0, 1]", lambda v: 0 < v <= 1, doc="lambda of (A12)"),
         integer("max_steps", 1, 10_000_000),
-        integer("sort_interval", 0, 0, doc="re-sort the gas into neighbour-grid order every this many steps (0: never)"),
+        integer("sort_interval", 0, 10, doc="re-sort the gas into neighbour-grid order every this many steps (0: never)"),
         Key("cells_per_radius", int, 2, "1, 2, 3 or 4", lambda v: v in (1, 2, 3, 4),
             doc="neighbour-grid cells per search radius (speed only; 2 was 5% faster than 1 on an H100)"),
         Key("damping", float, 0.0, "a number >= 0", lambda v: v >= 0 and math.isfinite(v), unit="rate",
