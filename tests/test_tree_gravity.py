@@ -9,11 +9,10 @@ from warpsph.physics.tree_gravity import GravityTree
 from warpsph.state import Particles
 
 
-def cloud(n, seed=1, h=0.05, precision="float64"):
+def cloud(n, seed=1, h=0.05):
     rng = np.random.default_rng(seed)
     x = rng.normal(size=(n, 3)) * np.array([1.0, 0.7, 0.5])
-    return Particles(x, None, rng.uniform(0.5, 1.5, n) / n, rng.uniform(0.5, 1.5, n) * h, device="cpu",
-                     precision=precision)
+    return Particles(x, None, rng.uniform(0.5, 1.5, n) / n, rng.uniform(0.5, 1.5, n) * h, device="cpu")
 
 
 def field(p, softening, theta=None):
@@ -28,14 +27,16 @@ def field(p, softening, theta=None):
     return acc.numpy(), phi.numpy()
 
 
-@pytest.mark.parametrize("softening,precision", [("single", "float64"), ("per_particle", "float64"),
-                                                  ("per_particle", "float32")])
-def test_tree_force_errors_against_the_direct_sum(softening, precision):
+@pytest.fixture(scope="module")
+def particles():
+    return cloud(3001)  # not a power of two
+
+
+@pytest.mark.parametrize("softening", ["single", "per_particle"])
+def test_tree_force_errors_against_the_direct_sum(particles, softening):
     """Median relative force error below 1e-3 at theta = 0.5 (the target of issue 6), smaller at
     theta = 0.3; the quadrupole makes the error scale roughly as theta^4 (2^-4 from 0.5 to 0.3 is
-    ~0.13; we ask for a factor 2). In float32 the walk is float32 too; its rounding (~1e-7) is far
-    below these errors, so the same bounds hold."""
-    particles = cloud(3001, precision=precision)  # not a power of two
+    ~0.13; we ask for a factor 2)."""
     a_ref, phi_ref = field(particles, softening)
     errors = {}
     for theta in (0.3, 0.5):

@@ -12,22 +12,19 @@ Build (every call; all passes are parallel, deterministic and run on the CPU dev
    mass and the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centre,
    in float64 with positions relative to the box centre.
 
-Walk (one thread per particle, a stack of nodes, in the particles' precision: the moments are
-summed in float64 and stored for the walk as float32 in a float32 run): a node of size s whose
-centre of mass lies at distance d, and at distance delta from its cell's centre, is accepted when
-d > s/theta + delta (Barnes' criterion, guarding against a centre of mass near a corner of a large
-cell) and its cell lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the
-Gaussian softening of physics/gravity.py is negligible there: erfc(4) ~ 2e-8). Both tests are
-made on d^2, against (s/theta + delta)^2 and (sqrt(3) s + near h_pair)^2, with s/theta + delta and
-sqrt(3) s stored per node at the build; an accepted node's field is Newton's, monopole plus
-quadrupole:
+Walk (one thread per particle, a stack of nodes): a node of size s whose centre of mass lies at
+distance d, and at distance delta from its cell's centre, is accepted when d > s/theta + delta
+(Barnes' criterion, guarding against a centre of mass near a corner of a large cell) and its cell
+lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the Gaussian softening of
+physics/gravity.py is negligible there: erfc(4) ~ 2e-8);
+its field is then Newton's, monopole plus quadrupole:
 
     a = -G M dvec/d^3 + G [Q dvec/d^5 - (5/2) (dvec.Q.dvec) dvec/d^7],
     phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com.
 
-Otherwise its children are visited: internal children go on the stack, single particles (leaves)
-interact at once through the softened pair force and energy of physics/gravity.py ((A7)-(A8), or
-(A13)-(A15) with h per particle), so the near field is exactly the direct sum's.
+Otherwise its children are visited; single particles (leaves) interact through the softened pair
+force and energy of physics/gravity.py ((A7)-(A8), or (A13)-(A15) with h per particle), so the
+near field is exactly the direct sum's.
 """
 
 from typing import Any
@@ -200,16 +197,16 @@ def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, box: wp.float64, 
 @wp.kernel
 def sorted_moments_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any),
                           index: wp.array(dtype=wp.int32), centre: wp.vec3d,
-                          xs: wp.array(dtype=Any), ms: wp.array(dtype=Any),
-                          hs: wp.array(dtype=Any), parts: wp.array2d(dtype=wp.float64)):
+                          xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64),
+                          hs: wp.array(dtype=wp.float64), parts: wp.array2d(dtype=wp.float64)):
     """Sorted copies of position, mass, h and the per-particle moments m, m x_a, m x_a x_b."""
     k = wp.tid()
     i = index[k]
     r = wp.vec3d(wp.float64(x[i][0]), wp.float64(x[i][1]), wp.float64(x[i][2])) - centre
     mi = wp.float64(m[i])
-    xs[k] = xs.dtype(ms.dtype(r[0]), ms.dtype(r[1]), ms.dtype(r[2]))
-    ms[k] = m[i]
-    hs[k] = h[i]
+    xs[k] = r
+    ms[k] = mi
+    hs[k] = wp.float64(h[i])
     parts[0, k] = mi
     parts[1, k] = mi * r[0]
     parts[2, k] = mi * r[1]
@@ -233,12 +230,8 @@ def range_sum(prefix: wp.array2d(dtype=wp.float64), row: int, a: int, b: int):
 
 @wp.kernel
 def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dtype=wp.int32),
-                        last: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
-                        cell_centre: wp.array(dtype=wp.vec3d), theta: wp.float64,
-                        mass: wp.array(dtype=Any), com: wp.array(dtype=Any), quad: wp.array2d(dtype=Any),
-                        opening: wp.array(dtype=Any), corner: wp.array(dtype=Any)):
-    """Node i's moments (summed in float64, stored in the walk's precision) and the two distances
-    of its acceptance test: s/theta + delta and sqrt(3) s."""
+                        last: wp.array(dtype=wp.int32), mass: wp.array(dtype=wp.float64),
+                        com: wp.array(dtype=wp.vec3d), quad: wp.array2d(dtype=wp.float64)):
     i = wp.tid()
     a = first[i]
     b = last[i]
@@ -248,86 +241,78 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
     syy = range_sum(prefix, 5, a, b) - mt * c[1] * c[1]
     szz = range_sum(prefix, 6, a, b) - mt * c[2] * c[2]
     trace = sxx + syy + szz
-    mass[i] = mass.dtype(mt)
-    com[i] = com.dtype(mass.dtype(c[0]), mass.dtype(c[1]), mass.dtype(c[2]))
-    quad[0, i] = mass.dtype(wp.float64(3.0) * sxx - trace)
-    quad[1, i] = mass.dtype(wp.float64(3.0) * syy - trace)
-    quad[2, i] = mass.dtype(wp.float64(3.0) * szz - trace)
-    quad[3, i] = mass.dtype(wp.float64(3.0) * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1]))
-    quad[4, i] = mass.dtype(wp.float64(3.0) * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2]))
-    quad[5, i] = mass.dtype(wp.float64(3.0) * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]))
-    opening[i] = mass.dtype(size[i] / theta + wp.length(c - cell_centre[i]))
-    corner[i] = mass.dtype(wp.float64(1.7320508075688772) * size[i])
+    mass[i] = mt
+    com[i] = c
+    quad[0, i] = wp.float64(3.0) * sxx - trace
+    quad[1, i] = wp.float64(3.0) * syy - trace
+    quad[2, i] = wp.float64(3.0) * szz - trace
+    quad[3, i] = wp.float64(3.0) * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1])
+    quad[4, i] = wp.float64(3.0) * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2])
+    quad[5, i] = wp.float64(3.0) * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2])
 
 
 @wp.func
-def quadrupole_dot(quad: wp.array2d(dtype=Any), i: int, d: Any):
+def quadrupole_dot(quad: wp.array2d(dtype=wp.float64), i: int, d: wp.vec3d):
     """Q d for the symmetric node quadrupole stored as (xx, yy, zz, xy, xz, yz)."""
-    return type(d)(quad[0, i] * d[0] + quad[3, i] * d[1] + quad[4, i] * d[2],
+    return wp.vec3d(quad[0, i] * d[0] + quad[3, i] * d[1] + quad[4, i] * d[2],
                     quad[3, i] * d[0] + quad[1, i] * d[1] + quad[5, i] * d[2],
                     quad[4, i] * d[0] + quad[5, i] * d[1] + quad[2, i] * d[2])
 
 
-@wp.func
-def leaf_pair(xs: wp.array(dtype=Any), ms: wp.array(dtype=Any), hs: wp.array(dtype=Any), k: int, j: int,
-              softening: int, g_single: Any, G: Any):
-    """The softened pair of sorted particles k and j (nothing for j = k)."""
-    a, phi = softened_pair(xs[k] - xs[j], ms[j], hs[k], hs[j], softening, g_single, G)
-    if j == k:
-        return a - a, phi - phi
-    return a, phi
-
-
 @wp.kernel
-def tree_walk_kernel(xs: wp.array(dtype=Any), ms: wp.array(dtype=Any), hs: wp.array(dtype=Any),
+def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
                      index: wp.array(dtype=wp.int32), n: int, left: wp.array(dtype=wp.int32),
-                     right: wp.array(dtype=wp.int32), com: wp.array(dtype=Any), mass: wp.array(dtype=Any),
-                     quad: wp.array2d(dtype=Any), opening: wp.array(dtype=Any), corner: wp.array(dtype=Any),
-                     near: Any, h_max: Any, G: Any, softening: int, g_single: Any,
+                     right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
+                     cell_centre: wp.array(dtype=wp.vec3d), mass: wp.array(dtype=wp.float64),
+                     com: wp.array(dtype=wp.vec3d),
+                     quad: wp.array2d(dtype=wp.float64), theta: wp.float64, near: wp.float64,
+                     h_max: wp.float64, G: wp.float64, softening: int, g_single: wp.float64,
                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
     """Acceleration and potential of sorted particle k (written at its original index)."""
     k = wp.tid()
     xk = xs[k]
     hk = hs[k]
-    a = xk - xk
-    potential = G - G
-    one = type(G)(1.0)
-    reach = near / g_single
+    a = wp.vec3d()
+    potential = wp.float64(0.0)
+    h_near = wp.float64(1.0) / g_single
     if softening == PER_PARTICLE:
-        reach = near * wp.sqrt(hk * hk + h_max * h_max)
+        h_near = wp.sqrt(hk * hk + h_max * h_max)
     stack = stack_vector()
     top = int(0)
     if n > 1:
         stack[0] = 0
         top = 1
+    else:
+        stack[0] = n - 1  # one particle: the root is its leaf
+        top = 1
     while top > 0:
         top -= 1
         node = stack[top]
-        dvec = xk - com[node]
-        d2 = wp.dot(dvec, dvec)
-        r_open = opening[node]
-        r_near = corner[node] + reach
-        if (d2 > r_open * r_open and d2 > r_near * r_near) or top >= STACK - 2:
-            inv = one / wp.sqrt(d2)
-            inv2 = inv * inv
-            inv3 = inv2 * inv
-            qd = quadrupole_dot(quad, node, dvec)
-            dqd = wp.dot(dvec, qd)
-            inv5 = inv3 * inv2
-            a += -G * mass[node] * inv3 * dvec + G * (inv5 * qd - type(G)(2.5) * dqd * inv5 * inv2 * dvec)
-            potential += -G * mass[node] * inv - type(G)(0.5) * G * dqd * inv5
+        if node >= n - 1:
+            j = node - (n - 1)
+            if j != k:
+                a_kj, phi_kj = softened_pair(xk - xs[j], ms[j], hk, hs[j], softening, g_single, G)
+                a += a_kj
+                potential += phi_kj
         else:
-            for side in range(2):
-                child = left[node]
-                if side == 1:
-                    child = right[node]
-                if child >= n - 1:
-                    a_kj, phi_kj = leaf_pair(xs, ms, hs, k, child - (n - 1), softening, g_single, G)
-                    a += a_kj
-                    potential += phi_kj
-                else:
-                    stack[top] = child
-                    top += 1
+            dvec = xk - com[node]
+            d = wp.length(dvec)
+            s = size[node]
+            offset = wp.length(com[node] - cell_centre[node])
+            if (d > s / theta + offset and d - wp.float64(1.7320508075688772) * s > near * h_near) \
+                    or top >= STACK - 2:
+                inv = wp.float64(1.0) / d
+                inv2 = inv * inv
+                inv3 = inv2 * inv
+                qd = quadrupole_dot(quad, node, dvec)
+                dqd = wp.dot(dvec, qd)
+                inv5 = inv3 * inv2
+                a += -G * mass[node] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
+                potential += -G * mass[node] * inv - wp.float64(0.5) * G * dqd * inv5
+            else:
+                stack[top] = left[node]
+                stack[top + 1] = right[node]
+                top += 2
     i = index[k]
     out = acc[i]
     total = type(out)(type(out[0])(a[0]), type(out[0])(a[1]), type(out[0])(a[2]))
@@ -355,15 +340,12 @@ class GravityTree:
         self.last = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.size = wp.zeros(internal, dtype=wp.float64, device=dev)
         self.cell_centre = wp.zeros(internal, dtype=wp.vec3d, device=dev)
-        real, vector = particles.scalar, particles.position.dtype  # the walk's precision: the particles'
-        self.mass = wp.zeros(internal, dtype=real, device=dev)
-        self.com = wp.zeros(internal, dtype=vector, device=dev)
-        self.quad = wp.zeros((6, internal), dtype=real, device=dev)
-        self.opening = wp.zeros(internal, dtype=real, device=dev)
-        self.corner = wp.zeros(internal, dtype=real, device=dev)
-        self.xs = wp.zeros(n, dtype=vector, device=dev)
-        self.ms = wp.zeros(n, dtype=real, device=dev)
-        self.hs = wp.zeros(n, dtype=real, device=dev)
+        self.mass = wp.zeros(internal, dtype=wp.float64, device=dev)
+        self.com = wp.zeros(internal, dtype=wp.vec3d, device=dev)
+        self.quad = wp.zeros((6, internal), dtype=wp.float64, device=dev)
+        self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
+        self.ms = wp.zeros(n, dtype=wp.float64, device=dev)
+        self.hs = wp.zeros(n, dtype=wp.float64, device=dev)
         self.parts = wp.zeros((10, n), dtype=wp.float64, device=dev)
         self.prefix = wp.zeros((10, n), dtype=wp.float64, device=dev)
 
@@ -383,8 +365,7 @@ class GravityTree:
             wp.utils.array_scan(self.parts[row], self.prefix[row], inclusive=True)
         if n > 1:
             launch(node_moments_kernel, dim=n - 1, device=dev,
-                   inputs=[self.prefix, self.first, self.last, self.size, self.cell_centre, wp.float64(self.theta),
-                           self.mass, self.com, self.quad, self.opening, self.corner])
+                   inputs=[self.prefix, self.first, self.last, self.mass, self.com, self.quad])
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
              potential=None) -> None:
@@ -394,9 +375,8 @@ class GravityTree:
             raise ValueError("softening 'single' needs the smoothing length h > 0")
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=p.device)
         h_max = largest(p.smoothing_length) if softening == "per_particle" else h
-        s = p.scalar
         launch(tree_walk_kernel, dim=p.count, device=p.device,
-               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.left, self.right, self.com,
-                       self.mass, self.quad, self.opening, self.corner, s(NEAR_SOFTENING_LENGTHS), s(h_max),
-                       s(G), SOFTENING_IDS[softening], s(1.0 / h if softening == "single" else 0.0),
-                       int(accumulate), acceleration, phi])
+               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.left, self.right, self.size,
+                       self.cell_centre, self.mass, self.com, self.quad, wp.float64(self.theta), wp.float64(NEAR_SOFTENING_LENGTHS),
+                       wp.float64(h_max), wp.float64(G), SOFTENING_IDS[softening],
+                       wp.float64(1.0 / h if softening == "single" else 0.0), int(accumulate), acceleration, phi])
