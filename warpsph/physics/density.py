@@ -12,6 +12,11 @@ from ..kernels import kernel_w
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
 
+# CUDA only: float32 division, square root and exp by the fast hardware approximations (a few ulp;
+# float64 and the CPU are untouched). On an H100 at 8.4 M particles (float32) the full step went
+# from 28.4 to 22.3 ms with this set for the density and force passes (tools/BENCH_NOTES.md).
+wp.set_module_options({"fast_math": True})
+
 
 @wp.kernel
 def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any),

@@ -18,6 +18,8 @@ from ..kernels import kernel_grad_factor
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
 
+wp.set_module_options({"fast_math": True})  # CUDA float32 only, as in physics/density.py
+
 DIRECT = wp.constant(0)
 SQRT = wp.constant(1)
 SYMMETRIC = wp.constant(2)
