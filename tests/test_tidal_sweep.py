@@ -28,3 +28,20 @@ def test_a_split_sweep_keeps_matching_rows_and_drops_others(tmp_path):
     # Another relaxation: nothing earlier is kept.
     assert tidal_sweep.main(["--n", "80", "--out", str(tmp_path), "--relax-time", "30", "--periastra", "12"]) == 0
     assert sorted(rows(tmp_path)) == [12]
+
+
+def test_encounters_run_side_by_side_give_the_rows_of_a_sequential_sweep(tmp_path):
+    """--jobs 2: the encounters in two worker processes; each row (wall time aside) is the one the
+    same encounter gives when the sweep runs them one after another."""
+    common = ["--n", "80", "--relax-time", "20", "--periastra", "10,12"]
+    assert tidal_sweep.main([*common, "--out", str(tmp_path / "one")]) == 0
+    assert tidal_sweep.main([*common, "--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
+    one, two = rows(tmp_path / "one"), rows(tmp_path / "two")
+    assert sorted(two) == [10, 12]
+    for delta0 in (10, 12):
+        assert {**two[delta0], "wall_s": 0} == {**one[delta0], "wall_s": 0}
+
+
+def test_bad_jobs_count_is_one_line(tmp_path, capsys):
+    assert tidal_sweep.main(["--n", "80", "--out", str(tmp_path), "--jobs", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "tidal_sweep: error: --jobs 0: allowed: 1 or more"

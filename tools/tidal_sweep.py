@@ -21,6 +21,9 @@ theory, with run times) and RUN/tidal_capture.png (Fig. 7: e and 1/a against del
 on the normal-mode curves) from every RUN/N*/results.json present, so runs on different machines
 combine. A finished run folder with the same configuration is reused, and an unfinished one is
 continued from its last snapshot (bit for bit), so an interrupted sweep picks up where it stopped.
+--jobs J runs up to J encounters at once, each in its own process (Warp's CPU device runs a
+launch on one thread, so J free cores run J encounters side by side), after the relaxation; the
+rows are those of the same encounters run one after another, wall times aside.
 Rows of RUN/N<N>/results.json for periastra not asked for are kept when their configuration is
 this sweep's, so a sweep can be split over calls or machines (`--periastra 6,7,8`, then
 `--periastra 10,12`); docs/tidal/N<N>_results.json hold the rows so far: copy one to
@@ -164,8 +167,81 @@ def kept_encounters(path: Path, relax: dict, star: Path, args) -> list[dict]:
             and r.get("config") == fingerprint(encounter_config(relax, star, r["delta0"], args))]
 
 
+def encounter_row(base: Path, relax: dict, star: Path, delta0: float, args) -> tuple[dict, str]:
+    """Run (or reuse, or continue) the encounter of periastron delta0 into base/delta<delta0> and
+    measure it: (the results.json row, what was done)."""
+    from warpsph.analysis.tidal_capture import measure_encounter
+
+    config = encounter_config(relax, star, delta0, args)
+    folder = base / f"delta{delta0:g}"
+    wall, what = run_or_reuse(config, folder, args.device, args.figures)
+    m = measure_encounter(folder, config)
+    row = {"delta0": delta0, "device": args.device, "config": fingerprint(config), "wall_s": wall,
+           **{f"sph_{k}": v for k, v in m["mean"].items()},
+           **{f"spread_{k}": v for k, v in m["spread"].items()},
+           **{f"theory_{k}": v for k, v in m["theory"].items()},
+           "energy_drift": m["energy_drift"], "binding": m["binding"], "angular_drift": m["angular_drift"],
+           "closest": m["closest"]}
+    return row, what
+
+
+def worker_command(n: int, delta0: float, args) -> list[str]:
+    """This script, run for the one encounter delta0 of N = n (the relaxation already done)."""
+    command = [sys.executable, str(Path(__file__).resolve()), "--n", str(n), "--device", args.device,
+               "--out", str(args.out), "--encounter", f"{delta0:g}", "--initial-separation",
+               repr(args.initial_separation), "--snapshots", str(args.snapshots), "--relax-time",
+               repr(args.relax_time)]
+    for item in args.set:
+        command += ["--set", item]
+    return command + (["--figures"] if args.figures else [])
+
+
+def encounters_in_parallel(n: int, args):
+    """Yield (row, what) of each periastron as it finishes, up to args.jobs encounters at a time,
+    each in its own process (its output in RUN/N<N>/delta<delta0>.log, its row handed over in
+    RUN/N<N>/delta<delta0>.row.json). A sweep stopped by SIGTERM stops its workers the same way."""
+    import subprocess
+
+    base = Path(args.out) / f"N{n}"
+    waiting, running = list(args.periastra), {}
+    try:
+        while waiting or running:
+            while waiting and len(running) < args.jobs:
+                delta0 = waiting.pop(0)
+                (base / f"delta{delta0:g}.row.json").unlink(missing_ok=True)
+                with open(base / f"delta{delta0:g}.log", "w") as log:
+                    running[delta0] = subprocess.Popen(worker_command(n, delta0, args), stdout=log,
+                                                       stderr=subprocess.STDOUT)
+            done = [d for d, proc in running.items() if proc.poll() is not None]
+            if not done:
+                time.sleep(0.2)
+            for delta0 in done:
+                code = running.pop(delta0).returncode
+                handed = base / f"delta{delta0:g}.row.json"
+                if code != 0 or not handed.exists():
+                    raise ConfigError(f"the encounter delta0 = {delta0:g} stopped with exit status {code}; "
+                                      f"see {base / f'delta{delta0:g}.log'}")
+                yield tuple(json.loads(handed.read_text()))
+    finally:
+        for proc in running.values():
+            proc.terminate()
+        for proc in running.values():
+            proc.wait()
+
+
+def one_encounter(n: int, delta0: float, args) -> None:
+    """The worker of encounters_in_parallel: one encounter, its row written beside its folder."""
+    from warpsph.run_folder import RunFolder
+
+    base = Path(args.out) / f"N{n}"
+    relax = relax_config(n, args)
+    star = RunFolder(base / "relax").snapshot_paths()[-1].resolve()
+    row, what = encounter_row(base, relax, star, delta0, args)
+    (base / f"delta{delta0:g}.row.json").write_text(json.dumps([row, what]))
+
+
 def sweep(n: int, args) -> dict:
-    from warpsph.analysis.tidal_capture import measure_encounter, measure_relaxed
+    from warpsph.analysis.tidal_capture import measure_relaxed
     from warpsph.run_folder import RunFolder
 
     base = Path(args.out) / f"N{n}"
@@ -180,20 +256,13 @@ def sweep(n: int, args) -> dict:
                "h": relax["smoothing_length"]["h"], "rule": relax["smoothing_length"]["rule"],
                "grad_h_terms": relax["smoothing_length"]["grad_h_terms"],
                "encounters": kept_encounters(base / "results.json", relax, star, args)}
-    for delta0 in args.periastra:
-        config = encounter_config(relax, star, delta0, args)
-        folder = base / f"delta{delta0:g}"
-        wall, what = run_or_reuse(config, folder, args.device, args.figures)
-        m = measure_encounter(folder, config)
-        row = {"delta0": delta0, "device": args.device, "config": fingerprint(config), "wall_s": wall,
-               **{f"sph_{k}": v for k, v in m["mean"].items()},
-               **{f"spread_{k}": v for k, v in m["spread"].items()},
-               **{f"theory_{k}": v for k, v in m["theory"].items()},
-               "energy_drift": m["energy_drift"], "binding": m["binding"], "angular_drift": m["angular_drift"],
-               "closest": m["closest"]}
+    finished = encounters_in_parallel(n, args) if args.jobs > 1 and len(args.periastra) > 1 else (
+        encounter_row(base, relax, star, delta0, args) for delta0 in args.periastra)
+    for row, what in finished:
+        delta0 = row["delta0"]
         results["encounters"] = sorted([r for r in results["encounters"] if r["delta0"] != delta0] + [row],
                                        key=lambda r: r["delta0"])
-        print(f"  delta0 = {delta0:g}: {what} in {wall:.1f} s; 1/a = {row['sph_inverse_a']:.4g} "
+        print(f"  delta0 = {delta0:g}: {what} in {row['wall_s']:.1f} s; 1/a = {row['sph_inverse_a']:.4g} "
               f"(theory {row['theory_inverse_a']:.4g}), e = {row['sph_e']:.4f} (theory {row['theory_e']:.4f})",
               flush=True)
         (base / "results.json").write_text(json.dumps(results, indent=1))
@@ -278,8 +347,13 @@ def main(argv=None) -> int:
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     parser.add_argument("--figures", action="store_true", help="draw each run's own figure too")
     parser.add_argument("--report-only", action="store_true", help="only collect RUN/N*/results.json")
+    parser.add_argument("--jobs", type=int, default=1, help="encounters run at once, each in its own process")
+    parser.add_argument("--encounter", type=float, default=None, help=argparse.SUPPRESS)  # a --jobs worker
     args = parser.parse_args(argv)
     args.periastra = [float(x) if "." in x else int(x) for x in args.periastra.split(",")]
+    if args.jobs < 1:
+        print(f"tidal_sweep: error: --jobs {args.jobs}: allowed: 1 or more", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     # `timeout` stops the sweep with SIGTERM: exit through the finally clauses, so that each run's
@@ -290,6 +364,10 @@ def main(argv=None) -> int:
             from warpsph.runtime import init_warp
 
             init_warp()
+            if args.encounter is not None:
+                one_encounter(int(args.n), int(args.encounter) if args.encounter.is_integer() else args.encounter,
+                              args)
+                return 0
             for n in [int(x) for x in args.n.split(",")]:
                 sweep(n, args)
     except ConfigError as e:
