@@ -1,13 +1,19 @@
 """tools/bench_versions.py: a git ref exported and benchmarked from its own copy (CPU, tiny N)."""
 
+import shutil
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tools"))
 
 import bench_versions  # noqa: E402
 
 
+@pytest.mark.skipif(shutil.which("git") is None or not (ROOT / ".git").exists(),
+                    reason="needs git and a git checkout")
 def test_a_ref_is_exported_and_timed_from_its_copy(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(bench_versions, "VERSIONS", tmp_path)
     assert bench_versions.main(["export", "HEAD"]) == 0
@@ -19,6 +25,7 @@ def test_a_ref_is_exported_and_timed_from_its_copy(tmp_path, monkeypatch, capsys
     assert "warpsph benchmark" in (tmp_path / "HEAD.log").read_text()
 
 
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
 def test_unknown_refs_and_missing_copies_are_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(bench_versions, "VERSIONS", tmp_path)
     assert bench_versions.main(["export", "no-such-ref"]) == 2
