@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+import warp as wp
 
 from warpsph.analysis.tidal_capture import gas_arrays, measure_encounter, measure_relaxed
 from warpsph.config import ConfigError
@@ -105,6 +106,28 @@ def test_encounter_conserves_energy_and_angular_momentum(relaxed, tmp_path):
     assert first["point_mass"][-1] == 1 and first["point_mass"][:-1].sum() == 0
     momentum = (first["mass"][:, None] * first["velocity"]).sum(0)
     assert np.max(np.abs(momentum)) < 1e-14                          # centre-of-mass frame
+
+
+def test_gas_gravitational_energy_leaves_the_point_mass_out(relaxed):
+    """The 'gravitational' h rule's W is the gas's own: the logged W less the point mass's share
+    equals the direct sum over the gas particles alone."""
+    from warpsph.physics.gravity import compute_gravity, gravitational_energy
+    from warpsph.state import Particles
+
+    folder, _ = relaxed
+    config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "initial.periastron": 4.0,
+                                       "initial.initial_separation": 6.0})
+    sim = Simulation(config, device="cpu")
+    sim.evaluate_forces()
+    diag = sim.diagnostics.measure(0.0)
+    p, n = sim.particles, sim.particles.gas_count
+    gas = Particles(p.position.numpy()[:n], None, p.mass.numpy()[:n], p.smoothing_length.numpy()[:n], device="cpu")
+    phi = wp.zeros_like(gas.mass)
+    compute_gravity(gas, wp.zeros_like(gas.acceleration), 1.0, config["gravity"]["softening"], h=sim.smoothing.h_max,
+                    accumulate=False, potential=phi, include_self=False)
+    w_gas = gravitational_energy(gas, phi)
+    assert abs(diag["gravitational"] / w_gas - 1) > 0.1  # the point mass's share is not small this close
+    assert sim.gas_gravitational_energy(diag) == pytest.approx(w_gas, rel=1e-12)
 
 
 def test_encounter_rejects_a_star_relaxed_with_other_physics(relaxed):

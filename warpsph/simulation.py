@@ -26,7 +26,7 @@ from .neighbors import NeighbourGrid
 from .ordering import CellOrder
 from .physics.density import compute_density
 from .physics.grad_h import GradH
-from .physics.gravity import compute_gravity
+from .physics.gravity import compute_gravity, gravitational_energy
 from .physics.tree_gravity import GravityTree
 from .physics.pressure import compute_pressure_force
 from .physics.smoothing import compute_smoothed_velocity
@@ -154,23 +154,17 @@ class Simulation:
 
     def gas_gravitational_energy(self, diag: dict) -> float:
         """W of the gas alone: the logged W less the point masses' share, W_gg = W - sum_pm m phi
-        + W_pp, with W_pp, the point masses' mutual energy, summed here (there are few)."""
+        + W_pp, with W_pp, the point masses' mutual energy, from the direct sum over them alone
+        (there are few; float64)."""
         p = self.particles
         if p.gas_count == p.count:
             return diag["gravitational"]
-        from math import erf, sqrt
-
-        x = p.position[p.gas_count:].numpy().astype(float)  # the point masses only: a few values
-        m = p.mass[p.gas_count:].numpy().astype(float)
-        h = p.smoothing_length[p.gas_count:].numpy().astype(float)
-        single = self.code["gravity"]["softening"] == "single"
-        w_pp = 0.0
-        for a in range(len(m)):
-            for b in range(a):
-                u = float(np.linalg.norm(x[a] - x[b]))
-                g = 1.0 / self.smoothing.h_max if single else 1.0 / sqrt(h[a] ** 2 + h[b] ** 2)
-                w_pp -= m[a] * m[b] * (erf(g * u) / u if u > 0 else 2.0 * g / sqrt(np.pi))
-        return diag["gravitational"] - diag["point_mass_potential"] + w_pp
+        points = Particles(p.position[p.gas_count:].numpy(), None, p.mass[p.gas_count:].numpy(),
+                           p.smoothing_length[p.gas_count:].numpy(), precision="float64", device=self.device)
+        phi = wp.zeros_like(points.mass)
+        compute_gravity(points, wp.zeros_like(points.acceleration), 1.0, self.code["gravity"]["softening"],
+                        h=self.smoothing.h_max, accumulate=False, potential=phi, include_self=False)
+        return diag["gravitational"] - diag["point_mass_potential"] + gravitational_energy(points, phi)
 
     def output_time(self, index: int) -> float:
         run = self.code["run"]
