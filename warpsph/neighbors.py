@@ -173,7 +173,7 @@ class NeighbourGrid:
     def __init__(self, positions: wp.array, dim: int, search_radius: float, shape=None, count=None,
                  cells_per_radius: int = 2):
         """`shape` restores a grid's shape (restarts); by default it follows the points' extent.
-        `count` defaults to every point; `cells_per_radius` (1, 2, 3) sets the cell width."""
+        `count` defaults to every point; `cells_per_radius` (1 or more; scenes allow 1-4) sets the cell width."""
         if cells_per_radius < 1:
             raise ValueError(f"cells_per_radius {cells_per_radius} is not allowed; allowed: 1, 2, 3, ...")
         self.positions = positions
