@@ -2,8 +2,9 @@
 
     python tools/tidal_sweep.py --n 80 --device cpu --out runs/tidal_sweep             # ~1 minute
     python tools/tidal_sweep.py --n 80,2000 --device cpu --out runs/tidal_sweep        # N = 2000: ~40 min on 2 cores
-    python tools/tidal_sweep.py --n 20000 --device cuda:0 --out runs/tidal_sweep       # the GPU machine:
-        # ~20 min on an H100 (relaxation 130 s, encounters 134-161 s each); split it with --periastra
+    python tools/tidal_sweep.py --n 20000 --device cuda:0 --out runs/tidal_sweep --jobs 7  # the GPU:
+        # one at a time ~20 min on an H100 (relaxation 130 s, encounters 134-161 s each); on an H200
+        # the relaxation took 94 s and five encounters at once 400 s; split it with --periastra
     python tools/tidal_sweep.py --n 80,2000,20000 --out runs/tidal_sweep --report-only # table + figure from results
 
 For each N: the star of scenes/polytrope_relax.toml with N particles and h = h_scene (80/N)^(1/3)
