@@ -16,8 +16,11 @@ Walk (one thread per particle, a stack of nodes): a node of size s whose centre 
 distance d, and at distance delta from its cell's centre, is accepted when d > s/theta + delta
 (Barnes' criterion, guarding against a centre of mass near a corner of a large cell) and its cell
 lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the Gaussian softening of
-physics/gravity.py is negligible there: erfc(4) ~ 2e-8);
-its field is then Newton's, monopole plus quadrupole:
+physics/gravity.py is negligible there: erfc(4) ~ 2e-8). Both tests are made on d^2, with
+s/theta + delta and sqrt(3) s packed per node at the build beside the centre of mass and mass (one
+64-byte record), the quadrupole in a second record and the children in a third array, so that a
+visit reads a few adjacent sectors rather than ten arrays. An accepted node's field is Newton's,
+monopole plus quadrupole:
 
     a = -G M dvec/d^3 + G [Q dvec/d^5 - (5/2) (dvec.Q.dvec) dvec/d^7],
     phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com.
@@ -228,10 +231,19 @@ def range_sum(prefix: wp.array2d(dtype=wp.float64), row: int, a: int, b: int):
     return total
 
 
+node_record = wp.types.vector(length=8, dtype=wp.float64)
+
+
 @wp.kernel
 def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dtype=wp.int32),
-                        last: wp.array(dtype=wp.int32), mass: wp.array(dtype=wp.float64),
-                        com: wp.array(dtype=wp.vec3d), quad: wp.array2d(dtype=wp.float64)):
+                        last: wp.array(dtype=wp.int32), left: wp.array(dtype=wp.int32),
+                        right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
+                        cell_centre: wp.array(dtype=wp.vec3d), theta: wp.float64,
+                        test: wp.array(dtype=node_record), quad: wp.array(dtype=node_record),
+                        children: wp.array(dtype=wp.vec2i)):
+    """Node i packed for the walk, one 64-byte record for its acceptance test (centre of mass,
+    s/theta + delta, sqrt(3) s, mass), one for its quadrupole (xx, yy, zz, xy, xz, yz), its two
+    children in 8 bytes: a visit reads two or three 32-byte sectors, an accepted node four."""
     i = wp.tid()
     a = first[i]
     b = last[i]
@@ -241,31 +253,29 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
     syy = range_sum(prefix, 5, a, b) - mt * c[1] * c[1]
     szz = range_sum(prefix, 6, a, b) - mt * c[2] * c[2]
     trace = sxx + syy + szz
-    mass[i] = mt
-    com[i] = c
-    quad[0, i] = wp.float64(3.0) * sxx - trace
-    quad[1, i] = wp.float64(3.0) * syy - trace
-    quad[2, i] = wp.float64(3.0) * szz - trace
-    quad[3, i] = wp.float64(3.0) * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1])
-    quad[4, i] = wp.float64(3.0) * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2])
-    quad[5, i] = wp.float64(3.0) * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2])
+    three = wp.float64(3.0)
+    zero = wp.float64(0.0)
+    test[i] = node_record(c[0], c[1], c[2], size[i] / theta + wp.length(c - cell_centre[i]),
+                          wp.float64(1.7320508075688772) * size[i], mt, zero, zero)
+    quad[i] = node_record(three * sxx - trace, three * syy - trace, three * szz - trace,
+                          three * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1]),
+                          three * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2]),
+                          three * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]), zero, zero)
+    children[i] = wp.vec2i(left[i], right[i])
 
 
 @wp.func
-def quadrupole_dot(quad: wp.array2d(dtype=wp.float64), i: int, d: wp.vec3d):
-    """Q d for the symmetric node quadrupole stored as (xx, yy, zz, xy, xz, yz)."""
-    return wp.vec3d(quad[0, i] * d[0] + quad[3, i] * d[1] + quad[4, i] * d[2],
-                    quad[3, i] * d[0] + quad[1, i] * d[1] + quad[5, i] * d[2],
-                    quad[4, i] * d[0] + quad[5, i] * d[1] + quad[2, i] * d[2])
+def quadrupole_dot(q: node_record, d: wp.vec3d):
+    """Q d for the symmetric node quadrupole packed as (xx, yy, zz, xy, xz, yz)."""
+    return wp.vec3d(q[0] * d[0] + q[3] * d[1] + q[4] * d[2],
+                    q[3] * d[0] + q[1] * d[1] + q[5] * d[2],
+                    q[4] * d[0] + q[5] * d[1] + q[2] * d[2])
 
 
 @wp.kernel
 def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
-                     index: wp.array(dtype=wp.int32), n: int, left: wp.array(dtype=wp.int32),
-                     right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
-                     cell_centre: wp.array(dtype=wp.vec3d), mass: wp.array(dtype=wp.float64),
-                     com: wp.array(dtype=wp.vec3d),
-                     quad: wp.array2d(dtype=wp.float64), theta: wp.float64, near: wp.float64,
+                     index: wp.array(dtype=wp.int32), n: int, test: wp.array(dtype=node_record),
+                     quad: wp.array(dtype=node_record), children: wp.array(dtype=wp.vec2i), near: wp.float64,
                      h_max: wp.float64, G: wp.float64, softening: int, g_single: wp.float64,
                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
     """Acceleration and potential of sorted particle k (written at its original index)."""
@@ -295,23 +305,23 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
                 a += a_kj
                 potential += phi_kj
         else:
-            dvec = xk - com[node]
-            d = wp.length(dvec)
-            s = size[node]
-            offset = wp.length(com[node] - cell_centre[node])
-            if (d > s / theta + offset and d - wp.float64(1.7320508075688772) * s > near * h_near) \
-                    or top >= STACK - 2:
-                inv = wp.float64(1.0) / d
+            record = test[node]
+            dvec = xk - wp.vec3d(record[0], record[1], record[2])
+            d2 = wp.dot(dvec, dvec)
+            r_near = record[4] + near * h_near
+            if (d2 > record[3] * record[3] and d2 > r_near * r_near) or top >= STACK - 2:
+                inv = wp.float64(1.0) / wp.sqrt(d2)
                 inv2 = inv * inv
                 inv3 = inv2 * inv
-                qd = quadrupole_dot(quad, node, dvec)
+                qd = quadrupole_dot(quad[node], dvec)
                 dqd = wp.dot(dvec, qd)
                 inv5 = inv3 * inv2
-                a += -G * mass[node] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
-                potential += -G * mass[node] * inv - wp.float64(0.5) * G * dqd * inv5
+                a += -G * record[5] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
+                potential += -G * record[5] * inv - wp.float64(0.5) * G * dqd * inv5
             else:
-                stack[top] = left[node]
-                stack[top + 1] = right[node]
+                pair = children[node]
+                stack[top] = pair[0]
+                stack[top + 1] = pair[1]
                 top += 2
     i = index[k]
     out = acc[i]
@@ -340,9 +350,9 @@ class GravityTree:
         self.last = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.size = wp.zeros(internal, dtype=wp.float64, device=dev)
         self.cell_centre = wp.zeros(internal, dtype=wp.vec3d, device=dev)
-        self.mass = wp.zeros(internal, dtype=wp.float64, device=dev)
-        self.com = wp.zeros(internal, dtype=wp.vec3d, device=dev)
-        self.quad = wp.zeros((6, internal), dtype=wp.float64, device=dev)
+        self.test = wp.zeros(internal, dtype=node_record, device=dev)
+        self.quad = wp.zeros(internal, dtype=node_record, device=dev)
+        self.children = wp.zeros(internal, dtype=wp.vec2i, device=dev)
         self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
         self.ms = wp.zeros(n, dtype=wp.float64, device=dev)
         self.hs = wp.zeros(n, dtype=wp.float64, device=dev)
@@ -365,7 +375,8 @@ class GravityTree:
             wp.utils.array_scan(self.parts[row], self.prefix[row], inclusive=True)
         if n > 1:
             launch(node_moments_kernel, dim=n - 1, device=dev,
-                   inputs=[self.prefix, self.first, self.last, self.mass, self.com, self.quad])
+                   inputs=[self.prefix, self.first, self.last, self.left, self.right, self.size,
+                           self.cell_centre, wp.float64(self.theta), self.test, self.quad, self.children])
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
              potential=None) -> None:
@@ -376,7 +387,7 @@ class GravityTree:
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=p.device)
         h_max = largest(p.smoothing_length) if softening == "per_particle" else h
         launch(tree_walk_kernel, dim=p.count, device=p.device,
-               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.left, self.right, self.size,
-                       self.cell_centre, self.mass, self.com, self.quad, wp.float64(self.theta), wp.float64(NEAR_SOFTENING_LENGTHS),
-                       wp.float64(h_max), wp.float64(G), SOFTENING_IDS[softening],
-                       wp.float64(1.0 / h if softening == "single" else 0.0), int(accumulate), acceleration, phi])
+               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.test, self.quad, self.children,
+                       wp.float64(NEAR_SOFTENING_LENGTHS), wp.float64(h_max), wp.float64(G),
+                       SOFTENING_IDS[softening], wp.float64(1.0 / h if softening == "single" else 0.0),
+                       int(accumulate), acceleration, phi])
