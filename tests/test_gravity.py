@@ -146,6 +146,22 @@ def test_accumulate_adds_to_the_given_array():
     np.testing.assert_allclose(acc.numpy() - base, numpy_gravity(x, m, h)[0], rtol=1e-12, atol=1e-10)
 
 
+@pytest.mark.parametrize("slices", [2, 5, 1000])
+def test_sources_cut_into_slices_give_the_numpy_sums(slices):
+    """The GPU's sliced sum (forced here on the CPU): partial sums over contiguous source ranges,
+    added in slice order, both written and accumulated (1000 slices: capped at one tile each)."""
+    n = 5 * int(TILE) + 11
+    x, m, h = random_cloud(n)
+    p = Particles(x, None, m, h, device="cpu")
+    acc_ref, phi_ref, _ = numpy_gravity(x, m, h, "per_particle", 0.3, G=1.0)
+    acc, phi = wp.zeros_like(p.acceleration), wp.zeros_like(p.mass)
+    compute_gravity(p, acc, 1.0, "per_particle", accumulate=False, potential=phi, slices=slices)
+    np.testing.assert_allclose(acc.numpy(), acc_ref, rtol=1e-12, atol=1e-12 * np.abs(acc_ref).max())
+    np.testing.assert_allclose(phi.numpy(), phi_ref, rtol=1e-12)
+    compute_gravity(p, acc, 1.0, "per_particle", slices=slices)
+    np.testing.assert_allclose(acc.numpy(), 2 * acc_ref, rtol=1e-12, atol=1e-12 * np.abs(acc_ref).max())
+
+
 @pytest.mark.parametrize("softening", ["single", "per_particle"])
 def test_float32_matches_float64(softening):
     x, m, h = random_cloud(150)

@@ -35,6 +35,10 @@ The sum. Each thread owns one receiver k (gather: no atomics, deterministic); bl
 source particles (position, mass, h) are loaded once per block into shared memory with
 `wp.tile_load` and every thread of the block sums over them. The same kernel runs on the CPU,
 where a block is one thread. Any N works: the last tile reads zeros past the end, which are skipped.
+On a GPU a small N gives too few threads to fill the card (N = 20 000: 20 000 threads for some
+2.7e5 resident), so the sources are cut into `slices` contiguous ranges, one grid of receivers
+each, whose partial sums a second pass adds in slice order (deterministic still); the CPU takes
+one slice.
 """
 
 import math
@@ -121,35 +125,68 @@ def softened_pair(rkj: Any, mj: Any, hk: Any, hj: Any, softening: int, g_single:
 @wp.kernel
 def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any), n: int,
                           G: Any, softening: int, g_single: Any, accumulate: int, include_self: int,
-                          write_potential: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
-    i = wp.tid()
+                          write_potential: int, width: int, chunk: int, slices: int,
+                          acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
+                          part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any)):
+    t = wp.tid()
+    piece = t / width  # this thread's slice of the sources: [piece chunk, (piece + 1) chunk)
+    i = t - piece * width
     k = wp.min(i, n - 1)  # threads past the end (last block) work on a copy of particle n-1, write nothing
+    first = piece * chunk
+    end = wp.min(n, first + chunk)
     xk = x[k]
     hk = h[k]
     total = xk - xk
     potential = G - G
-    for start in range(0, n, TILE):
+    for start in range(first, end, TILE):
         xs = wp.tile_load(x, shape=TILE, offset=start, storage="shared")
         ms = wp.tile_load(m, shape=TILE, offset=start, storage="shared")
         hs = wp.tile_load(h, shape=TILE, offset=start, storage="shared")
-        for t in range(TILE):
-            j = start + t
-            if j < n:
-                a, phi_kj = softened_pair(xk - xs[t], ms[t], hk, hs[t], softening, g_single, G)
+        for s in range(TILE):
+            j = start + s
+            if j < end:
+                a, phi_kj = softened_pair(xk - xs[s], ms[s], hk, hs[s], softening, g_single, G)
                 total += a
                 if j != k or include_self != 0:
                     potential += phi_kj
     if i < n:
-        if accumulate != 0:
-            acc[i] = acc[i] + total
+        if slices > 1:
+            part_acc[piece, i] = total
+            part_phi[piece, i] = potential
         else:
-            acc[i] = total
-        if write_potential != 0:
-            phi[i] = potential
+            write_gravity(i, total, potential, accumulate, write_potential, acc, phi)
+
+
+@wp.func
+def write_gravity(i: int, total: Any, potential: Any, accumulate: int, write_potential: int,
+                  acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
+    """Add (or write) receiver i's acceleration; write its potential if asked."""
+    if accumulate != 0:
+        acc[i] = acc[i] + total
+    else:
+        acc[i] = total
+    if write_potential != 0:
+        phi[i] = potential
+
+
+@wp.kernel
+def sum_slices_kernel(part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any), slices: int,
+                      accumulate: int, write_potential: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
+    i = wp.tid()
+    total = part_acc[0, i]
+    potential = part_phi[0, i]
+    for piece in range(1, slices):
+        total += part_acc[piece, i]
+        potential += part_phi[piece, i]
+    write_gravity(i, total, potential, accumulate, write_potential, acc, phi)
+
+
+THREADS_TO_FILL_A_GPU = 1 << 18
 
 
 def compute_gravity(particles, acceleration, G: float, softening: str = "per_particle", h: float | None = None,
-                    accumulate: bool = True, potential=None, include_self: bool = True) -> None:
+                    accumulate: bool = True, potential=None, include_self: bool = True,
+                    slices: int | None = None) -> None:
     """Self-gravity of all particles on all particles by the direct sum (the reference for any N).
 
     acceleration: vec3 array (N) of the particles' precision; gravity is added to it when
@@ -160,6 +197,8 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
         j, the self term j = k (-G m_k (2/sqrt(pi)) g_kk, constant while h_k is) included when
         `include_self`, as in the double sums of (A7) and (A13). See `gravitational_energy`.
     No particle is skipped as a receiver (fixed ones get gravity too); the force is 3D Newtonian.
+    slices: source ranges summed apart and then added (default: one on the CPU, enough on a GPU
+        for about 2^18 threads); any number gives the same sums up to their order.
     """
     if softening not in SOFTENING_IDS:
         raise ValueError(f"softening '{softening}' is unknown; allowed: {', '.join(SOFTENING_IDS)}")
@@ -171,10 +210,22 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
     s = particles.scalar
     phi = potential if potential is not None else wp.empty(0, dtype=s, device=particles.device)
     blocks = (n + TILE - 1) // TILE
-    launch(gravity_direct_kernel, dim=blocks * TILE, block_dim=TILE, device=particles.device,
+    width = blocks * TILE
+    if slices is None:
+        slices = 1 if not wp.get_device(particles.device).is_cuda else THREADS_TO_FILL_A_GPU // width
+    chunk = TILE * -(-blocks // max(1, min(slices, blocks)))  # whole tiles per slice
+    slices = -(-n // chunk)
+    parts = (slices, n) if slices > 1 else (0, 0)
+    part_acc = wp.empty(parts, dtype=acceleration.dtype, device=particles.device)
+    part_phi = wp.empty(parts, dtype=s, device=particles.device)
+    flags = [int(accumulate), int(include_self), int(potential is not None)]
+    launch(gravity_direct_kernel, dim=slices * width, block_dim=TILE, device=particles.device,
            inputs=[particles.position, particles.mass, particles.smoothing_length, n, s(G),
-                   SOFTENING_IDS[softening], s(1.0 / h if softening == "single" else 0.0),
-                   int(accumulate), int(include_self), int(potential is not None), acceleration, phi])
+                   SOFTENING_IDS[softening], s(1.0 / h if softening == "single" else 0.0), *flags,
+                   width, chunk, slices, acceleration, phi, part_acc, part_phi])
+    if slices > 1:
+        launch(sum_slices_kernel, dim=n, device=particles.device,
+               inputs=[part_acc, part_phi, slices, flags[0], flags[2], acceleration, phi])
 
 
 def gravitational_energy(particles, potential) -> float:
