@@ -45,6 +45,7 @@ class CellGrid:
 
     start: wp.array(dtype=wp.int32)
     order: wp.array(dtype=wp.int32)
+    work: wp.array(dtype=wp.int32)  # thread -> point of the density and force passes, brick by brick
     shape: wp.vec3i
     inv_width: wp.float64
 
@@ -167,6 +168,31 @@ def _bucket_kernel(x: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype
     wp.atomic_add(counts, b, 1)
 
 
+BRICK = wp.constant(wp.vec3i(8, 4, 4))
+
+
+@wp.kernel
+def _brick_kernel(cells: CellGrid, keys: wp.array(dtype=wp.int32), bricks: wp.array(dtype=wp.int32),
+                  work: wp.array(dtype=wp.int32)):
+    """The brick key of sorted slot k: bricks of 8 x 4 x 4 buckets in row order, the buckets row by
+    row within one; the density and force passes take their particles in that order (cells.work),
+    so that the threads of a block share a compact neighbourhood."""
+    k = wp.tid()
+    nx = cells.shape[0]
+    ny = cells.shape[1]
+    nz = cells.shape[2]
+    b = keys[k]
+    x = b % nx
+    y = (b / nx) % ny
+    z = b / (nx * ny)
+    nbx = (nx + BRICK[0] - 1) / BRICK[0]
+    nby = (ny + BRICK[1] - 1) / BRICK[1]
+    brick = ((z / BRICK[2]) * nby + y / BRICK[1]) * nbx + x / BRICK[0]
+    inner = ((z % BRICK[2]) * BRICK[1] + y % BRICK[1]) * BRICK[0] + x % BRICK[0]
+    bricks[k] = brick * (BRICK[0] * BRICK[1] * BRICK[2]) + inner
+    work[k] = cells.order[k]
+
+
 class NeighbourGrid:
     """The cell list of the first `count` points of one position array, rebuilt each step."""
 
@@ -192,6 +218,10 @@ class NeighbourGrid:
         self.cells = CellGrid()
         self.cells.start = wp.zeros(buckets + 1, dtype=wp.int32, device=device)
         self.cells.order = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
+        self.cells.work = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
+        self._bricks = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
+        nb = [(self.shape[0] + 7) // 8, (self.shape[1] + 3) // 4, (self.shape[2] + 3) // 4]
+        self._brick_bits = max(1, int(nb[0] * nb[1] * nb[2] * 128).bit_length())
         self.cells.shape = wp.vec3i(*self.shape)
         self.radius = search_radius
 
@@ -209,4 +239,7 @@ class NeighbourGrid:
             launch(_bucket_kernel, dim=self.count, device=self.positions.device,
                    inputs=[self.positions, self.cells, self._keys, self._counts])
             wp.utils.radix_sort_pairs(self._keys, self.cells.order, self.count, end_bit=self._key_bits)
+            launch(_brick_kernel, dim=self.count, device=self.positions.device,
+                   inputs=[self.cells, self._keys, self._bricks, self.cells.work])
+            wp.utils.radix_sort_pairs(self._bricks, self.cells.work, self.count, end_bit=self._brick_bits)
         wp.utils.array_scan(self._counts, self.cells.start, inclusive=False)

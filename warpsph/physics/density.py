@@ -21,7 +21,7 @@ wp.set_module_options({"fast_math": True})
 @wp.kernel
 def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any),
                    radius: Any, kind: int, dim: int, q_max: Any, norm: Any, rho: wp.array(dtype=Any)):
-    i = wp.tid()
+    i = cells.work[wp.tid()]
     xi = x[i]
     total = m.dtype(0.0)
     query = cell_query(cells, xi, radius)

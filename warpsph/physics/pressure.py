@@ -47,6 +47,8 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(d
                           fixed: wp.array(dtype=wp.int32), radius: Any, form: int, kind: int, dim: int,
                           q_max: Any, norm: Any, n_gas: int, acc: wp.array(dtype=Any)):
     i = wp.tid()
+    if i < n_gas:
+        i = cells.work[i]
     xi = x[i]
     total = xi - xi
     if fixed[i] == 0 and i < n_gas:
