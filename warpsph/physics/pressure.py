@@ -17,6 +17,7 @@ import warp as wp
 from ..kernels import kernel_grad_factor
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
+from .slot_data import slot_data
 
 wp.set_module_options({"fast_math": True})  # CUDA float32 only, as in physics/density.py
 
@@ -27,25 +28,42 @@ FORM_IDS = {"direct": 0, "sqrt": 1, "symmetric": 2}
 
 
 @wp.func
-def pair_pressure_acceleration(form: int, kind: int, dim: int, q_max: Any, norm: Any, rij: Any, r: Any,
-                               mj: Any, hi: Any, hj: Any, rhoi: Any, rhoj: Any, pi: Any, pj: Any):
-    """The contribution of neighbour j to the pressure acceleration of particle i."""
+def pressure_term(form: int, p: Any, rho: Any):
+    """T of the form: P/rho (2.19), sqrt(P)/rho (2.21), P/rho^2 (2.23)."""
+    if form == SYMMETRIC:
+        return p / (rho * rho)
+    if form == SQRT:
+        return wp.sqrt(p) / rho
+    return p / rho
+
+
+@wp.func
+def pair_pressure_sum(form: int, kind: int, dim: int, q_max: Any, norm: Any, r: Any, mj: Any, hi: Any,
+                      hj: Any, ti: Any, tj: Any):
+    """Neighbour j's term F of the sum a_i = -c_i sum_j F r_ij, with the pressure terms T above:
+    (2.19), (2.21): F = m_j T_j grad W(h_j) (c_i = 1/rho_i, 2 sqrt(P_i)/rho_i);
+    (2.23): F = m_j (T_i grad W(h_j) + T_j grad W(h_i)) (c_i = 1)."""
     grad_hj = kernel_grad_factor(kind, dim, q_max, norm, r, hj)
     if form == SYMMETRIC:
         grad_hi = grad_hj
         if hi != hj:
             grad_hi = kernel_grad_factor(kind, dim, q_max, norm, r, hi)
-        return -mj * (pi / (rhoi * rhoi) * grad_hj + pj / (rhoj * rhoj) * grad_hi) * rij
-    if form == SQRT:
-        return -type(r)(2.0) * wp.sqrt(pi) / rhoi * mj * wp.sqrt(pj) / rhoj * grad_hj * rij
-    return -mj * pj / (rhoj * rhoi) * grad_hj * rij
+        return mj * (ti * grad_hj + tj * grad_hi)
+    return mj * tj * grad_hj
 
 
 @wp.kernel
-def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
-                          h: wp.array(dtype=Any), rho: wp.array(dtype=Any), p: wp.array(dtype=Any),
-                          fixed: wp.array(dtype=wp.int32), radius: Any, form: int, kind: int, dim: int,
-                          q_max: Any, norm: Any, n_gas: int, acc: wp.array(dtype=Any)):
+def pressure_term_kernel(form: int, p: wp.array(dtype=Any), rho: wp.array(dtype=Any), term: wp.array(dtype=Any)):
+    i = wp.tid()
+    term[i] = pressure_term(form, p[i], rho[i])
+
+
+@wp.kernel
+def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any),
+                          rho: wp.array(dtype=Any), p: wp.array(dtype=Any), position_h: wp.array(dtype=Any),
+                          mass_term: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32), radius: Any,
+                          form: int, kind: int, dim: int, q_max: Any, norm: Any, n_gas: int,
+                          acc: wp.array(dtype=Any)):
     i = wp.tid()
     if i < n_gas:
         i = cells.work[i]
@@ -53,18 +71,25 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(d
     total = xi - xi
     if fixed[i] == 0 and i < n_gas:
         hi = h[i]
-        rhoi = rho[i]
-        pi = p[i]
+        ti = pressure_term(form, p[i], rho[i])
         query = cell_query(cells, xi, radius)
         for span in range(query.spans):
             slots = query_span(cells, query, span)
             for k in range(slots[0], slots[1]):
-                j = cells.order[k]
-                rij = xi - x[j]
+                xh = position_h[k]
+                rij = xi - wp.vector(xh[0], xh[1], xh[2])
                 r2 = wp.dot(rij, rij)
-                if r2 < radius * radius and j != i:
-                    total += pair_pressure_acceleration(form, kind, dim, q_max, norm, rij, wp.sqrt(r2), m[j],
-                                                        hi, h[j], rhoi, rho[j], pi, p[j])
+                # No test for j = i: its r_ij = 0 adds an exact zero.
+                if r2 < radius * radius:
+                    mt = mass_term[k]
+                    total += pair_pressure_sum(form, kind, dim, q_max, norm, wp.sqrt(r2), mt[0], hi, xh[3], ti,
+                                               mt[1]) * rij
+        if form == SYMMETRIC:
+            total = -total
+        elif form == SQRT:
+            total = -(type(hi)(2.0) * wp.sqrt(p[i]) / rho[i]) * total
+        else:
+            total = -total / rho[i]
     acc[i] = total
 
 
@@ -72,8 +97,13 @@ def compute_pressure_force(particles, grid, kernel, form: str, h_max: float) -> 
     """Fill particles.acceleration with the pressure acceleration (zero on fixed particles and
     point masses)."""
     s = particles.scalar
+    slots = slot_data(particles, grid)
+    if grid.count:
+        launch(pressure_term_kernel, dim=grid.count, device=particles.device,
+               inputs=[FORM_IDS[form], particles.pressure, particles.density, slots.term])
+    slots.pack(with_term=True)
     launch(pressure_force_kernel, dim=particles.count, device=particles.device,
-           inputs=[grid.cells, particles.position, particles.mass, particles.smoothing_length,
-                   particles.density, particles.pressure, particles.fixed, s(kernel.q_max * h_max),
-                   FORM_IDS[form], kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
-                   particles.gas_count, particles.acceleration])
+           inputs=[grid.cells, particles.position, particles.smoothing_length, particles.density,
+                   particles.pressure, slots.position_h, slots.mass_term, particles.fixed,
+                   s(kernel.q_max * h_max), FORM_IDS[form], kernel.kind, kernel.dim, s(kernel.q_max),
+                   s(kernel.norm), particles.gas_count, particles.acceleration])
