@@ -77,3 +77,50 @@ def test_point_masses_take_no_part_in_the_sph_sums():
     compute_pressure(EosSpec.isothermal(1.0), p)
     compute_pressure_force(p, grid, spec, "symmetric", 0.4)
     assert np.all(p.acceleration.numpy()[-1] == 0.0)
+
+
+def brute_force_pressure_acceleration(x, m, h, rho, pres, form, norm, q_max):
+    """The three forms of physics/pressure.py summed over every pair in numpy, with the 3D
+    Gaussian's gradient written out: grad_i W(r_ij, h) = -2 norm h^-5 exp(-(r/h)^2) r_ij, r/h < q_max."""
+    rij = x[:, None, :] - x[None, :, :]
+    r = np.linalg.norm(rij, axis=-1)
+
+    def grad(hh):  # F[i, j] with h = hh[i, j]
+        q = r / hh
+        return np.where(q < q_max, -2.0 * norm * hh ** -5 * np.exp(-q * q), 0.0)
+
+    f_hj, f_hi = grad(np.broadcast_to(h[None, :], r.shape)), grad(np.broadcast_to(h[:, None], r.shape))
+    if form == "symmetric":
+        t = pres / rho**2
+        pair = m[None, :] * (t[:, None] * f_hj + t[None, :] * f_hi)
+        scale = np.ones_like(rho)
+    elif form == "sqrt":
+        pair = m[None, :] * (np.sqrt(pres) / rho)[None, :] * f_hj
+        scale = 2.0 * np.sqrt(pres) / rho
+    else:
+        pair = m[None, :] * (pres / rho)[None, :] * f_hj
+        scale = 1.0 / rho
+    return -scale[:, None] * (pair[:, :, None] * rij).sum(axis=1)
+
+
+@pytest.mark.parametrize("form", ["direct", "sqrt", "symmetric"])
+def test_pressure_forms_equal_brute_force(form):
+    """Each force form with h per particle and a polytropic pressure, against the numpy sum."""
+    from warpsph.eos import EosSpec, compute_pressure
+    from warpsph.physics.pressure import compute_pressure_force
+
+    rng = np.random.default_rng(11)
+    n = 160
+    x = rng.normal(0.0, 0.8, (n, 3))
+    m = rng.uniform(0.5, 1.5, n) / n
+    h = rng.uniform(0.35, 0.6, n)
+    spec = kernel_spec("gaussian", 3)
+    p = Particles(x, None, m, h, device="cpu")
+    grid = NeighbourGrid(p.position, 3, spec.q_max * h.max())
+    grid.build(spec.q_max * h.max())
+    compute_density(p, grid, spec, h.max())
+    compute_pressure(EosSpec.polytropic(0.7, 5.0 / 3.0), p)
+    compute_pressure_force(p, grid, spec, form, h.max())
+    expected = brute_force_pressure_acceleration(x, m, h, p.density.numpy(), p.pressure.numpy(), form,
+                                                 spec.norm, spec.q_max)
+    np.testing.assert_allclose(p.acceleration.numpy(), expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())

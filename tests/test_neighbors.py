@@ -99,3 +99,22 @@ def test_bad_cells_per_radius_is_refused():
     x = wp.zeros(4, dtype=wp.vec3d, device="cpu")
     with pytest.raises(ValueError, match="cells_per_radius 0"):
         NeighbourGrid(x, 3, 1.0, cells_per_radius=0)
+
+
+def test_work_order_takes_each_point_once_brick_by_brick():
+    """cells.work lists every point of the grid once, its 8 x 4 x 4-bucket bricks in row order
+    (the bucket of each point worked out here in numpy from the grid's shape and cell width)."""
+    rng = np.random.default_rng(8)
+    points = rng.uniform(-1.0, 9.0, (3000, 3))
+    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    grid = NeighbourGrid(x, 3, 1.0, count=2990)
+    grid.build(1.0)
+    work = grid.cells.work.numpy()[:2990]
+    assert sorted(work) == list(range(2990))
+    nx, ny, nz = grid.shape
+    c = np.floor(points[work] * (grid.cells_per_radius / 1.0)).astype(int) % np.array([nx, ny, nz])
+    nbx, nby = -(-nx // 8), -(-ny // 4)
+    brick = ((c[:, 2] // 4) * nby + c[:, 1] // 4) * nbx + c[:, 0] // 8
+    inner = ((c[:, 2] % 4) * 4 + c[:, 1] % 4) * 8 + c[:, 0] % 8
+    assert np.all(np.diff(brick * 128 + inner) >= 0)
+    assert len(np.unique(brick)) > 4

@@ -25,7 +25,9 @@ A loop over the neighbours of a point xi within `radius` (no more than the build
 Candidates from colliding cells (far cells sharing a bucket) are rejected by that distance test.
 The grid covers the first `count` points of its position array (the gas: point masses are last).
 Where the particles themselves are kept in bucket order (warpsph.ordering), order[k] is nearly k
-and each span reads contiguous memory.
+and each span reads contiguous memory. A build also lists the points brick by brick (cells.work:
+bricks of 8 x 4 x 4 buckets); the density and force passes take their points in that order, so
+that the threads of a GPU block query overlapping spans.
 """
 
 import math
@@ -172,11 +174,10 @@ BRICK = wp.constant(wp.vec3i(8, 4, 4))
 
 
 @wp.kernel
-def _brick_kernel(cells: CellGrid, keys: wp.array(dtype=wp.int32), bricks: wp.array(dtype=wp.int32),
-                  work: wp.array(dtype=wp.int32)):
-    """The brick key of sorted slot k: bricks of 8 x 4 x 4 buckets in row order, the buckets row by
-    row within one; the density and force passes take their particles in that order (cells.work),
-    so that the threads of a block share a compact neighbourhood."""
+def _brick_kernel(cells: CellGrid, keys: wp.array(dtype=wp.int32), work: wp.array(dtype=wp.int32)):
+    """Sorted slot k's bucket key replaced by its brick key: bricks of 8 x 4 x 4 buckets in row
+    order, the buckets row by row within one; the density and force passes take their particles in
+    that order (cells.work), so that the threads of a block share a compact neighbourhood."""
     k = wp.tid()
     nx = cells.shape[0]
     ny = cells.shape[1]
@@ -189,7 +190,7 @@ def _brick_kernel(cells: CellGrid, keys: wp.array(dtype=wp.int32), bricks: wp.ar
     nby = (ny + BRICK[1] - 1) / BRICK[1]
     brick = ((z / BRICK[2]) * nby + y / BRICK[1]) * nbx + x / BRICK[0]
     inner = ((z % BRICK[2]) * BRICK[1] + y % BRICK[1]) * BRICK[0] + x % BRICK[0]
-    bricks[k] = brick * (BRICK[0] * BRICK[1] * BRICK[2]) + inner
+    keys[k] = brick * (BRICK[0] * BRICK[1] * BRICK[2]) + inner
     work[k] = cells.order[k]
 
 
@@ -219,7 +220,6 @@ class NeighbourGrid:
         self.cells.start = wp.zeros(buckets + 1, dtype=wp.int32, device=device)
         self.cells.order = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
         self.cells.work = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
-        self._bricks = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
         nb = [(self.shape[0] + 7) // 8, (self.shape[1] + 3) // 4, (self.shape[2] + 3) // 4]
         self._brick_bits = max(1, int(nb[0] * nb[1] * nb[2] * 128).bit_length())
         self.cells.shape = wp.vec3i(*self.shape)
@@ -240,6 +240,6 @@ class NeighbourGrid:
                    inputs=[self.positions, self.cells, self._keys, self._counts])
             wp.utils.radix_sort_pairs(self._keys, self.cells.order, self.count, end_bit=self._key_bits)
             launch(_brick_kernel, dim=self.count, device=self.positions.device,
-                   inputs=[self.cells, self._keys, self._bricks, self.cells.work])
-            wp.utils.radix_sort_pairs(self._bricks, self.cells.work, self.count, end_bit=self._brick_bits)
+                   inputs=[self.cells, self._keys, self.cells.work])
+            wp.utils.radix_sort_pairs(self._keys, self.cells.work, self.count, end_bit=self._brick_bits)
         wp.utils.array_scan(self._counts, self.cells.start, inclusive=False)
