@@ -130,6 +130,38 @@ def test_gas_gravitational_energy_leaves_the_point_mass_out(relaxed):
     assert sim.gas_gravitational_energy(diag) == pytest.approx(w_gas, rel=1e-12)
 
 
+def test_gas_gravitational_energy_with_two_point_masses(monkeypatch):
+    """With two point masses the logged W also holds their mutual energy W_pp, counted twice in
+    sum_pm m phi: W less their share is still the direct sum over the gas alone."""
+    import warpsph.simulation as simulation
+    from warpsph.physics.gravity import compute_gravity, gravitational_energy
+    from warpsph.state import Particles
+
+    def star_and_two_points(config):
+        star = build_initial(config)
+        extra = {"position": np.array([[3.0, 0.5, 0.0], [-2.5, 1.0, 0.4]]), "velocity": np.zeros((2, 3)),
+                 "mass": np.array([0.5, 0.3]), "smoothing_length": np.array([0.4, 0.6])}
+        h = star.get("smoothing_length", np.full(len(star["mass"]), config["smoothing_length"]["h"]))
+        return {key: np.concatenate([star[key] if key != "smoothing_length" else h, extra[key]])
+                for key in extra} | {"point_masses": 2}
+
+    monkeypatch.setattr(simulation, "build_initial", star_and_two_points)
+    config = scene("polytrope_relax")
+    sim = Simulation(config, device="cpu")
+    assert sim.particles.count - sim.particles.gas_count == 2
+    sim.evaluate_forces()
+    diag = sim.diagnostics.measure(0.0)
+    p, n = sim.particles, sim.particles.gas_count
+    gas = Particles(p.position.numpy()[:n], None, p.mass.numpy()[:n], p.smoothing_length.numpy()[:n], device="cpu")
+    phi = wp.zeros_like(gas.mass)
+    compute_gravity(gas, wp.zeros_like(gas.acceleration), 1.0, config["gravity"]["softening"], h=sim.smoothing.h_max,
+                    accumulate=False, potential=phi, include_self=False)
+    w_gas = gravitational_energy(gas, phi)
+    w_pp = -0.5 * 0.3 / np.linalg.norm([5.5, -0.5, -0.4])  # far apart: softening negligible
+    assert abs(w_pp / w_gas) > 0.05  # W_pp is not lost in the tolerance
+    assert sim.gas_gravitational_energy(diag) == pytest.approx(w_gas, rel=1e-12)
+
+
 def test_encounter_rejects_a_star_relaxed_with_other_physics(relaxed):
     folder, _ = relaxed
     config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "smoothing_length.grad_h_terms": True})
