@@ -162,6 +162,28 @@ def test_gas_gravitational_energy_with_two_point_masses(monkeypatch):
     assert sim.gas_gravitational_energy(diag) == pytest.approx(w_gas, rel=1e-12)
 
 
+def test_grad_h_encounter_energy_falls_with_the_step(tmp_path):
+    """With grad_h_terms the encounter conserves energy to the leapfrog's order, so the drift falls
+    with the step: delta0 = 6 at N = 80, lambda 0.25 -> 0.1 (measured 6.0e-4 -> 1.6e-4 of the
+    binding energy). This needs the point mass's pairs in dW/dh (it is softened by the gas's h):
+    without them the drift stays at 2-3e-3 whatever the step."""
+    relax = scene("polytrope_relax", **{"smoothing_length.grad_h_terms": True})
+    Simulation(relax, device="cpu", out=tmp_path / "relax").run(figure=False)
+    drift = {}
+    for courant in (0.25, 0.1):
+        config = scene("tidal_capture", **{"initial.star_snapshot": str(tmp_path / "relax"),
+                                           "initial.periastron": 6.0, "smoothing_length.grad_h_terms": True,
+                                           "run.courant": courant})
+        end = 2 * time_to_periastron(6.0, 40.0, 2.0)
+        config["run"].update(end_time=end, output_interval=end / 20)
+        out = tmp_path / f"courant{courant}"
+        Simulation(config, device="cpu", out=out).run(figure=False)
+        m = measure_encounter(out, config)
+        drift[courant] = m["energy_drift"] / m["binding"]
+    assert drift[0.1] < 0.5 * drift[0.25], drift
+    assert drift[0.1] < 5e-4, drift
+
+
 def test_encounter_rejects_a_star_relaxed_with_other_physics(relaxed):
     folder, _ = relaxed
     config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "smoothing_length.grad_h_terms": True})

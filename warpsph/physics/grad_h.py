@@ -9,7 +9,9 @@ When h follows the particles through sum_j sum_k exp(-r_jk^2/h^2) = gamma, the L
 with e the (shifted, cut) Gaussians of smoothing_length.py, d rho_j/dh = sum_i m_i dW/dh, and
 W the gravitational energy of the single-h softening (A7)-(A8), whose pair energy
 -G m_k m_j erf(u/h)/u gives dW/dh = (1/2) sum_(k != j) G m_k m_j (2/sqrt(pi)) exp(-u^2/h^2)/h^2,
-short-ranged, so it is summed over the same neighbours (cut at the rule's 3h).
+short-ranged, so it is summed over the same neighbours (cut at the rule's 3h). Point masses
+(Sec. 5d) are softened by the same h, so their pairs with the gas and with each other enter
+dW/dh too; they take no part in the rule, so they carry no grad-h force themselves.
 The paper leaves these terms out ((A3) "for N sufficiently large"), and so does warpsph unless
 `[smoothing_length] grad_h_terms = true`. With them the energy sum m (v^2/2 + U) + W is
 conserved as h shrinks in a collapse, to the time step's order (isothermal collapse, N = 400:
@@ -36,12 +38,21 @@ from ..reduction import ColumnSums
 def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
                         rho: wp.array(dtype=Any), p: wp.array(dtype=Any), h: Any, radius: Any, q_rule: Any,
                         kind: int, dim: int, q_max: Any, norm: Any, gravity_factor: Any,
-                        n: int, rule_gradient: wp.array(dtype=Any), parts: wp.array2d(dtype=wp.float64)):
-    """Per particle: sum_i r_ki e_ki (of dg/dr_k); and dL/dh summed by thread t over particles
-    t, t + T, ... (warpsph.reduction). gravity_factor is G (2/sqrt(pi))/(2 h^2) with single-h
-    gravity, else 0."""
+                        n: int, count: int, rule_gradient: wp.array(dtype=Any),
+                        parts: wp.array2d(dtype=wp.float64)):
+    """Per gas particle (the first n of count): sum_i r_ki e_ki (of dg/dr_k); and dL/dh summed by
+    thread t over particles t, t + T, ... (warpsph.reduction), thread 0 adding the pairs of point
+    masses. gravity_factor is G (2/sqrt(pi))/(2 h^2) with single-h gravity, else 0: dW/dh is
+    gravity_factor times the sum over ordered pairs of m_k m_j e_kj."""
     t = wp.tid()
     lagrangian_dh = wp.float64(0.0)
+    if t == 0:
+        for a in range(n, count):
+            for b in range(a + 1, count):
+                d = x[a] - x[b]
+                q2 = wp.dot(d, d) / (h * h)
+                if q2 < q_rule * q_rule:
+                    lagrangian_dh -= wp.float64(m.dtype(2.0) * gravity_factor * m[a] * m[b] * wp.exp(-q2))
     for i in range(t, n, parts.shape[1]):
         xi = x[i]
         s = xi - xi
@@ -60,6 +71,11 @@ def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dty
                     if j != i:
                         near += m[j] * wp.exp(-q2)
                 drho += m[j] * kernel_dh(kind, dim, q_max, norm, r, h)
+        for j in range(n, count):  # point masses: each pair (i, j) once here, twice among ordered pairs
+            d = xi - x[j]
+            q2 = wp.dot(d, d) / (h * h)
+            if q2 < q_rule * q_rule:
+                near += m.dtype(2.0) * m[j] * wp.exp(-q2)
         rule_gradient[i] = s
         lagrangian_dh -= wp.float64(m[i] * p[i] / (rho[i] * rho[i]) * drho + gravity_factor * m[i] * near)
     parts[0, t] = lagrangian_dh
@@ -90,7 +106,7 @@ class GradH:
         launch(grad_h_parts_kernel, dim=self._lagrangian.threads, device=p.device,
                inputs=[grid.cells, p.position, p.mass, p.density, p.pressure, s(h),
                        s(max(kernel.q_max, smoothing.q_max) * h), s(smoothing.q_max), kernel.kind, kernel.dim,
-                       s(kernel.q_max), s(kernel.norm), s(gravity_factor), p.gas_count, self._gradient,
+                       s(kernel.q_max), s(kernel.norm), s(gravity_factor), p.gas_count, p.count, self._gradient,
                        self._lagrangian.parts])
         dl_dh = float(self._lagrangian.totals()[0])
         dg_dh = smoothing.rule_h_derivative()
