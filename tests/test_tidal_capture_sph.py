@@ -108,24 +108,30 @@ def test_encounter_conserves_energy_and_angular_momentum(relaxed, tmp_path):
     assert np.max(np.abs(momentum)) < 1e-14                          # centre-of-mass frame
 
 
-def test_gas_gravitational_energy_leaves_the_point_mass_out(relaxed):
-    """The 'gravitational' h rule's W is the gas's own: the logged W less the point mass's share
-    equals the direct sum over the gas particles alone."""
+def logged_and_gas_energy(sim):
+    """The diagnostics after one force evaluation, and W of the gas alone by the direct sum."""
     from warpsph.physics.gravity import compute_gravity, gravitational_energy
     from warpsph.state import Particles
 
-    folder, _ = relaxed
-    config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "initial.periastron": 4.0,
-                                       "initial.initial_separation": 6.0})
-    sim = Simulation(config, device="cpu")
     sim.evaluate_forces()
     diag = sim.diagnostics.measure(0.0)
     p, n = sim.particles, sim.particles.gas_count
     gas = Particles(p.position.numpy()[:n], None, p.mass.numpy()[:n], p.smoothing_length.numpy()[:n], device="cpu")
     phi = wp.zeros_like(gas.mass)
-    compute_gravity(gas, wp.zeros_like(gas.acceleration), 1.0, config["gravity"]["softening"], h=sim.smoothing.h_max,
+    compute_gravity(gas, wp.zeros_like(gas.acceleration), 1.0, sim.config["gravity"]["softening"], h=sim.smoothing.h_max,
                     accumulate=False, potential=phi, include_self=False)
     w_gas = gravitational_energy(gas, phi)
+    return diag, w_gas
+
+
+def test_gas_gravitational_energy_leaves_the_point_mass_out(relaxed):
+    """The 'gravitational' h rule's W is the gas's own: the logged W less the point mass's share
+    equals the direct sum over the gas particles alone."""
+    folder, _ = relaxed
+    config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "initial.periastron": 4.0,
+                                       "initial.initial_separation": 6.0})
+    sim = Simulation(config, device="cpu")
+    diag, w_gas = logged_and_gas_energy(sim)
     assert abs(diag["gravitational"] / w_gas - 1) > 0.1  # the point mass's share is not small this close
     assert sim.gas_gravitational_energy(diag) == pytest.approx(w_gas, rel=1e-12)
 
@@ -134,8 +140,6 @@ def test_gas_gravitational_energy_with_two_point_masses(monkeypatch):
     """With two point masses the logged W also holds their mutual energy W_pp, counted twice in
     sum_pm m phi: W less their share is still the direct sum over the gas alone."""
     import warpsph.simulation as simulation
-    from warpsph.physics.gravity import compute_gravity, gravitational_energy
-    from warpsph.state import Particles
 
     def star_and_two_points(config):
         star = build_initial(config)
@@ -149,14 +153,7 @@ def test_gas_gravitational_energy_with_two_point_masses(monkeypatch):
     config = scene("polytrope_relax")
     sim = Simulation(config, device="cpu")
     assert sim.particles.count - sim.particles.gas_count == 2
-    sim.evaluate_forces()
-    diag = sim.diagnostics.measure(0.0)
-    p, n = sim.particles, sim.particles.gas_count
-    gas = Particles(p.position.numpy()[:n], None, p.mass.numpy()[:n], p.smoothing_length.numpy()[:n], device="cpu")
-    phi = wp.zeros_like(gas.mass)
-    compute_gravity(gas, wp.zeros_like(gas.acceleration), 1.0, config["gravity"]["softening"], h=sim.smoothing.h_max,
-                    accumulate=False, potential=phi, include_self=False)
-    w_gas = gravitational_energy(gas, phi)
+    diag, w_gas = logged_and_gas_energy(sim)
     w_pp = -0.5 * 0.3 / np.linalg.norm([5.5, -0.5, -0.4])  # far apart: softening negligible
     assert abs(w_pp / w_gas) > 0.05  # W_pp is not lost in the tolerance
     assert sim.gas_gravitational_energy(diag) == pytest.approx(w_gas, rel=1e-12)
