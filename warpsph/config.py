@@ -19,7 +19,7 @@ else:  # pragma: no cover
 
 from .eos import EOS_IDS
 from .kernels import KERNEL_IDS
-from .physics.pressure import FORM_IDS
+from .physics.force_forms import FORM_IDS
 
 REQUIRED = object()
 

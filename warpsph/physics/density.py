@@ -43,7 +43,7 @@ def compute_density(particles, grid, kernel, h_max: float) -> None:
     """Fill particles.density of the gas; `grid` is built over the gas's positions, h_max the largest h."""
     s = particles.scalar
     slots = slot_data(particles, grid)
-    slots.pack(with_term=False)
+    slots.pack()
     launch(density_kernel, dim=particles.gas_count, device=particles.device,
            inputs=[grid.cells, particles.position, slots.position_h, slots.mass_term,
                    s(kernel.q_max * h_max), kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),

@@ -17,30 +17,17 @@ import warp as wp
 from ..kernels import kernel_grad_factor
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
+from .force_forms import FORM_IDS, SQRT, SYMMETRIC, pressure_term
 from .slot_data import slot_data
 
 wp.set_module_options({"fast_math": True})  # CUDA float32 only, as in physics/density.py
-
-DIRECT = wp.constant(0)
-SQRT = wp.constant(1)
-SYMMETRIC = wp.constant(2)
-FORM_IDS = {"direct": 0, "sqrt": 1, "symmetric": 2}
-
-
-@wp.func
-def pressure_term(form: int, p: Any, rho: Any):
-    """T of the form: P/rho (2.19), sqrt(P)/rho (2.21), P/rho^2 (2.23)."""
-    if form == SYMMETRIC:
-        return p / (rho * rho)
-    if form == SQRT:
-        return wp.sqrt(p) / rho
-    return p / rho
 
 
 @wp.func
 def pair_pressure_sum(form: int, kind: int, dim: int, q_max: Any, norm: Any, r: Any, mj: Any, hi: Any,
                       hj: Any, ti: Any, tj: Any):
-    """Neighbour j's term F of the sum a_i = -c_i sum_j F r_ij, with the pressure terms T above:
+    """Neighbour j's term F of the sum a_i = -c_i sum_j F r_ij, with the pressure terms T of
+    physics/force_forms.py:
     (2.19), (2.21): F = m_j T_j grad W(h_j) (c_i = 1/rho_i, 2 sqrt(P_i)/rho_i);
     (2.23): F = m_j (T_i grad W(h_j) + T_j grad W(h_i)) (c_i = 1)."""
     grad_hj = kernel_grad_factor(kind, dim, q_max, norm, r, hj)
@@ -50,12 +37,6 @@ def pair_pressure_sum(form: int, kind: int, dim: int, q_max: Any, norm: Any, r: 
             grad_hi = kernel_grad_factor(kind, dim, q_max, norm, r, hi)
         return mj * (ti * grad_hj + tj * grad_hi)
     return mj * tj * grad_hj
-
-
-@wp.kernel
-def pressure_term_kernel(form: int, p: wp.array(dtype=Any), rho: wp.array(dtype=Any), term: wp.array(dtype=Any)):
-    i = wp.tid()
-    term[i] = pressure_term(form, p[i], rho[i])
 
 
 @wp.kernel
@@ -98,10 +79,7 @@ def compute_pressure_force(particles, grid, kernel, form: str, h_max: float) -> 
     point masses)."""
     s = particles.scalar
     slots = slot_data(particles, grid)
-    if grid.count:
-        launch(pressure_term_kernel, dim=grid.count, device=particles.device,
-               inputs=[FORM_IDS[form], particles.pressure, particles.density, slots.term])
-    slots.pack(with_term=True)
+    slots.pack(FORM_IDS[form])
     launch(pressure_force_kernel, dim=particles.count, device=particles.device,
            inputs=[grid.cells, particles.position, particles.smoothing_length, particles.density,
                    particles.pressure, slots.position_h, slots.mass_term, particles.fixed,

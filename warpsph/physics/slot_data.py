@@ -8,8 +8,8 @@ passes first copy, in slot order,
     position_h[k] = (x_j, y_j, z_j, h_j)       one 16- or 32-byte load per candidate
     mass_term[k]  = (m_j, T_j)                  one load per neighbour
 
-with j = order[k] and T_j a per-particle term of the pass (the force's pressure term; zero for
-the density). They cost 24 bytes a particle in float32 (48 in float64) and a launch a pass.
+with j = order[k] and T_j the pressure term of the force's form (physics/force_forms.py; zero for
+the density pass). They cost 24 bytes a particle in float32 (48 in float64) and a launch a pass.
 """
 
 from typing import Any
@@ -18,40 +18,43 @@ from weakref import WeakKeyDictionary
 import warp as wp
 
 from ..launch import launch
+from .force_forms import pressure_term
+
+# As in the force pass (CUDA float32 only), so that a particle's T here is the T it uses itself.
+wp.set_module_options({"fast_math": True})
 
 
 @wp.kernel
 def _pack_kernel(order: wp.array(dtype=wp.int32), x: wp.array(dtype=Any), h: wp.array(dtype=Any),
-                 m: wp.array(dtype=Any), term: wp.array(dtype=Any), with_term: int,
+                 m: wp.array(dtype=Any), p: wp.array(dtype=Any), rho: wp.array(dtype=Any), form: int,
                  position_h: wp.array(dtype=Any), mass_term: wp.array(dtype=Any)):
     k = wp.tid()
     j = order[k]
     xj = x[j]
     position_h[k] = wp.vector(xj[0], xj[1], xj[2], h[j])
     t = m.dtype(0.0)
-    if with_term != 0:
-        t = term[j]
+    if form >= 0:
+        t = pressure_term(form, p[j], rho[j])
     mass_term[k] = wp.vector(m[j], t)
 
 
 class SlotData:
-    """position_h and mass_term (above) of one grid's slots, and `term`, a per-particle scratch
-    array for the pass's term, in the particles' precision."""
+    """position_h and mass_term (above) of one grid's slots, in the particles' precision."""
 
     def __init__(self, particles, grid):
         s, n = particles.scalar, max(grid.count, 1)
         self.particles, self.grid = particles, grid
         self.position_h = wp.zeros(n, dtype=wp.types.vector(4, s), device=particles.device)
         self.mass_term = wp.zeros(n, dtype=wp.types.vector(2, s), device=particles.device)
-        self.term = wp.zeros(n, dtype=s, device=particles.device)
 
-    def pack(self, with_term: bool) -> None:
-        """Copy x, h, m (and `term` if with_term) of the grid's points into slot order; after the
-        grid's last build and the last change to those arrays."""
+    def pack(self, form: int = -1) -> None:
+        """Copy x, h, m (and T of force form id `form`, from pressure and density; none if -1) of
+        the grid's points into slot order; after the grid's last build and the last change to
+        those arrays."""
         p, g = self.particles, self.grid
         if g.count:
             launch(_pack_kernel, dim=g.count, device=p.device,
-                   inputs=[g.order, p.position, p.smoothing_length, p.mass, self.term, int(with_term),
+                   inputs=[g.order, p.position, p.smoothing_length, p.mass, p.pressure, p.density, int(form),
                            self.position_h, self.mass_term])
 
 
