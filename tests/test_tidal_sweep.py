@@ -31,15 +31,19 @@ def test_a_split_sweep_keeps_matching_rows_and_drops_others(tmp_path):
 
 
 def test_encounters_run_side_by_side_give_the_rows_of_a_sequential_sweep(tmp_path):
-    """--jobs 2: the encounters in two worker processes; each row (wall time aside) is the one the
-    same encounter gives when the sweep runs them one after another."""
+    """--jobs 2: the encounters in two worker processes; each row (wall time and the count that
+    shared the machine aside) is the one the same encounter gives when the sweep runs them one
+    after another. The table says that they shared it."""
     common = ["--n", "80", "--relax-time", "20", "--periastra", "10,12"]
     assert tidal_sweep.main([*common, "--out", str(tmp_path / "one")]) == 0
     assert tidal_sweep.main([*common, "--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
     one, two = rows(tmp_path / "one"), rows(tmp_path / "two")
     assert sorted(two) == [10, 12]
     for delta0 in (10, 12):
-        assert {**two[delta0], "wall_s": 0} == {**one[delta0], "wall_s": 0}
+        assert (one[delta0]["at_once"], two[delta0]["at_once"]) == (1, 2)
+        assert {**two[delta0], "wall_s": 0, "at_once": 0} == {**one[delta0], "wall_s": 0, "at_once": 0}
+    assert "(up to 2 at once)" in (tmp_path / "two" / "tidal_capture.md").read_text()
+    assert "at once" not in (tmp_path / "one" / "tidal_capture.md").read_text()
 
 
 def test_bad_jobs_count_is_one_line(tmp_path, capsys):

@@ -42,7 +42,6 @@ pairs/s = N * (mean neighbours) / time, one pair visit per particle and neighbou
 import argparse
 import gc
 import math
-import platform
 import statistics
 import sys
 import time
@@ -274,19 +273,6 @@ def bench_case(n, precision, order, cells_per_radius, device, args, rates) -> tu
 
 
 # ---- report ----------------------------------------------------------------------------------
-def device_name(device: str) -> str:
-    d = wp.get_device(device)
-    if d.is_cuda:
-        return d.name
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return "CPU: " + line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "CPU: " + (platform.processor() or platform.machine())
-
-
 def markdown_table(header: list[str], lines: list[list[str]]) -> str:
     widths = [max(len(h), *(len(line[c]) for line in lines)) for c, h in enumerate(header)]
     fmt = lambda cells: "| " + " | ".join(s.rjust(w) for s, w in zip(cells, widths)) + " |"  # noqa: E731
@@ -425,7 +411,7 @@ def main(argv=None) -> int:
         device = runtime.check_device(args.device)
     except ValueError as e:
         raise SystemExit(f"bench.py: {e}") from None
-    name = device_name(device)
+    name = runtime.device_name(device)
     print(f"# warpsph benchmark on {name} ({device}), warp {wp.config.version}"
           + ("; Warp's CPU backend runs each launch on one thread" if device == "cpu" else ""), flush=True)
 

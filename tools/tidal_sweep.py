@@ -172,12 +172,14 @@ def encounter_row(base: Path, relax: dict, star: Path, delta0: float, args) -> t
     """Run (or reuse, or continue) the encounter of periastron delta0 into base/delta<delta0> and
     measure it: (the results.json row, what was done)."""
     from warpsph.analysis.tidal_capture import measure_encounter
+    from warpsph.runtime import device_name
 
     config = encounter_config(relax, star, delta0, args)
     folder = base / f"delta{delta0:g}"
     wall, what = run_or_reuse(config, folder, args.device, args.figures)
     m = measure_encounter(folder, config)
-    row = {"delta0": delta0, "device": args.device, "config": fingerprint(config), "wall_s": wall,
+    row = {"delta0": delta0, "device": args.device, "card": device_name(args.device),
+           "config": fingerprint(config), "wall_s": wall,
            **{f"sph_{k}": v for k, v in m["mean"].items()},
            **{f"spread_{k}": v for k, v in m["spread"].items()},
            **{f"theory_{k}": v for k, v in m["theory"].items()},
@@ -260,6 +262,7 @@ def sweep(n: int, args) -> dict:
     finished = encounters_in_parallel(n, args) if args.jobs > 1 and len(args.periastra) > 1 else (
         encounter_row(base, relax, star, delta0, args) for delta0 in args.periastra)
     for row, what in finished:
+        row["at_once"] = min(args.jobs, len(args.periastra))  # up to this many shared the machine
         delta0 = row["delta0"]
         results["encounters"] = sorted([r for r in results["encounters"] if r["delta0"] != delta0] + [row],
                                        key=lambda r: r["delta0"])
@@ -271,6 +274,12 @@ def sweep(n: int, args) -> dict:
     return results
 
 
+def wall_cell(row: dict) -> str:
+    """An encounter's wall time, and how many encounters shared the machine where more than one."""
+    at_once = row.get("at_once", 1)
+    return f"{row['wall_s']:.0f}" + (f" (up to {at_once} at once)" if at_once > 1 else "")
+
+
 def table(results: list[dict]) -> str:
     lines = ["# Tidal capture of an n = 1.5 polytrope by an equal point mass (Gingold & Monaghan 1982, Fig. 7)", "",
              "Units G = M_star = M_point = 1, R = 3.7. Theory: normal modes l = 2, 3 (f + 6 p modes, "
@@ -279,7 +288,8 @@ def table(results: list[dict]) -> str:
              "the total energy over the run, over the star's binding energy.", ""]
     for res in results:
         rel = res["relaxed"]
-        devices = ", ".join(sorted({r.get("device", res["device"]) for r in res["encounters"]} or {res["device"]}))
+        devices = ", ".join(sorted({r.get("card", r.get("device", res["device"])) for r in res["encounters"]}
+                                   or {res["device"]}))
         lines += [f"## N = {res['n']} ({devices}; h = {res['h']:.4g}, rule {res['rule']}, grad-h terms "
                   f"{'on' if res['grad_h_terms'] else 'off'}; relaxation {res['relax_wall_s']:.0f} s)", "",
                   "Relaxed star: mass radii 10/50/90% = "
@@ -295,7 +305,7 @@ def table(results: list[dict]) -> str:
                          f"{r['sph_inverse_a'] / r['theory_inverse_a']:.2f} | "
                          f"{r['sph_a']:.4g} | {r['theory_a']:.4g} | {r['sph_e']:.4f} | {r['theory_e']:.4f} | "
                          f"{100 * r['sph_stripped']:.0f}% | {r['energy_drift'] / r['binding']:.1e} | "
-                         f"{r['wall_s']:.0f} |")
+                         f"{wall_cell(r)} |")
         missing = [d for d in PERIASTRA if d not in {r["delta0"] for r in res["encounters"]}]
         if missing:
             lines += ["", "Not run at this N: delta0 = " + ", ".join(f"{d:g}" for d in missing) + "."]

@@ -1,7 +1,9 @@
 """Warp start-up and device choice: one quiet place to initialise Warp."""
 
 import os
+import platform
 import sys
+from pathlib import Path
 
 import warp as wp
 
@@ -56,3 +58,18 @@ def check_device(name: str) -> str:
 def scalar_type(precision: str):
     """Warp scalar and vector types for a precision name."""
     return (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)
+
+
+def device_name(device: str) -> str:
+    """The card's name for a CUDA device ("NVIDIA H100 80GB HBM3"), the processor's for the CPU."""
+    init_warp()
+    d = wp.get_device(device)
+    if d.is_cuda:
+        return d.name
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return "CPU: " + line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "CPU: " + (platform.processor() or platform.machine())
