@@ -71,3 +71,16 @@ def test_energy_drift_is_second_order():
     assert errors[0] < 1e-2
     for ratio in ratios:
         assert 3.0 < ratio < 5.5, (errors, ratios)
+
+
+def test_smoothed_velocity_is_made_only_for_lax_damping(shock_config):
+    """v_s of (A11) costs a vec3 a particle: a run without Lax damping never makes it."""
+    plain = Simulation(blob_config())
+    plain.evaluate_forces()
+    plain.advance(np.inf)
+    assert plain.particles.smoothed_velocity is None
+    damped = Simulation(shock_config, device="cpu")
+    assert damped.code["sph"]["lax_alpha"] < 1.0
+    damped.evaluate_forces()
+    damped.advance(np.inf)
+    assert damped.particles.smoothed_velocity.shape == damped.particles.velocity_half_step.shape

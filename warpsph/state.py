@@ -26,7 +26,8 @@ PER_PARTICLE = {
 class Particles:
     """All per-particle arrays of one run.
 
-    position, velocity_half_step, acceleration, smoothed_velocity: vec3 arrays;
+    position, velocity_half_step, acceleration: vec3 arrays; smoothed_velocity: the vec3 v_s of
+    (A11), None until Lax damping first needs it (physics/smoothing.py; it is recomputed each step);
     mass, smoothing_length, density, pressure, sound_speed: scalar arrays;
     fixed (int32, 1 for particles that never move: the shock's boundary particles), id (int32).
     The last `point_masses` particles are point masses: no pressure, no density, no part in the
@@ -55,7 +56,7 @@ class Particles:
         self.position = vec(position)
         self.velocity_half_step = vec(velocity)
         self.acceleration = vec(None)
-        self.smoothed_velocity = vec(None)
+        self.smoothed_velocity = None
         self.mass = sca(mass)
         self.smoothing_length = sca(smoothing_length)
         self.density = sca(None)
@@ -88,8 +89,9 @@ def _gather_kernel(source: wp.array(dtype=Any), order: wp.array(dtype=wp.int32),
 
 def reorder(particles: Particles, order: wp.array) -> None:
     """Permute every per-particle array so that new index i holds old particle order[i]
-    (ids travel with the particles; `order` must keep point masses last)."""
-    for name in (*PER_PARTICLE, "smoothed_velocity", "fixed", "id"):
+    (ids travel with the particles; `order` must keep point masses last). The smoothed velocity
+    is not carried: each step makes it afresh before it is used."""
+    for name in (*PER_PARTICLE, "fixed", "id"):
         array = getattr(particles, name)
         permuted = wp.empty_like(array)
         launch(_gather_kernel, dim=particles.count, device=particles.device, inputs=[array, order, permuted])

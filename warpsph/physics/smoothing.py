@@ -33,8 +33,11 @@ def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.arra
 
 
 def compute_smoothed_velocity(particles, grid, kernel, h_max: float) -> None:
-    """Fill particles.smoothed_velocity from the half-step velocities and current densities."""
+    """Fill particles.smoothed_velocity (made on first use) from the half-step velocities and
+    current densities."""
     s = particles.scalar
+    if particles.smoothed_velocity is None:
+        particles.smoothed_velocity = wp.zeros_like(particles.velocity_half_step)
     launch(smoothed_velocity_kernel, dim=particles.gas_count, device=particles.device,
            inputs=[grid.cells, particles.position, particles.velocity_half_step, particles.mass,
                    particles.smoothing_length, particles.density, s(kernel.q_max * h_max), kernel.kind,
