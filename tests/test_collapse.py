@@ -65,7 +65,7 @@ def test_momentum_and_angular_momentum_with_gravity(rule, softening):
     first = None
     for _ in range(15):
         sim.evaluate_forces()
-        d = sim.diagnostics.measure(sim.integrator.dt_previous)
+        d = sim.diagnostics.measure(sim.integrator.clock)
         now = np.array([d[k] for k in ("momentum_x", "momentum_y", "momentum_z",
                                        "angular_x", "angular_y", "angular_z")])
         first = now if first is None else first

@@ -27,7 +27,7 @@ def test_momentum_conserved_to_rounding(form, rule):
     first = None
     for _ in range(20):
         sim.evaluate_forces()
-        d = sim.diagnostics.measure(sim.integrator.dt_previous)
+        d = sim.diagnostics.measure(sim.integrator.clock)
         p = np.array([d["momentum_x"], d["momentum_y"], d["momentum_z"]])
         first = p if first is None else first
         sim.advance(np.inf)
@@ -51,7 +51,7 @@ def energy_error(courant):
     energies = []
     while True:
         sim.evaluate_forces()
-        energies.append(sim.diagnostics.measure(sim.integrator.dt_previous)["energy"])
+        energies.append(sim.diagnostics.measure(sim.integrator.clock)["energy"])
         if sim.time >= 1.0:
             break
         sim.advance(1.0)

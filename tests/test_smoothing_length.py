@@ -58,8 +58,9 @@ def test_global_h_update_A5_follows_a_homologous_expansion():
     steps = 50
     dt = 1.0 / steps
     for _ in range(steps):
-        sim.smoothing.advance(dt)
-        sim.integrator.drift(dt)
+        sim.integrator.set_step(dt)
+        sim.smoothing.advance(sim.integrator.clock)
+        sim.integrator.drift()
     h = sim.particles.smoothing_length.numpy()
     assert np.all(h == h[0])
     # The update uses dh/dt at the start of each drift: first order, error ~ H^2 dt t / 2 ~ 2e-3.

@@ -114,7 +114,7 @@ def logged_and_gas_energy(sim):
     from warpsph.state import Particles
 
     sim.evaluate_forces()
-    diag = sim.diagnostics.measure(0.0)
+    diag = sim.diagnostics.measure(sim.integrator.clock)
     p, n = sim.particles, sim.particles.gas_count
     gas = Particles(p.position.numpy()[:n], None, p.mass.numpy()[:n], p.smoothing_length.numpy()[:n], device="cpu")
     phi = wp.zeros_like(gas.mass)

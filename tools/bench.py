@@ -263,9 +263,9 @@ def bench_case(n, precision, order, cells_per_radius, device, args, rates) -> tu
             ("density", lambda: compute_density(p, grid, k, h_max)),
             ("EOS", lambda: compute_pressure(eos, p)),
             ("force", lambda: compute_pressure_force(p, grid, k, form, h_max)),
-            ("time step", sim.integrator.stable_step),
-            ("kick", lambda: sim.integrator.kick(0.0, 1.0)),
-            ("drift", lambda: sim.integrator.drift(0.0)),
+            ("time step", sim.integrator.choose_step),
+            ("kick", lambda: sim.integrator.kick(1.0)),
+            ("drift", sim.integrator.drift),
         ]
         parts = {**base, **{name: median_time(fn, device, args.repeats, args.warmup) for name, fn in components}}
         parts["full step"] = rows[1]["seconds"]

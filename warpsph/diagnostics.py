@@ -23,6 +23,7 @@ from typing import Any
 import warp as wp
 
 from .eos import eos_internal_energy
+from .integrate import DT_PREVIOUS
 from .launch import launch
 from .reduction import ColumnSums
 
@@ -35,11 +36,13 @@ COLUMNS = ("kinetic", "internal", "gravitational", "energy", "momentum_x", "mome
 @wp.kernel
 def diagnostics_kernel(x: wp.array(dtype=Any), v: wp.array(dtype=Any), acc: wp.array(dtype=Any),
                        m: wp.array(dtype=Any), rho: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32),
-                       phi: wp.array(dtype=Any), half_dt: Any, eos_kind: int, eos_a: Any, eos_b: Any,
-                       n: int, n_gas: int, out: wp.array2d(dtype=wp.float64)):
-    """Thread t sums particles t, t + T, t + 2T, ... into out[:, t] (warpsph.reduction)."""
+                       phi: wp.array(dtype=Any), clock: wp.array(dtype=wp.float64), eos_kind: int, eos_a: Any,
+                       eos_b: Any, n: int, n_gas: int, out: wp.array2d(dtype=wp.float64)):
+    """Thread t sums particles t, t + T, t + 2T, ... into out[:, t] (warpsph.reduction); v^n
+    from the half-step velocity and dt^n of the integrator's clock."""
     t = wp.tid()
     stride = out.shape[1]
+    half_dt = type(eos_a)(wp.float64(0.5) * clock[DT_PREVIOUS])
     sums = sums_vector()
     for i in range(t, n, stride):
         vi = v[i]
@@ -87,12 +90,28 @@ class Diagnostics:
                                                                           device=particles.device)
         self._sums = ColumnSums(len(COLUMNS), particles.count, particles.device)
 
-    def measure(self, dt_previous: float) -> dict:
+    def sum_on_device(self, clock) -> None:
+        """The sums at the present state, folded on the device into `folded` (no read back);
+        `clock` is the integrator's (for dt^n)."""
         p = self.particles
         s = p.scalar
         launch(diagnostics_kernel, dim=self._sums.threads, device=p.device,
                inputs=[p.position, p.velocity_half_step, p.acceleration, p.mass, p.density, p.fixed,
-                       self.potential, s(0.5 * dt_previous), self.eos.kind, s(self.eos.a), s(self.eos.b),
+                       self.potential, clock, self.eos.kind, s(self.eos.a), s(self.eos.b),
                        p.count, p.gas_count, self._sums.parts])
-        totals = self._sums.totals()
+        self._sums.fold()
+
+    @property
+    def folded(self):
+        """The folded sums of the last sum_on_device (COLUMNS x FOLDED, on the device)."""
+        return self._sums.folded
+
+    @staticmethod
+    def row(folded) -> dict:
+        """COLUMNS -> value, from folded sums read back to the host (numpy)."""
+        totals = folded.sum(axis=1)
         return {name: float(totals[k]) for k, name in enumerate(COLUMNS)}
+
+    def measure(self, clock) -> dict:
+        self.sum_on_device(clock)
+        return self.row(self.folded.numpy())

@@ -8,20 +8,32 @@ With the half-step velocity v^(n-1/2) and dt^n the step that led to x^n, one ste
 with alpha = 1 for no damping and v_s the smoothed velocity (A11). The first step has dt^0 = 0,
 a half kick. Fixed particles never move. A damping term -gamma v (Appendix b: to settle a star
 before an encounter) is applied implicitly over the kick, v^(n+1/2) -> v^(n+1/2)/(1 + gamma dt_kick).
+
+The step's clock lives on the device (Leapfrog.clock, float64): the time t^n, dt^n, dt^(n+1), the
+time to land on (an output time: dt^(n+1) is cut to reach it exactly), whether the clock has
+landed there and waits, and the steps taken. dt^(n+1) from (A12) is chosen on the device too, so
+that a step reads nothing back (warpsph.step_graph captures it whole); the host reads the clock
+when it needs the time.
 """
 
 from typing import Any
 
+import numpy as np
 import warp as wp
 
 from .launch import launch
 
+# Slots of Leapfrog.clock.
+TIME, DT_PREVIOUS, DT, TARGET, WAITING, STEPS = (wp.constant(k) for k in range(6))
+
 
 @wp.kernel
 def kick_kernel(v: wp.array(dtype=Any), acc: wp.array(dtype=Any), vs: wp.array(dtype=Any),
-                fixed: wp.array(dtype=wp.int32), alpha: Any, dt_kick: Any, n_gas: int, damping: Any):
+                fixed: wp.array(dtype=wp.int32), alpha: Any, clock: wp.array(dtype=wp.float64), n_gas: int,
+                damping: Any):
     i = wp.tid()
-    if fixed[i] == 0:
+    if fixed[i] == 0 and clock[WAITING] == wp.float64(0.0):
+        dt_kick = type(alpha)(wp.float64(0.5) * (clock[DT_PREVIOUS] + clock[DT]))
         drag = type(alpha)(1.0) / (type(alpha)(1.0) + damping * dt_kick)
         if i < n_gas:
             v[i] = drag * (alpha * v[i] + (type(alpha)(1.0) - alpha) * vs[i] + dt_kick * acc[i])
@@ -30,10 +42,11 @@ def kick_kernel(v: wp.array(dtype=Any), acc: wp.array(dtype=Any), vs: wp.array(d
 
 
 @wp.kernel
-def drift_kernel(x: wp.array(dtype=Any), v: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32), dt: Any):
+def drift_kernel(x: wp.array(dtype=Any), v: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32),
+                 clock: wp.array(dtype=wp.float64)):
     i = wp.tid()
-    if fixed[i] == 0:
-        x[i] = x[i] + dt * v[i]
+    if fixed[i] == 0 and clock[WAITING] == wp.float64(0.0):
+        x[i] = x[i] + type(v[i][0])(clock[DT]) * v[i]
 
 
 @wp.kernel
@@ -57,36 +70,97 @@ def time_step_kernel(v: wp.array(dtype=Any), acc: wp.array(dtype=Any), h: wp.arr
         wp.atomic_min(s_min, 0, s)
 
 
-class Leapfrog:
-    """The integrator's state beyond the particles: the previous step dt^n."""
+@wp.kernel
+def choose_step_kernel(s_min: wp.array(dtype=wp.float64), courant: wp.float64, clock: wp.array(dtype=wp.float64)):
+    """dt^(n+1) = lambda s (A12), cut to land on the target time; a clock already there waits."""
+    gap = clock[TARGET] - clock[TIME]
+    clock[WAITING] = wp.float64(0.0)
+    dt = courant * s_min[0]
+    if gap <= wp.float64(0.0):
+        clock[WAITING] = wp.float64(1.0)
+        dt = wp.float64(0.0)
+    elif dt >= gap:
+        dt = gap
+    clock[DT] = dt
 
-    def __init__(self, particles, courant: float, dt_previous: float = 0.0, damping: float = 0.0):
+
+@wp.kernel
+def finish_step_kernel(clock: wp.array(dtype=wp.float64)):
+    """t^(n+1) (the target itself where the step lands on it), dt^(n+1) kept as the next dt^n."""
+    if clock[WAITING] == wp.float64(0.0):
+        if clock[DT] >= clock[TARGET] - clock[TIME]:
+            clock[TIME] = clock[TARGET]
+        else:
+            clock[TIME] = clock[TIME] + clock[DT]
+        clock[DT_PREVIOUS] = clock[DT]
+        clock[STEPS] = clock[STEPS] + wp.float64(1.0)
+
+
+class Leapfrog:
+    """The integrator's state beyond the particles: the device clock (above).
+
+    `step(alpha)` is the whole step on the device; `time`, `dt_previous` and `steps` are the
+    clock as last read (`read()`)."""
+
+    def __init__(self, particles, courant: float, dt_previous: float = 0.0, damping: float = 0.0,
+                 time: float = 0.0, steps: int = 0):
         self.particles = particles
         self.courant = courant
         self.damping = damping
-        self.dt_previous = dt_previous
-        self._s_min = wp.zeros(1, dtype=wp.float64, device=particles.device)
+        device = particles.device
+        self.clock = wp.array(np.array([time, dt_previous, 0.0, np.inf, 0.0, steps], dtype=np.float64),
+                              dtype=wp.float64, device=device)
+        self._s_min = wp.zeros(1, dtype=wp.float64, device=device)
+        self.time, self.dt_previous, self.steps, self.waiting = float(time), float(dt_previous), int(steps), False
 
-    def stable_step(self) -> float:
-        """lambda * s from (A12), at the present velocities, forces and sound speeds."""
+    def read(self) -> None:
+        """Copy the clock to the host (one read back)."""
+        clock = self.clock.numpy()
+        self.time, self.dt_previous = float(clock[TIME]), float(clock[DT_PREVIOUS])
+        self.waiting, self.steps = bool(clock[WAITING]), int(clock[STEPS])
+
+    def set_target(self, t_target: float) -> None:
+        """The time the next steps land on (dt is cut to reach it, then the clock waits there)."""
+        self.clock[TARGET:TARGET + 1].fill_(t_target)
+
+    def set_step(self, dt: float) -> None:
+        """Take dt^(n+1) = dt from the host instead of (A12) for the next kick and drift."""
+        self.clock[DT:DT + 1].fill_(dt)
+
+    def choose_step(self) -> None:
+        """dt^(n+1) on the device: (A12), cut to land on the target (no read back)."""
         p = self.particles
         self._s_min.fill_(1.0e300)
         launch(time_step_kernel, dim=p.count, device=p.device,
                inputs=[p.velocity_half_step, p.acceleration, p.smoothing_length, p.sound_speed, p.fixed,
                        self._s_min])
-        return self.courant * float(self._s_min.numpy()[0])
+        launch(choose_step_kernel, dim=1, device=p.device, inputs=[self._s_min, wp.float64(self.courant), self.clock])
 
-    def kick(self, dt: float, alpha: float) -> None:
-        """v^(n+1/2) from v^(n-1/2), with damping alpha < 1 blending in the smoothed velocity."""
+    def kick(self, alpha: float) -> None:
+        """v^(n+1/2) from v^(n-1/2) over (dt^n + dt^(n+1))/2, damping alpha < 1 blending in the
+        smoothed velocity."""
         p = self.particles
         launch(kick_kernel, dim=p.count, device=p.device,
                inputs=[p.velocity_half_step, p.acceleration,
                        p.smoothed_velocity if alpha < 1.0 else p.velocity_half_step, p.fixed,
-                       p.scalar(alpha), p.scalar(0.5 * (self.dt_previous + dt)), p.gas_count,
-                       p.scalar(self.damping)])
+                       p.scalar(alpha), self.clock, p.gas_count, p.scalar(self.damping)])
 
-    def drift(self, dt: float) -> None:
+    def drift(self) -> None:
+        """x^(n+1) = x^n + dt^(n+1) v^(n+1/2)."""
         p = self.particles
         launch(drift_kernel, dim=p.count, device=p.device, inputs=[p.position, p.velocity_half_step, p.fixed,
-                                                                   p.scalar(dt)])
-        self.dt_previous = dt
+                                                                   self.clock])
+
+    def finish(self) -> None:
+        """Advance the clock past the step just drifted."""
+        launch(finish_step_kernel, dim=1, device=self.particles.device, inputs=[self.clock])
+
+    def step(self, alpha: float, before_drift=None) -> None:
+        """One whole step on the device, no read back: dt^(n+1), kick, `before_drift()` if given
+        (the (A5) h update), drift, clock."""
+        self.choose_step()
+        self.kick(alpha)
+        if before_drift is not None:
+            before_drift()
+        self.drift()
+        self.finish()

@@ -31,10 +31,14 @@ class ColumnSums:
     def __init__(self, columns: int, n: int, device):
         self.threads = max(1, min(MAX_THREADS, n))
         self.parts = wp.zeros((columns, self.threads), dtype=wp.float64, device=device)
-        self._folded = wp.zeros((columns, min(FOLDED, self.threads)), dtype=wp.float64, device=device)
+        self.folded = wp.zeros((columns, min(FOLDED, self.threads)), dtype=wp.float64, device=device)
         self.device = device
+
+    def fold(self) -> None:
+        """Fold `parts` to `folded` on the device, after a kernel has filled them."""
+        launch(fold_kernel, dim=self.folded.shape, device=self.device, inputs=[self.parts, self.folded])
 
     def totals(self):
         """The C sums (numpy float64), after a kernel has filled `parts`."""
-        launch(fold_kernel, dim=self._folded.shape, device=self.device, inputs=[self.parts, self._folded])
-        return self._folded.numpy().sum(axis=1)
+        self.fold()
+        return self.folded.numpy().sum(axis=1)

@@ -169,9 +169,7 @@ def settle(positions, masses, h, target, n: int = 1, form: str = "direct", gamma
             residual = float(np.sqrt(mass @ r ** 2 / mass.sum()))
             if (residual < tolerance and step > 0) or step == steps:
                 break
-        dt = leapfrog.stable_step()
-        leapfrog.kick(dt, 1.0)
-        leapfrog.drift(dt)
+        leapfrog.step(1.0)
         step += 1
     return Settled(positions=p.position.numpy()[:, :dim] * length, density=p.density.numpy() * rho_ref,
                    target=d_s * rho_ref, force=p.acceleration.numpy()[:, :dim] * force_unit,

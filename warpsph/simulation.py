@@ -99,7 +99,8 @@ class Simulation:
                                   self.particles.gas_count, run["cells_per_radius"])
         self.smoothing = SmoothingLength(hcfg["rule"], hcfg["method"], sph["gaussian_cutoff"], self.particles,
                                          self.grid, integ)
-        self.integrator = Leapfrog(self.particles, run["courant"], integ["dt_previous"], run["damping"])
+        self.integrator = Leapfrog(self.particles, run["courant"], integ["dt_previous"], run["damping"], self.time,
+                                   self.step_count)
         self.grad_h = GradH(self.particles) if hcfg["rule"] == "global" and hcfg["grad_h_terms"] else None
         self.potential = None
         self.tree = None
@@ -172,15 +173,11 @@ class Simulation:
 
     def advance(self, t_target: float) -> None:
         """One leapfrog step, cut so as not to pass t_target."""
-        dt = self.integrator.stable_step()
-        lands = dt >= t_target - self.time
-        if lands:
-            dt = t_target - self.time
-        self.integrator.kick(dt, self.code["sph"]["lax_alpha"])
-        self.smoothing.advance(dt)
-        self.integrator.drift(dt)
-        self.time = t_target if lands else self.time + dt
-        self.step_count += 1
+        it = self.integrator
+        it.set_target(t_target)
+        it.step(self.code["sph"]["lax_alpha"], lambda: self.smoothing.advance(it.clock))
+        it.read()
+        self.time, self.step_count = it.time, it.steps
 
     # ---- output ------------------------------------------------------------------------------
     def state(self) -> dict:
@@ -225,7 +222,7 @@ class Simulation:
         try:
             while True:
                 self.evaluate_forces()
-                diag = self.diagnostics.measure(self.integrator.dt_previous)
+                diag = self.diagnostics.measure(self.integrator.clock)
                 if self.smoothing.rule == "gravitational":
                     self.smoothing.observe_gravitational_energy(self.gas_gravitational_energy(diag))
                 if not all(math.isfinite(v) for v in diag.values()):

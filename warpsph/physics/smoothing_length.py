@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from ..integrate import DT
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
 from ..reduction import ColumnSums
@@ -114,9 +115,9 @@ def per_particle_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), sigma: Any, q
 
 
 @wp.kernel
-def scale_h_kernel(h: wp.array(dtype=Any), rv: Any, rr: Any, dt: Any):
+def scale_h_kernel(h: wp.array(dtype=Any), rv: Any, rr: Any, clock: wp.array(dtype=wp.float64)):
     i = wp.tid()
-    h[i] = h[i] + dt * h[i] * rv / rr
+    h[i] = h[i] + type(rv)(clock[DT]) * h[i] * rv / rr
 
 
 @wp.kernel
@@ -216,11 +217,12 @@ class SmoothingLength:
             self.h_max = largest(p.smoothing_length)
         return self.h_max
 
-    def advance(self, dt: float) -> None:
-        """The (A5) update over one drift of length dt, with the new half-step velocities."""
+    def advance(self, clock) -> None:
+        """The (A5) update over the coming drift, dt^(n+1) of the integrator's `clock`, with the new
+        half-step velocities."""
         if self.rule == "global" and self.method == "update":
             _, _, rv, rr = self._global_sums(self.h_max)
             p = self.particles
             launch(scale_h_kernel, dim=p.count, device=p.device,
-                   inputs=[p.smoothing_length, p.scalar(rv), p.scalar(rr), p.scalar(dt)])
+                   inputs=[p.smoothing_length, p.scalar(rv), p.scalar(rr), clock])
             self.h_max = float(p.smoothing_length[0:1].numpy()[0])
