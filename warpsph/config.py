@@ -75,6 +75,9 @@ SECTIONS = {
         integer("sort_interval", 0, 10, doc="re-sort the gas into neighbour-grid order every this many steps (0: never)"),
         Key("cells_per_radius", int, 2, "1, 2, 3 or 4", lambda v: v in (1, 2, 3, 4),
             doc="neighbour-grid cells per search radius (speed only; 2 was 5% faster than 1 on an H100)"),
+        choice("graph", ("auto", "on", "off"), "auto",
+               doc="capture the step once and replay it (a CUDA graph): auto = on a GPU where the step "
+                   "allows it (h rule fixed, no tree); on = also on the CPU"),
         Key("damping", float, 0.0, "a number >= 0", lambda v: v >= 0 and math.isfinite(v), unit="rate",
             doc="gamma of a damping term -gamma v, to relax a star to equilibrium (Appendix b)"),
     ],

@@ -34,8 +34,10 @@ from .physics.smoothing_length import SmoothingLength
 from .run_folder import RunFolder
 from .scenes import build_initial
 from .state import PER_PARTICLE, Particles
+from .step_graph import StepGraph, graph_blocker
 from .units import Units, config_to_code
 
+GRAPH_BLOCK = 64  # most steps replayed between two read backs
 LOG_COLUMNS = ["step", "time", "dt", "h_max", *COLUMNS]
 LOG_QUANTITIES = ["", "time", "time", "length", "energy", "energy", "energy", "energy", *["momentum"] * 3,
                   *["angular_momentum"] * 3, "specific_energy", "energy"]
@@ -111,6 +113,17 @@ class Simulation:
         self.diagnostics = Diagnostics(self.particles, self.eos, self.potential)
         self.ordering = CellOrder(self.particles, self.grid) if run["sort_interval"] > 0 else None
         self._restarted_at = None if snapshot is None else self.step_count
+        self.graph = self._step_graph(run["graph"])
+        self._stepped = False  # whether a step was launched from Python (its kernels are loaded)
+
+    def _step_graph(self, setting: str):
+        """The captured step (run.graph: 'on', or 'auto' on a GPU where the step allows), or None."""
+        blocker = graph_blocker(self.code)
+        if setting == "on" and blocker is not None:
+            raise ConfigError(f"[run] graph = 'on' cannot be used: {blocker}; allowed: 'auto' or 'off'")
+        if setting == "on" or (setting == "auto" and blocker is None and wp.get_device(self.device).is_cuda):
+            return StepGraph(self, GRAPH_BLOCK)
+        return None
 
     @classmethod
     def from_scene(cls, path, device=None, out=None) -> "Simulation":
@@ -127,10 +140,15 @@ class Simulation:
 
     # ---- one step ----------------------------------------------------------------------------
     def evaluate_forces(self) -> None:
-        """h, density, pressure and acceleration at the present positions."""
-        p, k = self.particles, self.kernel
+        """h, density, pressure and acceleration at the present positions, the gas re-sorted first
+        on every sort_interval-th step."""
         if self.ordering is not None and self.step_count % self.code["run"]["sort_interval"] == 0:
             self.ordering.apply()
+        self.compute_forces()
+
+    def compute_forces(self) -> None:
+        """h, density, pressure and acceleration at the present positions (no re-sort)."""
+        p, k = self.particles, self.kernel
         h_max = self.smoothing.solve()
         self.grid.build(k.q_max * h_max)
         compute_density(p, self.grid, k, h_max)
@@ -212,44 +230,72 @@ class Simulation:
 
     def run(self, progress: bool = False, figure: bool = True) -> dict:
         """Run to end_time; return the last diagnostics. Writes into the run folder if there is one."""
-        run = self.code["run"]
         if self.out is not None:
             if self._restarted_at is None or not self.out.holds_run():
                 self.out.create(self.config)
             self.out.start_log(LOG_COLUMNS, keep_before_step=self._restarted_at)
-        bar = ProgressBar(run["end_time"], enabled=progress)
-        last_written = None
+        self._bar = ProgressBar(self.code["run"]["end_time"], enabled=progress)
+        self._last_written = None
         try:
-            while True:
-                self.evaluate_forces()
-                diag = self.diagnostics.measure(self.integrator.clock)
-                if self.smoothing.rule == "gravitational":
-                    self.smoothing.observe_gravitational_energy(self.gas_gravitational_energy(diag))
-                if not all(math.isfinite(v) for v in diag.values()):
-                    kept = f"; snapshots up to {last_written.name} are kept" if last_written else ""
-                    t = self.time * self.units.factor("time")
-                    raise SimulationError(f"non-finite values at step {self.step_count} (t = {t:.6g}): "
-                                          f"the run is unstable{kept}")
-                if self.out is not None:
-                    self.out.log(self.log_row(diag))
-                at_output = self.time == self.output_time(self.next_output)
-                if at_output:
-                    if self.out is not None:
-                        last_written = self.out.snapshot_path(self.next_output)
-                        self.write_snapshot(last_written)
-                    self.next_output += 1
-                bar.update(self.time, self.step_count, self.units.factor("time"))
-                if self.time >= run["end_time"] or self.step_count >= run["max_steps"]:
-                    break
-                self.advance(self.output_time(self.next_output))
+            self.evaluate_forces()
+            diag = self.diagnostics.measure(self.integrator.clock)
+            while self.record_state(diag):
+                diag = self.run_block() if self.graph is not None else self.eager_step()
         finally:
-            bar.close()
+            self._bar.close()
             if self.out is not None:
                 self.out.close_log()
         if figure and self.out is not None:
             from .analysis import make_figure
             make_figure(self.out.path)
         return diag
+
+    def eager_step(self) -> dict:
+        """One step launched from Python; the diagnostics of the new state."""
+        self.advance(self.output_time(self.next_output))
+        self.evaluate_forces()
+        self._stepped = True
+        return self.diagnostics.measure(self.integrator.clock)
+
+    def run_block(self) -> dict:
+        """Steps replayed from the captured graph up to the next re-sort, output time or max_steps;
+        every state but the block's last recorded here, the diagnostics of the last returned."""
+        run, it = self.code["run"], self.integrator
+        steps = min(self.graph.block, run["max_steps"] - self.step_count)
+        if self.ordering is not None:  # the states of the block are not re-sorted
+            steps = min(steps, run["sort_interval"] - 1 - self.step_count % run["sort_interval"])
+        if it.dt_previous > 0.0:  # replays past a landing are wasted: aim at it from the last dt
+            steps = min(steps, max(1, int((self.output_time(self.next_output) - self.time) / it.dt_previous)))
+        if steps < 1 or not self._stepped:  # the next state is re-sorted, or the step's kernels
+            return self.eager_step()         # are not loaded yet (a capture cannot load them)
+        it.set_target(self.output_time(self.next_output))
+        states = self.graph.replay(steps)
+        for k, (step, t, dt_previous, folded) in enumerate(states):
+            self.step_count, self.time, it.dt_previous = step, t, dt_previous
+            diag = self.diagnostics.row(folded)
+            if k < len(states) - 1:
+                self.record_state(diag)
+        return diag
+
+    def record_state(self, diag: dict) -> bool:
+        """Check, log and (at an output time) write the present state; False when the run is done."""
+        run = self.code["run"]
+        if self.smoothing.rule == "gravitational":
+            self.smoothing.observe_gravitational_energy(self.gas_gravitational_energy(diag))
+        if not all(math.isfinite(v) for v in diag.values()):
+            kept = f"; snapshots up to {self._last_written.name} are kept" if self._last_written else ""
+            t = self.time * self.units.factor("time")
+            raise SimulationError(f"non-finite values at step {self.step_count} (t = {t:.6g}): "
+                                  f"the run is unstable{kept}")
+        if self.out is not None:
+            self.out.log(self.log_row(diag))
+        if self.time == self.output_time(self.next_output):
+            if self.out is not None:
+                self._last_written = self.out.snapshot_path(self.next_output)
+                self.write_snapshot(self._last_written)
+            self.next_output += 1
+        self._bar.update(self.time, self.step_count, self.units.factor("time"))
+        return not (self.time >= run["end_time"] or self.step_count >= run["max_steps"])
 
 
 class ProgressBar:

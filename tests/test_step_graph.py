@@ -1,0 +1,60 @@
+"""The captured step (warpsph.step_graph) against the step launched from Python, on the CPU device
+(Warp replays a capture there too): the same kernels in the same order, so the same bits."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from warpsph.config import ConfigError, resolve
+from warpsph.io import load_snapshot
+from warpsph.simulation import Simulation
+
+
+def cloud_config(graph: str) -> dict:
+    """A 3D self-gravitating isothermal cloud with Lax damping, re-sorted every 4 steps, 5 outputs
+    and a step limit that falls between them: every way a block of replays can end."""
+    return resolve({
+        "scene": {"name": "graph_cloud"},
+        "run": {"end_time": 1.5, "output_interval": 0.2, "device": "cpu", "sort_interval": 4, "max_steps": 37,
+                "courant": 0.1,
+                "graph": graph},
+        "sph": {"dimension": 3, "kernel": "gaussian", "pressure_force": "symmetric", "lax_alpha": 0.9},
+        "smoothing_length": {"rule": "fixed", "h": 0.35},
+        "eos": {"type": "isothermal", "sound_speed": 1.0},
+        "gravity": {"enabled": True, "method": "direct"},
+        "initial": {"builder": "random_blob", "n_particles": 150, "radius": 1.0, "seed": 5,
+                    "velocity_dispersion": 0.3},
+    })
+
+
+def run(config, folder):
+    sim = Simulation(copy.deepcopy(config), device="cpu", out=folder)
+    sim.run(figure=False)
+    return sim
+
+
+@pytest.mark.parametrize("case", ["cloud", "shock"])
+def test_replayed_step_repeats_the_launched_one_bit_for_bit(case, shock_config, tmp_path):
+    configs = {"cloud": cloud_config, "shock": lambda g: {**shock_config, "run": {**shock_config["run"], "graph": g}}}
+    launched = run(configs[case]("off"), tmp_path / "off")
+    replayed = run(configs[case]("on"), tmp_path / "on")
+    assert replayed.graph.graph is not None and launched.graph is None  # captured and replayed
+    assert replayed.step_count == launched.step_count > 30
+    log = (tmp_path / "on" / "diagnostics.csv").read_text()
+    assert log == (tmp_path / "off" / "diagnostics.csv").read_text()
+    assert len(log.splitlines()) == launched.step_count + 2  # header and steps 0 ... n
+    snapshots = sorted((tmp_path / "off" / "snapshots").iterdir())
+    assert [s.name for s in snapshots] == sorted(s.name for s in (tmp_path / "on" / "snapshots").iterdir())
+    for path in snapshots:
+        a, b = load_snapshot(path), load_snapshot(tmp_path / "on" / "snapshots" / path.name)
+        assert a.time == b.time
+        for key in a.particles:
+            np.testing.assert_array_equal(a.particles[key], b.particles[key])
+
+
+def test_graph_on_refuses_a_step_that_reads_back(shock_config):
+    config = {**shock_config, "run": {**shock_config["run"], "graph": "on"},
+              "smoothing_length": {**shock_config["smoothing_length"], "rule": "global"}}
+    with pytest.raises(ConfigError, match=r"\[run\] graph = 'on' cannot be used: smoothing_length.rule 'global'"):
+        Simulation(config, device="cpu")
