@@ -21,6 +21,9 @@ device synchronised before and after each call (host wall clock, so launch costs
     density+force   the bare density (2.5) and pressure-force passes over a built grid
     full step       one step as `Simulation` runs it: h rule, grid build, density, EOS, force,
                     time-step reduction (A12), kick, drift (no diagnostics, no output)
+    graph step      the same step captured once and replayed (warpsph.step_graph, `[run] graph`),
+                    with the diagnostics' sums it adds; GRAPH_STEPS replays a call, one read back
+                    (time per step; without the re-sort of every sort_interval-th full step)
 `--breakdown` adds a second table with each part of the full step timed alone. On a CUDA device,
 bytes/particle is what Warp's memory pool holds for the Simulation after one step, over N.
 
@@ -65,6 +68,7 @@ from warpsph.physics.pressure import compute_pressure_force  # noqa: E402
 from warpsph.physics.tree_gravity import GravityTree, morton_sort  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 from warpsph.state import Particles, reorder  # noqa: E402
+from warpsph.step_graph import StepGraph  # noqa: E402
 
 Q_MAX = 3.0  # the Gaussian's cut-off in units of h
 REFERENCE = ("reference: H200, warp 1.19, float32, cell-sorted, 58 neighbours: density+force passes "
@@ -149,6 +153,9 @@ def device_rates(device: str, args) -> dict:
     fma = median_time(lambda: wp.launch(fma_kernel, dim=threads, device=device, inputs=[1.0, iterations, out]),
                       device, args.repeats, 1)
     return {"bandwidth": 2 * 16 * n / copy, "flops": 16.0 * threads * iterations / fma}
+
+
+GRAPH_STEPS = 9  # replays a timed call: the steps between two re-sorts (sort_interval 10)
 
 
 def floor_seconds(n: int, precision: str, neighbours: float, measured: str, rates: dict) -> float:
@@ -246,10 +253,14 @@ def bench_case(n, precision, order, cells_per_radius, device, args, rates) -> tu
         sim.evaluate_forces()
         sim.advance(math.inf)  # never lands on an output time: a plain step of dt from (A12)
 
+    graph = StepGraph(sim, GRAPH_STEPS)  # the target stays at infinity (advance above)
+
     base = {"N": n, "precision": precision, "order": order, "cells": cells_per_radius,
             "neighbours": mean_nb, "candidates": mean_cand, "bytes": per_particle}
     rows = [{**base, "measured": "density+force", "seconds": median_time(passes, device, args.repeats, args.warmup)},
-            {**base, "measured": "full step", "seconds": median_time(full_step, device, args.repeats, args.warmup)}]
+            {**base, "measured": "full step", "seconds": median_time(full_step, device, args.repeats, args.warmup)},
+            {**base, "measured": "graph step", "seconds": median_time(lambda: graph.replay(GRAPH_STEPS), device,
+                                                                      args.repeats, args.warmup) / GRAPH_STEPS}]
     for row in rows:
         row["floor"] = floor_seconds(n, precision, mean_nb, row["measured"], rates)
 
