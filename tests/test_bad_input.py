@@ -75,3 +75,25 @@ def test_non_finite_run_stops_and_keeps_snapshots(tmp_path):
         sim.run(figure=False)
     kept = sorted(p.name for p in (tmp_path / "snapshots").iterdir())
     assert kept == [f"snap_{k:05d}.h5" for k in range(len(kept))] and len(kept) >= 3
+
+
+class BlowsUpInABlock(Simulation):
+    """A captured run whose velocities turn to NaN after its first block of replays."""
+
+    def run_block(self):
+        diag = super().run_block()
+        if self.graph.graph is not None and not hasattr(self, "poisoned_after"):
+            self.poisoned_after = self.step_count
+            v = self.particles.velocity_half_step.numpy()
+            v[30, 0] = np.nan
+            self.particles.velocity_half_step.assign(v)
+        return diag
+
+
+def test_non_finite_replayed_step_names_its_step(tmp_path):
+    config = scene("isothermal_shock", **{"run.output_interval": 4.0, "run.graph": "on"})
+    sim = BlowsUpInABlock(config, device="cpu", out=tmp_path)
+    with pytest.raises(SimulationError, match="step ([0-9]+)") as error:
+        sim.run(figure=False)
+    assert f"step {sim.poisoned_after + 1} " in str(error.value)
+    assert (tmp_path / "snapshots" / "snap_00000.h5").exists()
