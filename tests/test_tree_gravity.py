@@ -58,3 +58,20 @@ def test_tree_with_coincident_particles_and_tiny_sets():
         a_ref, _ = field(p, "single")
         a, _ = field(p, "single", 0.5)
         np.testing.assert_allclose(a, a_ref, rtol=1e-12 if n <= 2 else 1e-3, atol=1e-14)
+
+
+def test_walk_groups_cover_every_particle_once(particles):
+    """The walk groups are consecutive runs of the sorted particles, 1 to WALK_GROUP long, that
+    cover all of them; each group's box holds its particles."""
+    from warpsph.physics.tree_gravity import WALK_GROUP
+
+    tree = GravityTree(particles, 0.5)
+    tree.build()
+    first = tree.group_first.numpy()[: tree.groups + 1]
+    sizes = np.diff(first)
+    assert first[0] == 0 and first[-1] == particles.count
+    assert sizes.min() >= 1 and sizes.max() <= WALK_GROUP
+    assert sizes.mean() > 4  # groups, not single particles
+    xs, boxes = tree.xs.numpy(), tree.boxes.numpy()[: tree.groups]
+    g = np.repeat(np.arange(tree.groups), sizes)
+    assert np.all(np.abs(xs - boxes[g, :3]) <= boxes[g, 3:6] * (1 + 1e-12) + 1e-15)

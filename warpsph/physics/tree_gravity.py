@@ -41,6 +41,7 @@ from .smoothing_length import largest
 
 BITS = wp.constant(21)
 STACK = 128
+WALK_GROUP = wp.constant(32)  # particles that walk the tree together: one GPU warp
 stack_vector = wp.types.vector(length=STACK, dtype=wp.int32)
 NEAR_SOFTENING_LENGTHS = 4.0
 
@@ -273,65 +274,120 @@ def quadrupole_dot(q: node_record, d: wp.vec3d):
 
 
 @wp.kernel
+def group_start_kernel(n: int, left: wp.array(dtype=wp.int32), right: wp.array(dtype=wp.int32),
+                       first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+                       start: wp.array(dtype=wp.int32)):
+    """Mark the first particle of each walk group: the children of at most WALK_GROUP particles of
+    internal node i when i holds more (the largest nodes of WALK_GROUP or fewer: they cover every
+    particle once)."""
+    i = wp.tid()
+    if last[i] - first[i] + 1 > WALK_GROUP:
+        for side in range(2):
+            c = left[i]
+            if side == 1:
+                c = right[i]
+            if c >= n - 1:
+                start[c - (n - 1)] = 1
+            elif last[c] - first[c] + 1 <= WALK_GROUP:
+                start[first[c]] = 1
+
+
+@wp.kernel
+def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64), n: int,
+                     start: wp.array(dtype=wp.int32), offset: wp.array(dtype=wp.int32),
+                     group_first: wp.array(dtype=wp.int32), boxes: wp.array(dtype=node_record)):
+    """Group g (the one that starts at sorted particle k): its first particle, and the centre,
+    half-sides and largest h of the box round its particles."""
+    k = wp.tid()
+    if start[k] != 0:
+        g = offset[k]
+        group_first[g] = k
+        lo = xs[k]
+        hi = xs[k]
+        h_top = hs[k]
+        j = k + 1
+        while j < n and start[j] == 0:
+            lo = wp.min(lo, xs[j])
+            hi = wp.max(hi, xs[j])
+            h_top = wp.max(h_top, hs[j])
+            j += 1
+        if j == n:
+            group_first[g + 1] = n
+        c = wp.float64(0.5) * (lo + hi)
+        b = wp.float64(0.5) * (hi - lo)
+        boxes[g] = node_record(c[0], c[1], c[2], b[0], b[1], b[2], h_top, wp.float64(0.0))
+
+
+@wp.kernel
 def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
-                     index: wp.array(dtype=wp.int32), n: int, test: wp.array(dtype=node_record),
+                     index: wp.array(dtype=wp.int32), n: int, group_first: wp.array(dtype=wp.int32),
+                     boxes: wp.array(dtype=node_record), test: wp.array(dtype=node_record),
                      quad: wp.array(dtype=node_record), children: wp.array(dtype=wp.vec2i), near: wp.float64,
                      h_max: wp.float64, G: wp.float64, softening: int, g_single: wp.float64,
                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
-    """Acceleration and potential of sorted particle k (written at its original index)."""
-    k = wp.tid()
-    xk = xs[k]
-    hk = hs[k]
-    a = wp.vec3d()
-    potential = wp.float64(0.0)
-    h_near = wp.float64(1.0) / g_single
-    if softening == PER_PARTICLE:
-        h_near = wp.sqrt(hk * hk + h_max * h_max)
-    stack = stack_vector()
-    top = int(0)
-    if n > 1:
+    """Acceleration and potential of the sorted particle of lane t mod WALK_GROUP of group
+    t / WALK_GROUP (written at its original index); lanes past the group's end do nothing."""
+    t = wp.tid()
+    g = t / WALK_GROUP
+    k = group_first[g] + t - g * WALK_GROUP
+    if k < group_first[g + 1]:
+        xk = xs[k]
+        hk = hs[k]
+        box = boxes[g]
+        centre = wp.vec3d(box[0], box[1], box[2])
+        half = wp.vec3d(box[3], box[4], box[5])
+        a = wp.vec3d()
+        potential = wp.float64(0.0)
+        h_near = wp.float64(1.0) / g_single
+        if softening == PER_PARTICLE:
+            h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
+        stack = stack_vector()
         stack[0] = 0
-        top = 1
-    else:
-        stack[0] = n - 1  # one particle: the root is its leaf
-        top = 1
-    while top > 0:
-        top -= 1
-        node = stack[top]
-        if node >= n - 1:
-            j = node - (n - 1)
-            if j != k:
-                a_kj, phi_kj = softened_pair(xk - xs[j], ms[j], hk, hs[j], softening, g_single, G)
-                a += a_kj
-                potential += phi_kj
-        else:
-            record = test[node]
-            dvec = xk - wp.vec3d(record[0], record[1], record[2])
-            d2 = wp.dot(dvec, dvec)
-            r_near = record[4] + near * h_near
-            if (d2 > record[3] * record[3] and d2 > r_near * r_near) or top >= STACK - 2:
-                inv = wp.float64(1.0) / wp.sqrt(d2)
-                inv2 = inv * inv
-                inv3 = inv2 * inv
-                qd = quadrupole_dot(quad[node], dvec)
-                dqd = wp.dot(dvec, qd)
-                inv5 = inv3 * inv2
-                a += -G * record[5] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
-                potential += -G * record[5] * inv - wp.float64(0.5) * G * dqd * inv5
+        if n == 1:
+            stack[0] = n - 1  # one particle: the root is its leaf
+        top = int(1)
+        while top > 0:
+            top -= 1
+            node = stack[top]
+            if node >= n - 1:
+                j = node - (n - 1)
+                if j != k:
+                    a_kj, phi_kj = softened_pair(xk - xs[j], ms[j], hk, hs[j], softening, g_single, G)
+                    a += a_kj
+                    potential += phi_kj
             else:
-                pair = children[node]
-                stack[top] = pair[0]
-                stack[top + 1] = pair[1]
-                top += 2
-    i = index[k]
-    out = acc[i]
-    total = type(out)(type(out[0])(a[0]), type(out[0])(a[1]), type(out[0])(a[2]))
-    if accumulate != 0:
-        acc[i] = out + total
-    else:
-        acc[i] = total
-    if phi.shape[0] > 0:
-        phi[i] = type(phi[i])(potential)
+                record = test[node]
+                com = wp.vec3d(record[0], record[1], record[2])
+                # The group's nearest point to the centre of mass decides for all its particles.
+                gap = wp.max(wp.vec3d(), wp.vec3d(wp.abs(com[0] - centre[0]) - half[0],
+                                                  wp.abs(com[1] - centre[1]) - half[1],
+                                                  wp.abs(com[2] - centre[2]) - half[2]))
+                d2 = wp.dot(gap, gap)
+                r_near = record[4] + near * h_near
+                if (d2 > record[3] * record[3] and d2 > r_near * r_near) or top >= STACK - 2:
+                    dvec = xk - com
+                    inv = wp.float64(1.0) / wp.length(dvec)
+                    inv2 = inv * inv
+                    inv3 = inv2 * inv
+                    qd = quadrupole_dot(quad[node], dvec)
+                    dqd = wp.dot(dvec, qd)
+                    inv5 = inv3 * inv2
+                    a += -G * record[5] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
+                    potential += -G * record[5] * inv - wp.float64(0.5) * G * dqd * inv5
+                else:
+                    pair = children[node]
+                    stack[top] = pair[0]
+                    stack[top + 1] = pair[1]
+                    top += 2
+        i = index[k]
+        out = acc[i]
+        total = type(out)(type(out[0])(a[0]), type(out[0])(a[1]), type(out[0])(a[2]))
+        if accumulate != 0:
+            acc[i] = out + total
+        else:
+            acc[i] = total
+        if phi.shape[0] > 0:
+            phi[i] = type(phi[i])(potential)
 
 
 class GravityTree:
@@ -358,6 +414,11 @@ class GravityTree:
         self.hs = wp.zeros(n, dtype=wp.float64, device=dev)
         self.parts = wp.zeros((10, n), dtype=wp.float64, device=dev)
         self.prefix = wp.zeros((10, n), dtype=wp.float64, device=dev)
+        self.group_start = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.group_offset = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.group_first = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+        self.groups = 0
+        self.boxes = wp.zeros(0, dtype=node_record, device=dev)
 
     def build(self) -> None:
         p = self.particles
@@ -377,6 +438,22 @@ class GravityTree:
             launch(node_moments_kernel, dim=n - 1, device=dev,
                    inputs=[self.prefix, self.first, self.last, self.left, self.right, self.size,
                            self.cell_centre, wp.float64(self.theta), self.test, self.quad, self.children])
+        self._find_groups()
+
+    def _find_groups(self) -> None:
+        """The walk groups (group_start_kernel) in sorted order, with their boxes; one read back."""
+        n, dev = self.particles.count, self.particles.device
+        self.group_start.zero_()
+        self.group_start[0:1].fill_(1)
+        if n > 1:
+            launch(group_start_kernel, dim=n - 1, device=dev,
+                   inputs=[n, self.left, self.right, self.first, self.last, self.group_start])
+        wp.utils.array_scan(self.group_start, self.group_offset, inclusive=False)
+        self.groups = int(self.group_offset[n - 1:n].numpy()[0]) + int(self.group_start[n - 1:n].numpy()[0])
+        if len(self.boxes) < self.groups:
+            self.boxes = wp.zeros(self.groups + self.groups // 8, dtype=node_record, device=dev)
+        launch(group_box_kernel, dim=n, device=dev,
+               inputs=[self.xs, self.hs, n, self.group_start, self.group_offset, self.group_first, self.boxes])
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
              potential=None) -> None:
@@ -386,8 +463,9 @@ class GravityTree:
             raise ValueError("softening 'single' needs the smoothing length h > 0")
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=p.device)
         h_max = largest(p.smoothing_length) if softening == "per_particle" else h
-        launch(tree_walk_kernel, dim=p.count, device=p.device,
-               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.test, self.quad, self.children,
+        launch(tree_walk_kernel, dim=self.groups * int(WALK_GROUP), device=p.device,
+               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.group_first, self.boxes, self.test,
+                       self.quad, self.children,
                        wp.float64(NEAR_SOFTENING_LENGTHS), wp.float64(h_max), wp.float64(G),
                        SOFTENING_IDS[softening], wp.float64(1.0 / h if softening == "single" else 0.0),
                        int(accumulate), acceleration, phi])
