@@ -2,30 +2,18 @@
 (Warp replays a capture there too): the same kernels in the same order, so the same bits."""
 
 import copy
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from warpsph.config import ConfigError, resolve
+from warpsph.config import ConfigError
 from warpsph.io import load_snapshot
 from warpsph.simulation import Simulation
 
-
-def cloud_config(graph: str) -> dict:
-    """A 3D self-gravitating isothermal cloud with Lax damping, re-sorted every 4 steps, 5 outputs
-    and a step limit that falls between them: every way a block of replays can end."""
-    return resolve({
-        "scene": {"name": "graph_cloud"},
-        "run": {"end_time": 1.5, "output_interval": 0.2, "device": "cpu", "sort_interval": 4, "max_steps": 37,
-                "courant": 0.1,
-                "graph": graph},
-        "sph": {"dimension": 3, "kernel": "gaussian", "pressure_force": "symmetric", "lax_alpha": 0.9},
-        "smoothing_length": {"rule": "fixed", "h": 0.35},
-        "eos": {"type": "isothermal", "sound_speed": 1.0},
-        "gravity": {"enabled": True, "method": "direct"},
-        "initial": {"builder": "random_blob", "n_particles": 150, "radius": 1.0, "seed": 5,
-                    "velocity_dispersion": 0.3},
-    })
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
+from graph_check import cloud_config  # noqa: E402  (the cloud of every way a block of replays ends)
 
 
 def run(config, folder):
