@@ -12,15 +12,20 @@ Build (every call; all passes are parallel, deterministic and run on the CPU dev
    mass and the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centre,
    in float64 with positions relative to the box centre.
 
-Walk (one thread per particle, a stack of nodes): a node of size s whose centre of mass lies at
-distance d, and at distance delta from its cell's centre, is accepted when d > s/theta + delta
-(Barnes' criterion, guarding against a centre of mass near a corner of a large cell) and its cell
-lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the Gaussian softening of
-physics/gravity.py is negligible there: erfc(4) ~ 2e-8). Both tests are made on d^2, with
-s/theta + delta and sqrt(3) s packed per node at the build beside the centre of mass and mass (one
-64-byte record), the quadrupole in a second record and the children in a third array, so that a
-visit reads a few adjacent sectors rather than ten arrays. An accepted node's field is Newton's,
-monopole plus quadrupole:
+Walk (by groups: the largest tree nodes of WALK_GROUP = 32 particles or fewer, one GPU warp each,
+a thread per particle): the group's box takes every decision, so that its threads visit the same
+nodes in step and read each node once. A node of size s whose centre of mass lies at distance d
+from the box (its nearest point), and at distance delta from its cell's centre, is accepted when
+d > s/theta + delta (Barnes' criterion, guarding against a centre of mass near a corner of a large
+cell) and its cell lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the
+Gaussian softening of physics/gravity.py is negligible there: erfc(4) ~ 2e-8). Both tests are made
+on d^2, with s/theta + delta and sqrt(3) s packed per node at the build beside the centre of mass
+and mass (one 64-byte record), the quadrupole in a second record and the left child with the node
+after the subtree in a third, so that a visit reads a few adjacent sectors rather than ten arrays.
+The walk goes depth first without a stack: from a node to its left child when it is opened, else
+to the node after its subtree, which is the right child of the internal node split where the
+subtree's range ends (for a Karras tree; none where it ends at the last particle). An accepted
+node's field is Newton's, monopole plus quadrupole:
 
     a = -G M dvec/d^3 + G [Q dvec/d^5 - (5/2) (dvec.Q.dvec) dvec/d^7],
     phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com.
@@ -40,9 +45,7 @@ from .gravity import PER_PARTICLE, SOFTENING_IDS, softened_pair
 from .smoothing_length import largest
 
 BITS = wp.constant(21)
-STACK = 128
 WALK_GROUP = wp.constant(32)  # particles that walk the tree together: one GPU warp
-stack_vector = wp.types.vector(length=STACK, dtype=wp.int32)
 NEAR_SOFTENING_LENGTHS = 4.0
 
 
@@ -151,9 +154,11 @@ def common_prefix(keys: wp.array(dtype=wp.uint64), n: int, i: int, j: int):
 def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, box: wp.float64, lo: wp.vec3d,
                       left: wp.array(dtype=wp.int32), right: wp.array(dtype=wp.int32),
                       first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-                      size: wp.array(dtype=wp.float64), cell_centre: wp.array(dtype=wp.vec3d)):
+                      size: wp.array(dtype=wp.float64), cell_centre: wp.array(dtype=wp.vec3d),
+                      after_split: wp.array(dtype=wp.int32)):
     """Internal node i of the binary radix tree: its range, children (id >= n-1: leaf id-(n-1)),
-    and the side and centre of the octree cell that holds it."""
+    the side and centre of the octree cell that holds it, and its right child as the node that
+    follows, in depth-first order, every subtree ending at its split (after_split[split])."""
     i = wp.tid()
     d = int(1)
     if common_prefix(keys, n, i, i + 1) < common_prefix(keys, n, i, i - 1):
@@ -185,6 +190,7 @@ def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, box: wp.float64, 
     right[i] = split + 1
     if end == split + 1:
         right[i] = split + 1 + n - 1
+    after_split[split] = right[i]
     first[i] = begin
     last[i] = end
     level = wp.min((wp.min(delta_node, 64) - 1) / 3, 21)  # bit 63 of the keys is always 0
@@ -240,11 +246,13 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
                         last: wp.array(dtype=wp.int32), left: wp.array(dtype=wp.int32),
                         right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
                         cell_centre: wp.array(dtype=wp.vec3d), theta: wp.float64,
+                        after_split: wp.array(dtype=wp.int32), n: int,
                         test: wp.array(dtype=node_record), quad: wp.array(dtype=node_record),
                         children: wp.array(dtype=wp.vec2i)):
     """Node i packed for the walk, one 64-byte record for its acceptance test (centre of mass,
-    s/theta + delta, sqrt(3) s, mass), one for its quadrupole (xx, yy, zz, xy, xz, yz), its two
-    children in 8 bytes: a visit reads two or three 32-byte sectors, an accepted node four."""
+    s/theta + delta, sqrt(3) s, mass), one for its quadrupole (xx, yy, zz, xy, xz, yz), and in 8
+    bytes its left child and the node after its subtree (-1: none): a visit reads two or three
+    32-byte sectors, an accepted node four."""
     i = wp.tid()
     a = first[i]
     b = last[i]
@@ -262,7 +270,10 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
                           three * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1]),
                           three * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2]),
                           three * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]), zero, zero)
-    children[i] = wp.vec2i(left[i], right[i])
+    skip = int(-1)
+    if b < n - 1:
+        skip = after_split[b]
+    children[i] = wp.vec2i(left[i], skip)
 
 
 @wp.func
@@ -322,7 +333,8 @@ def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64
 def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
                      index: wp.array(dtype=wp.int32), n: int, group_first: wp.array(dtype=wp.int32),
                      boxes: wp.array(dtype=node_record), test: wp.array(dtype=node_record),
-                     quad: wp.array(dtype=node_record), children: wp.array(dtype=wp.vec2i), near: wp.float64,
+                     quad: wp.array(dtype=node_record), children: wp.array(dtype=wp.vec2i),
+                     after_split: wp.array(dtype=wp.int32), near: wp.float64,
                      h_max: wp.float64, G: wp.float64, softening: int, g_single: wp.float64,
                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
     """Acceleration and potential of the sorted particle of lane t mod WALK_GROUP of group
@@ -341,20 +353,19 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
         h_near = wp.float64(1.0) / g_single
         if softening == PER_PARTICLE:
             h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
-        stack = stack_vector()
-        stack[0] = 0
+        node = int(0)
         if n == 1:
-            stack[0] = n - 1  # one particle: the root is its leaf
-        top = int(1)
-        while top > 0:
-            top -= 1
-            node = stack[top]
+            node = n - 1  # one particle: the root is its leaf
+        while node >= 0:  # depth first, without a stack: each node knows the one after its subtree
+            after = int(-1)
             if node >= n - 1:
                 j = node - (n - 1)
                 if j != k:
                     a_kj, phi_kj = softened_pair(xk - xs[j], ms[j], hk, hs[j], softening, g_single, G)
                     a += a_kj
                     potential += phi_kj
+                if j < n - 1:
+                    after = after_split[j]
             else:
                 record = test[node]
                 com = wp.vec3d(record[0], record[1], record[2])
@@ -364,7 +375,9 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
                                                   wp.abs(com[2] - centre[2]) - half[2]))
                 d2 = wp.dot(gap, gap)
                 r_near = record[4] + near * h_near
-                if (d2 > record[3] * record[3] and d2 > r_near * r_near) or top >= STACK - 2:
+                links = children[node]
+                after = links[0]
+                if d2 > record[3] * record[3] and d2 > r_near * r_near:
                     dvec = xk - com
                     inv = wp.float64(1.0) / wp.length(dvec)
                     inv2 = inv * inv
@@ -374,11 +387,8 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
                     inv5 = inv3 * inv2
                     a += -G * record[5] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
                     potential += -G * record[5] * inv - wp.float64(0.5) * G * dqd * inv5
-                else:
-                    pair = children[node]
-                    stack[top] = pair[0]
-                    stack[top + 1] = pair[1]
-                    top += 2
+                    after = links[1]
+            node = after
         i = index[k]
         out = acc[i]
         total = type(out)(type(out[0])(a[0]), type(out[0])(a[1]), type(out[0])(a[2]))
@@ -409,6 +419,7 @@ class GravityTree:
         self.test = wp.zeros(internal, dtype=node_record, device=dev)
         self.quad = wp.zeros(internal, dtype=node_record, device=dev)
         self.children = wp.zeros(internal, dtype=wp.vec2i, device=dev)
+        self.after_split = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
         self.ms = wp.zeros(n, dtype=wp.float64, device=dev)
         self.hs = wp.zeros(n, dtype=wp.float64, device=dev)
@@ -428,7 +439,7 @@ class GravityTree:
         if n > 1:
             launch(radix_tree_kernel, dim=n - 1, device=dev,
                    inputs=[self.keys, n, wp.float64(box), wp.vec3d(*(lo - 0.5 * (lo + hi))), self.left,
-                           self.right, self.first, self.last, self.size, self.cell_centre])
+                           self.right, self.first, self.last, self.size, self.cell_centre, self.after_split])
         launch(sorted_moments_kernel, dim=n, device=dev,
                inputs=[p.position, p.mass, p.smoothing_length, self.index, self.centre,
                        self.xs, self.ms, self.hs, self.parts])
@@ -437,7 +448,8 @@ class GravityTree:
         if n > 1:
             launch(node_moments_kernel, dim=n - 1, device=dev,
                    inputs=[self.prefix, self.first, self.last, self.left, self.right, self.size,
-                           self.cell_centre, wp.float64(self.theta), self.test, self.quad, self.children])
+                           self.cell_centre, wp.float64(self.theta), self.after_split, n, self.test, self.quad,
+                           self.children])
         self._find_groups()
 
     def _find_groups(self) -> None:
@@ -465,7 +477,7 @@ class GravityTree:
         h_max = largest(p.smoothing_length) if softening == "per_particle" else h
         launch(tree_walk_kernel, dim=self.groups * int(WALK_GROUP), device=p.device,
                inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.group_first, self.boxes, self.test,
-                       self.quad, self.children,
+                       self.quad, self.children, self.after_split,
                        wp.float64(NEAR_SOFTENING_LENGTHS), wp.float64(h_max), wp.float64(G),
                        SOFTENING_IDS[softening], wp.float64(1.0 / h if softening == "single" else 0.0),
                        int(accumulate), acceleration, phi])
