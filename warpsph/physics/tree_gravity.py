@@ -10,7 +10,8 @@ Build (every call; all passes are parallel, deterministic and run on the CPU dev
    keys, so they lie in one octree cell of side box/2^level: that side is the node's size.
 3. Node moments from prefix sums over the sorted particles (wp.utils.array_scan): mass, centre of
    mass and the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centre,
-   in float64 with positions relative to the box centre.
+   in float64 with positions relative to the box centre, stored for the walk in float32 (the
+   far field is summed in float32, the pairs of the near field in float64).
 
 Walk (by groups: the largest tree nodes of WALK_GROUP = 32 particles or fewer, one GPU warp each,
 a thread per particle): the group's box takes every decision, so that its threads visit the same
@@ -239,6 +240,7 @@ def range_sum(prefix: wp.array2d(dtype=wp.float64), row: int, a: int, b: int):
 
 
 node_record = wp.types.vector(length=8, dtype=wp.float64)
+far_record = wp.types.vector(length=8, dtype=wp.float32)  # a node as the walk reads it: 32 bytes
 
 
 @wp.kernel
@@ -247,7 +249,7 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
                         right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
                         cell_centre: wp.array(dtype=wp.vec3d), theta: wp.float64,
                         after_split: wp.array(dtype=wp.int32), n: int,
-                        test: wp.array(dtype=node_record), quad: wp.array(dtype=node_record),
+                        test: wp.array(dtype=far_record), quad: wp.array(dtype=far_record),
                         children: wp.array(dtype=wp.vec2i)):
     """Node i packed for the walk, one 64-byte record for its acceptance test (centre of mass,
     s/theta + delta, sqrt(3) s, mass), one for its quadrupole (xx, yy, zz, xy, xz, yz), and in 8
@@ -264,12 +266,12 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
     trace = sxx + syy + szz
     three = wp.float64(3.0)
     zero = wp.float64(0.0)
-    test[i] = node_record(c[0], c[1], c[2], size[i] / theta + wp.length(c - cell_centre[i]),
-                          wp.float64(1.7320508075688772) * size[i], mt, zero, zero)
-    quad[i] = node_record(three * sxx - trace, three * syy - trace, three * szz - trace,
-                          three * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1]),
-                          three * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2]),
-                          three * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]), zero, zero)
+    test[i] = far_record(node_record(c[0], c[1], c[2], size[i] / theta + wp.length(c - cell_centre[i]),
+                                     wp.float64(1.7320508075688772) * size[i], mt, zero, zero))
+    quad[i] = far_record(node_record(three * sxx - trace, three * syy - trace, three * szz - trace,
+                                     three * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1]),
+                                     three * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2]),
+                                     three * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]), zero, zero))
     skip = int(-1)
     if b < n - 1:
         skip = after_split[b]
@@ -277,9 +279,9 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
 
 
 @wp.func
-def quadrupole_dot(q: node_record, d: wp.vec3d):
+def quadrupole_dot(q: far_record, d: wp.vec3f):
     """Q d for the symmetric node quadrupole packed as (xx, yy, zz, xy, xz, yz)."""
-    return wp.vec3d(q[0] * d[0] + q[3] * d[1] + q[4] * d[2],
+    return wp.vec3f(q[0] * d[0] + q[3] * d[1] + q[4] * d[2],
                     q[3] * d[0] + q[1] * d[1] + q[5] * d[2],
                     q[4] * d[0] + q[5] * d[1] + q[2] * d[2])
 
@@ -332,8 +334,8 @@ def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64
 @wp.kernel
 def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
                      index: wp.array(dtype=wp.int32), n: int, group_first: wp.array(dtype=wp.int32),
-                     boxes: wp.array(dtype=node_record), test: wp.array(dtype=node_record),
-                     quad: wp.array(dtype=node_record), children: wp.array(dtype=wp.vec2i),
+                     boxes: wp.array(dtype=node_record), test: wp.array(dtype=far_record),
+                     quad: wp.array(dtype=far_record), children: wp.array(dtype=wp.vec2i),
                      after_split: wp.array(dtype=wp.int32), near: wp.float64,
                      h_max: wp.float64, G: wp.float64, softening: int, g_single: wp.float64,
                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
@@ -346,13 +348,18 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
         xk = xs[k]
         hk = hs[k]
         box = boxes[g]
-        centre = wp.vec3d(box[0], box[1], box[2])
-        half = wp.vec3d(box[3], box[4], box[5])
-        a = wp.vec3d()
+        centre = wp.vec3f(wp.float32(box[0]), wp.float32(box[1]), wp.float32(box[2]))
+        half = wp.vec3f(wp.float32(box[3]), wp.float32(box[4]), wp.float32(box[5]))
+        x_far = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
+        a = wp.vec3d()  # the pairs, in float64
         potential = wp.float64(0.0)
+        a_far = wp.vec3f()  # the nodes, in float32
+        phi_far = wp.float32(0.0)
+        G_far = wp.float32(G)
         h_near = wp.float64(1.0) / g_single
         if softening == PER_PARTICLE:
             h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
+        near_far = wp.float32(near * h_near)
         node = int(0)
         if n == 1:
             node = n - 1  # one particle: the root is its leaf
@@ -368,27 +375,29 @@ def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
                     after = after_split[j]
             else:
                 record = test[node]
-                com = wp.vec3d(record[0], record[1], record[2])
+                com = wp.vec3f(record[0], record[1], record[2])
                 # The group's nearest point to the centre of mass decides for all its particles.
-                gap = wp.max(wp.vec3d(), wp.vec3d(wp.abs(com[0] - centre[0]) - half[0],
+                gap = wp.max(wp.vec3f(), wp.vec3f(wp.abs(com[0] - centre[0]) - half[0],
                                                   wp.abs(com[1] - centre[1]) - half[1],
                                                   wp.abs(com[2] - centre[2]) - half[2]))
                 d2 = wp.dot(gap, gap)
-                r_near = record[4] + near * h_near
+                r_near = record[4] + near_far
                 links = children[node]
                 after = links[0]
                 if d2 > record[3] * record[3] and d2 > r_near * r_near:
-                    dvec = xk - com
-                    inv = wp.float64(1.0) / wp.length(dvec)
+                    dvec = x_far - com
+                    inv = wp.float32(1.0) / wp.length(dvec)
                     inv2 = inv * inv
                     inv3 = inv2 * inv
                     qd = quadrupole_dot(quad[node], dvec)
                     dqd = wp.dot(dvec, qd)
                     inv5 = inv3 * inv2
-                    a += -G * record[5] * inv3 * dvec + G * (inv5 * qd - wp.float64(2.5) * dqd * inv5 * inv2 * dvec)
-                    potential += -G * record[5] * inv - wp.float64(0.5) * G * dqd * inv5
+                    a_far += -G_far * record[5] * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
+                    phi_far += -G_far * record[5] * inv - wp.float32(0.5) * G_far * dqd * inv5
                     after = links[1]
             node = after
+        a += wp.vec3d(wp.float64(a_far[0]), wp.float64(a_far[1]), wp.float64(a_far[2]))
+        potential += wp.float64(phi_far)
         i = index[k]
         out = acc[i]
         total = type(out)(type(out[0])(a[0]), type(out[0])(a[1]), type(out[0])(a[2]))
@@ -416,8 +425,8 @@ class GravityTree:
         self.last = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.size = wp.zeros(internal, dtype=wp.float64, device=dev)
         self.cell_centre = wp.zeros(internal, dtype=wp.vec3d, device=dev)
-        self.test = wp.zeros(internal, dtype=node_record, device=dev)
-        self.quad = wp.zeros(internal, dtype=node_record, device=dev)
+        self.test = wp.zeros(internal, dtype=far_record, device=dev)
+        self.quad = wp.zeros(internal, dtype=far_record, device=dev)
         self.children = wp.zeros(internal, dtype=wp.vec2i, device=dev)
         self.after_split = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
