@@ -75,3 +75,27 @@ def test_walk_groups_cover_every_particle_once(particles):
     xs, boxes = tree.xs.numpy(), tree.boxes.numpy()[: tree.groups]
     g = np.repeat(np.arange(tree.groups), sizes)
     assert np.all(np.abs(xs - boxes[g, :3]) <= boxes[g, 3:6] * (1 + 1e-12) + 1e-15)
+
+
+def test_each_node_skips_to_the_node_after_its_subtree(particles):
+    """The stackless walk's links: for every internal node, children[i] = (left child, the node that
+    follows its subtree in depth-first order), against a depth-first order found with a stack."""
+    tree = GravityTree(particles, 0.5)
+    tree.build()
+    n = particles.count
+    left, right, links = tree.left.numpy(), tree.right.numpy(), tree.children.numpy()
+    order, stack = [], [0]
+    while stack:
+        node = stack.pop()
+        order.append(node)
+        if node < n - 1:
+            stack += [right[node], left[node]]  # left first
+    assert sorted(order) == list(range(2 * n - 1))
+    position = {node: k for k, node in enumerate(order)}
+    size = {}
+    for node in reversed(order):
+        size[node] = 1 if node >= n - 1 else 1 + size[left[node]] + size[right[node]]
+    for node in range(n - 1):
+        following = position[node] + size[node]
+        assert links[node, 0] == left[node]
+        assert links[node, 1] == (order[following] if following < len(order) else -1)
