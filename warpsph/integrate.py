@@ -111,13 +111,12 @@ class Leapfrog:
         self.clock = wp.array(np.array([time, dt_previous, 0.0, np.inf, 0.0, steps], dtype=np.float64),
                               dtype=wp.float64, device=device)
         self._s_min = wp.zeros(1, dtype=wp.float64, device=device)
-        self.time, self.dt_previous, self.steps, self.waiting = float(time), float(dt_previous), int(steps), False
+        self.time, self.dt_previous, self.steps = float(time), float(dt_previous), int(steps)
 
     def read(self) -> None:
         """Copy the clock to the host (one read back)."""
         clock = self.clock.numpy()
-        self.time, self.dt_previous = float(clock[TIME]), float(clock[DT_PREVIOUS])
-        self.waiting, self.steps = bool(clock[WAITING]), int(clock[STEPS])
+        self.time, self.dt_previous, self.steps = float(clock[TIME]), float(clock[DT_PREVIOUS]), int(clock[STEPS])
 
     def set_target(self, t_target: float) -> None:
         """The time the next steps land on (dt is cut to reach it, then the clock waits there)."""
