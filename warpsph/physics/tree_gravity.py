@@ -21,8 +21,8 @@ d > s/theta + delta (Barnes' criterion, guarding against a centre of mass near a
 cell) and its cell lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the
 Gaussian softening of physics/gravity.py is negligible there: erfc(4) ~ 2e-8). Both tests are made
 on d^2, with s/theta + delta and sqrt(3) s packed per node at the build beside the centre of mass
-and mass (one 64-byte record), the quadrupole in a second record and the left child with the node
-after the subtree in a third, so that a visit reads a few adjacent sectors rather than ten arrays.
+and mass (one 32-byte float32 record), the quadrupole in a second record and the left child with
+the node after the subtree in a third, so that a visit reads one or two sectors, not ten arrays.
 The walk goes depth first without a stack: from a node to its left child when it is opened, else
 to the node after its subtree, which is the right child of the internal node split where the
 subtree's range ends (for a Karras tree; none where it ends at the last particle). An accepted
@@ -251,10 +251,10 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
                         after_split: wp.array(dtype=wp.int32), n: int,
                         test: wp.array(dtype=far_record), quad: wp.array(dtype=far_record),
                         children: wp.array(dtype=wp.vec2i)):
-    """Node i packed for the walk, one 64-byte record for its acceptance test (centre of mass,
-    s/theta + delta, sqrt(3) s, mass), one for its quadrupole (xx, yy, zz, xy, xz, yz), and in 8
-    bytes its left child and the node after its subtree (-1: none): a visit reads two or three
-    32-byte sectors, an accepted node four."""
+    """Node i packed for the walk in float32, one 32-byte record for its acceptance test (centre of
+    mass, s/theta + delta, sqrt(3) s, mass), one for its quadrupole (xx, yy, zz, xy, xz, yz), and
+    in 8 bytes its left child and the node after its subtree (-1: none): a visit reads two 32-byte
+    sectors, an accepted node three."""
     i = wp.tid()
     a = first[i]
     b = last[i]
