@@ -313,7 +313,7 @@ def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64
     half-sides and largest h of the box round its particles."""
     k = wp.tid()
     if start[k] != 0:
-        g = offset[k]
+        g = offset[k] - 1  # offset: the inclusive count of group starts
         group_first[g] = k
         lo = xs[k]
         hi = xs[k]
@@ -469,8 +469,8 @@ class GravityTree:
         if n > 1:
             launch(group_start_kernel, dim=n - 1, device=dev,
                    inputs=[n, self.left, self.right, self.first, self.last, self.group_start])
-        wp.utils.array_scan(self.group_start, self.group_offset, inclusive=False)
-        self.groups = int(self.group_offset[n - 1:n].numpy()[0]) + int(self.group_start[n - 1:n].numpy()[0])
+        wp.utils.array_scan(self.group_start, self.group_offset, inclusive=True)
+        self.groups = int(self.group_offset[n - 1:n].numpy()[0])
         if len(self.boxes) < self.groups:
             self.boxes = wp.zeros(self.groups + self.groups // 8, dtype=node_record, device=dev)
         launch(group_box_kernel, dim=n, device=dev,
