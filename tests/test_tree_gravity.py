@@ -5,6 +5,7 @@ import pytest
 import warp as wp
 
 from warpsph.physics.gravity import compute_gravity
+from warpsph.physics import tree_gravity
 from warpsph.physics.tree_gravity import GravityTree
 from warpsph.state import Particles
 
@@ -99,3 +100,16 @@ def test_each_node_skips_to_the_node_after_its_subtree(particles):
         following = position[node] + size[node]
         assert links[node, 0] == left[node]
         assert links[node, 1] == (order[following] if following < len(order) else -1)
+
+
+def test_walk_in_batches_of_groups_gives_the_same_field(particles, monkeypatch):
+    """Interaction lists summed a few groups at a time (a capacity far below the total, so that
+    many batches are walked, and below the longest lists, which then go alone) give the field of
+    one batch bit for bit: each particle's list and its order do not depend on the batching."""
+    whole = field(particles, "per_particle", 0.5)
+    monkeypatch.setattr(tree_gravity, "LIST_CAPACITY", 1500)  # lists here: 217 to 1904 entries
+    batches = list(tree_gravity.list_batches(np.array([0, 5, 400, 500, 650, 1000]), 300))
+    assert batches == [(0, 1), (1, 2), (2, 4), (4, 5)]
+    batched = field(particles, "per_particle", 0.5)
+    for w, b in zip(whole, batched):
+        np.testing.assert_array_equal(w, b)

@@ -13,16 +13,23 @@ Build (every call; all passes are parallel, deterministic and run on the CPU dev
    in float64 with positions relative to the box centre, stored for the walk in float32 (the
    far field is summed in float32, the pairs of the near field in float64).
 
-Walk (by groups: the largest tree nodes of WALK_GROUP = 32 particles or fewer, one GPU warp each,
-a thread per particle): the group's box takes every decision, so that its threads visit the same
-nodes in step and read each node once. A node of size s whose centre of mass lies at distance d
-from the box (its nearest point), and at distance delta from its cell's centre, is accepted when
-d > s/theta + delta (Barnes' criterion, guarding against a centre of mass near a corner of a large
-cell) and its cell lies beyond `near` softening lengths (d - sqrt(3) s > near h_pair, so the
-Gaussian softening of physics/gravity.py is negligible there: erfc(4) ~ 2e-8). Both tests are made
-on d^2, with s/theta + delta and sqrt(3) s packed per node at the build beside the centre of mass
-and mass (one 32-byte float32 record), the quadrupole in a second record and the left child with
-the node after the subtree in a third, so that a visit reads one or two sectors, not ten arrays.
+Walk (by groups: the largest tree nodes of WALK_GROUP = 32 particles or fewer): the group's box
+takes every decision, so all its particles meet the same nodes. One thread a group walks the tree
+and lists the nodes the group accepts and the leaves it reaches, in depth-first order: a first walk
+counts them, a scan gives each list its place, a second walk writes them (in batches of groups
+whose lists fit LIST_CAPACITY entries). Then one GPU warp a group, a thread a particle, sums its
+list: the warp's threads read the same entry and node together. (A walk by the warp itself, a
+thread a particle, takes each decision 32 times over and keeps only a few thousand walks in flight
+on a whole GPU, each waiting on one node's read after another.)
+
+A node of size s whose centre of mass lies at distance d from the box (its nearest point), and at
+distance delta from its cell's centre, is accepted when d > s/theta + delta (Barnes' criterion,
+guarding against a centre of mass near a corner of a large cell) and its cell lies beyond `near`
+softening lengths (d - sqrt(3) s > near h_pair, so the Gaussian softening of physics/gravity.py is
+negligible there: erfc(4) ~ 2e-8). Both tests are made on d^2, with s/theta + delta and sqrt(3) s
+packed per node at the build beside the centre of mass and mass (one 32-byte float32 record), the
+quadrupole in a second record and the left child with the node after the subtree in a third, so
+that a visit reads one or two sectors, not ten arrays.
 The walk goes depth first without a stack: from a node to its left child when it is opened, else
 to the node after its subtree, which is the right child of the internal node split where the
 subtree's range ends (for a Karras tree; none where it ends at the last particle). An accepted
@@ -48,6 +55,7 @@ from .smoothing_length import largest
 BITS = wp.constant(21)
 WALK_GROUP = wp.constant(32)  # particles that walk the tree together: one GPU warp
 NEAR_SOFTENING_LENGTHS = 4.0
+LIST_CAPACITY = 1 << 26  # interaction-list entries held at once (256 MB); longer lists go in batches
 
 
 @wp.func
@@ -332,70 +340,100 @@ def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64
 
 
 @wp.kernel
-def tree_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
-                     index: wp.array(dtype=wp.int32), n: int, group_first: wp.array(dtype=wp.int32),
-                     boxes: wp.array(dtype=node_record), test: wp.array(dtype=far_record),
-                     quad: wp.array(dtype=far_record), children: wp.array(dtype=wp.vec2i),
-                     after_split: wp.array(dtype=wp.int32), near: wp.float64,
-                     h_max: wp.float64, G: wp.float64, softening: int, g_single: wp.float64,
-                     accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
+def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), test: wp.array(dtype=far_record),
+                      children: wp.array(dtype=wp.vec2i), after_split: wp.array(dtype=wp.int32),
+                      near: wp.float64, h_max: wp.float64, softening: int, g_single: wp.float64,
+                      first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64, fill: int,
+                      counts: wp.array(dtype=wp.int64), entries: wp.array(dtype=wp.int32)):
+    """Walk the tree for group g = first_group + tid, one thread a group: count (fill == 0, into
+    counts[g]) or write (fill == 1, at entries[offsets[g] - base ...]) the nodes it accepts and the
+    leaves it reaches, in depth-first order. The group's box takes every decision."""
+    g = first_group + wp.tid()
+    box = boxes[g]
+    centre = wp.vec3f(wp.float32(box[0]), wp.float32(box[1]), wp.float32(box[2]))
+    half = wp.vec3f(wp.float32(box[3]), wp.float32(box[4]), wp.float32(box[5]))
+    h_near = wp.float64(1.0) / g_single
+    if softening == PER_PARTICLE:
+        h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
+    near_far = wp.float32(near * h_near)
+    out = int(0)
+    if fill != 0:
+        out = int(offsets[g] - base)
+    count = int(0)
+    node = int(0)
+    if n == 1:
+        node = n - 1  # one particle: the root is its leaf
+    while node >= 0:  # depth first, without a stack: each node knows the one after its subtree
+        after = int(-1)
+        taken = int(1)  # a leaf is always taken
+        if node >= n - 1:
+            j = node - (n - 1)
+            if j < n - 1:
+                after = after_split[j]
+        else:
+            record = test[node]
+            # The group's nearest point to the centre of mass decides for all its particles.
+            gap = wp.max(wp.vec3f(), wp.vec3f(wp.abs(record[0] - centre[0]) - half[0],
+                                              wp.abs(record[1] - centre[1]) - half[1],
+                                              wp.abs(record[2] - centre[2]) - half[2]))
+            d2 = wp.dot(gap, gap)
+            r_near = record[4] + near_far
+            links = children[node]
+            after = links[0]
+            taken = 0
+            if d2 > record[3] * record[3] and d2 > r_near * r_near:
+                taken = 1
+                after = links[1]
+        if taken != 0:
+            if fill != 0:
+                entries[out + count] = node
+            count += 1
+        node = after
+    if fill == 0:
+        counts[g] = wp.int64(count)
+
+
+@wp.kernel
+def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
+                      index: wp.array(dtype=wp.int32), n: int, group_first: wp.array(dtype=wp.int32),
+                      first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64,
+                      entries: wp.array(dtype=wp.int32), test: wp.array(dtype=far_record),
+                      quad: wp.array(dtype=far_record), G: wp.float64, softening: int, g_single: wp.float64,
+                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
     """Acceleration and potential of the sorted particle of lane t mod WALK_GROUP of group
-    t / WALK_GROUP (written at its original index); lanes past the group's end do nothing."""
+    first_group + t / WALK_GROUP (written at its original index), from its group's list: the
+    lanes of a warp read the same entry and node together. Lanes past the group's end do nothing."""
     t = wp.tid()
-    g = t / WALK_GROUP
-    k = group_first[g] + t - g * WALK_GROUP
+    g = first_group + t / WALK_GROUP
+    k = group_first[g] + t - (t / WALK_GROUP) * WALK_GROUP
     if k < group_first[g + 1]:
         xk = xs[k]
         hk = hs[k]
-        box = boxes[g]
-        centre = wp.vec3f(wp.float32(box[0]), wp.float32(box[1]), wp.float32(box[2]))
-        half = wp.vec3f(wp.float32(box[3]), wp.float32(box[4]), wp.float32(box[5]))
         x_far = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
         a = wp.vec3d()  # the pairs, in float64
         potential = wp.float64(0.0)
         a_far = wp.vec3f()  # the nodes, in float32
         phi_far = wp.float32(0.0)
         G_far = wp.float32(G)
-        h_near = wp.float64(1.0) / g_single
-        if softening == PER_PARTICLE:
-            h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
-        near_far = wp.float32(near * h_near)
-        node = int(0)
-        if n == 1:
-            node = n - 1  # one particle: the root is its leaf
-        while node >= 0:  # depth first, without a stack: each node knows the one after its subtree
-            after = int(-1)
+        for e in range(int(offsets[g] - base), int(offsets[g + 1] - base)):
+            node = entries[e]
             if node >= n - 1:
                 j = node - (n - 1)
                 if j != k:
                     a_kj, phi_kj = softened_pair(xk - xs[j], ms[j], hk, hs[j], softening, g_single, G)
                     a += a_kj
                     potential += phi_kj
-                if j < n - 1:
-                    after = after_split[j]
             else:
                 record = test[node]
-                com = wp.vec3f(record[0], record[1], record[2])
-                # The group's nearest point to the centre of mass decides for all its particles.
-                gap = wp.max(wp.vec3f(), wp.vec3f(wp.abs(com[0] - centre[0]) - half[0],
-                                                  wp.abs(com[1] - centre[1]) - half[1],
-                                                  wp.abs(com[2] - centre[2]) - half[2]))
-                d2 = wp.dot(gap, gap)
-                r_near = record[4] + near_far
-                links = children[node]
-                after = links[0]
-                if d2 > record[3] * record[3] and d2 > r_near * r_near:
-                    dvec = x_far - com
-                    inv = wp.float32(1.0) / wp.length(dvec)
-                    inv2 = inv * inv
-                    inv3 = inv2 * inv
-                    qd = quadrupole_dot(quad[node], dvec)
-                    dqd = wp.dot(dvec, qd)
-                    inv5 = inv3 * inv2
-                    a_far += -G_far * record[5] * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
-                    phi_far += -G_far * record[5] * inv - wp.float32(0.5) * G_far * dqd * inv5
-                    after = links[1]
-            node = after
+                dvec = x_far - wp.vec3f(record[0], record[1], record[2])
+                inv = wp.float32(1.0) / wp.length(dvec)
+                inv2 = inv * inv
+                inv3 = inv2 * inv
+                qd = quadrupole_dot(quad[node], dvec)
+                dqd = wp.dot(dvec, qd)
+                inv5 = inv3 * inv2
+                a_far += -G_far * record[5] * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
+                phi_far += -G_far * record[5] * inv - wp.float32(0.5) * G_far * dqd * inv5
         a += wp.vec3d(wp.float64(a_far[0]), wp.float64(a_far[1]), wp.float64(a_far[2]))
         potential += wp.float64(phi_far)
         i = index[k]
@@ -439,6 +477,9 @@ class GravityTree:
         self.group_first = wp.zeros(n + 1, dtype=wp.int32, device=dev)
         self.groups = 0
         self.boxes = wp.zeros(0, dtype=node_record, device=dev)
+        self.counts = wp.zeros(0, dtype=wp.int64, device=dev)
+        self.offsets = wp.zeros(1, dtype=wp.int64, device=dev)
+        self.entries = wp.zeros(1, dtype=wp.int32, device=dev)
 
     def build(self) -> None:
         p = self.particles
@@ -478,15 +519,44 @@ class GravityTree:
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
              potential=None) -> None:
-        """Add (or write) the tree's gravity to `acceleration`; fill `potential` (pairs j != k) if given."""
+        """Add (or write) the tree's gravity to `acceleration`; fill `potential` (pairs j != k) if given.
+
+        Each group's interaction list is counted by one walk, then written by a second and summed,
+        in batches of groups whose lists fit LIST_CAPACITY entries (one read back: the offsets)."""
         p = self.particles
         if softening == "single" and (h is None or not h > 0.0):
             raise ValueError("softening 'single' needs the smoothing length h > 0")
-        phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=p.device)
+        n, dev, groups = p.count, p.device, self.groups
+        phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=dev)
         h_max = largest(p.smoothing_length) if softening == "per_particle" else h
-        launch(tree_walk_kernel, dim=self.groups * int(WALK_GROUP), device=p.device,
-               inputs=[self.xs, self.ms, self.hs, self.index, p.count, self.group_first, self.boxes, self.test,
-                       self.quad, self.children, self.after_split,
-                       wp.float64(NEAR_SOFTENING_LENGTHS), wp.float64(h_max), wp.float64(G),
-                       SOFTENING_IDS[softening], wp.float64(1.0 / h if softening == "single" else 0.0),
-                       int(accumulate), acceleration, phi])
+        g_single = wp.float64(1.0 / h if softening == "single" else 0.0)
+        walk_inputs = [n, self.boxes, self.test, self.children, self.after_split, wp.float64(NEAR_SOFTENING_LENGTHS),
+                       wp.float64(h_max), SOFTENING_IDS[softening], g_single]
+        if len(self.counts) < groups:
+            self.counts = wp.zeros(len(self.boxes), dtype=wp.int64, device=dev)
+            self.offsets = wp.zeros(len(self.boxes) + 1, dtype=wp.int64, device=dev)
+        launch(group_list_kernel, dim=groups, device=dev,
+               inputs=walk_inputs + [0, self.offsets, wp.int64(0), 0, self.counts, self.entries])
+        wp.utils.array_scan(self.counts[:groups], self.offsets[1:groups + 1], inclusive=True)
+        offsets = self.offsets[:groups + 1].numpy()
+        for g0, g1 in list_batches(offsets, LIST_CAPACITY):
+            base = int(offsets[g0])
+            if len(self.entries) < offsets[g1] - base:
+                self.entries = wp.zeros(int(offsets[g1] - base), dtype=wp.int32, device=dev)
+            launch(group_list_kernel, dim=g1 - g0, device=dev,
+                   inputs=walk_inputs + [g0, self.offsets, wp.int64(base), 1, self.counts, self.entries])
+            launch(list_force_kernel, dim=(g1 - g0) * int(WALK_GROUP), device=dev,
+                   inputs=[self.xs, self.ms, self.hs, self.index, n, self.group_first, g0, self.offsets,
+                           wp.int64(base), self.entries, self.test, self.quad, wp.float64(G), SOFTENING_IDS[softening],
+                           g_single, int(accumulate), acceleration, phi])
+
+
+def list_batches(offsets: np.ndarray, capacity: int):
+    """Ranges [g0, g1) of groups whose lists (offsets: their exclusive prefix sums, one past the
+    last) hold at most `capacity` entries together; a group with more goes alone."""
+    g0, groups = 0, len(offsets) - 1
+    while g0 < groups:
+        g1 = int(np.searchsorted(offsets, offsets[g0] + capacity, side="right")) - 1
+        g1 = min(max(g1, g0 + 1), groups)
+        yield g0, g1
+        g0 = g1
