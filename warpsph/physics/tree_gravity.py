@@ -410,19 +410,21 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
         xk = xs[k]
         hk = hs[k]
         x_far = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
-        a = wp.vec3d()  # the pairs, in float64
-        potential = wp.float64(0.0)
-        a_far = wp.vec3f()  # the nodes, in float32
+        a_far = wp.vec3f()  # float32 sums: the pairs' separations are taken in float64 first
         phi_far = wp.float32(0.0)
         G_far = wp.float32(G)
+        g_far = wp.float32(g_single)
         for e in range(int(offsets[g] - base), int(offsets[g + 1] - base)):
             node = entries[e]
             if node >= n - 1:
                 j = node - (n - 1)
                 if j != k:
-                    a_kj, phi_kj = softened_pair(xk - xs[j], ms[j], hk, hs[j], softening, g_single, G)
-                    a += a_kj
-                    potential += phi_kj
+                    r_kj = xk - xs[j]
+                    a_kj, phi_kj = softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
+                                                 wp.float32(ms[j]), wp.float32(hk), wp.float32(hs[j]), softening,
+                                                 g_far, G_far)
+                    a_far += a_kj
+                    phi_far += phi_kj
             else:
                 record = test[node]
                 dvec = x_far - wp.vec3f(record[0], record[1], record[2])
@@ -434,8 +436,8 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
                 inv5 = inv3 * inv2
                 a_far += -G_far * record[5] * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
                 phi_far += -G_far * record[5] * inv - wp.float32(0.5) * G_far * dqd * inv5
-        a += wp.vec3d(wp.float64(a_far[0]), wp.float64(a_far[1]), wp.float64(a_far[2]))
-        potential += wp.float64(phi_far)
+        a = wp.vec3d(wp.float64(a_far[0]), wp.float64(a_far[1]), wp.float64(a_far[2]))
+        potential = wp.float64(phi_far)
         i = index[k]
         out = acc[i]
         total = type(out)(type(out[0])(a[0]), type(out[0])(a[1]), type(out[0])(a[2]))
