@@ -87,6 +87,8 @@ def erf_over_x(x: Any):
             term = -term * y * type(x)(2 * n + 1) / type(x)((n + 1) * (2 * n + 3))
             total += term
         return type(x)(TWO_OVER_SQRT_PI) * total
+    if y > type(x)(36.0):
+        return type(x)(1.0) / x  # erf(x) is 1 in either precision beyond x = 6 (erfc(6) ~ 2e-17)
     return wp.erf(x) / x
 
 
