@@ -344,10 +344,12 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), test: wp.array
                       children: wp.array(dtype=wp.vec2i), after_split: wp.array(dtype=wp.int32),
                       near: wp.float64, h_max: wp.float64, softening: int, g_single: wp.float64,
                       first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64, fill: int,
-                      counts: wp.array(dtype=wp.int64), entries: wp.array(dtype=wp.int32)):
+                      counts: wp.array(dtype=wp.int64), far_counts: wp.array(dtype=wp.int32),
+                      entries: wp.array(dtype=wp.int32)):
     """Walk the tree for group g = first_group + tid, one thread a group: count (fill == 0, into
-    counts[g]) or write (fill == 1, at entries[offsets[g] - base ...]) the nodes it accepts and the
-    leaves it reaches, in depth-first order. The group's box takes every decision."""
+    counts[g] and far_counts[g]) or write (fill == 1, from entries[offsets[g] - base]) the nodes it
+    accepts and then the particles of the leaves it reaches, each in depth-first order. The
+    group's box takes every decision."""
     g = first_group + wp.tid()
     box = boxes[g]
     centre = wp.vec3f(wp.float32(box[0]), wp.float32(box[1]), wp.float32(box[2]))
@@ -356,18 +358,23 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), test: wp.array
     if softening == PER_PARTICLE:
         h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
     near_far = wp.float32(near * h_near)
-    out = int(0)
+    out_far = int(0)
+    out_near = int(0)
     if fill != 0:
-        out = int(offsets[g] - base)
-    count = int(0)
+        out_far = int(offsets[g] - base)
+        out_near = out_far + far_counts[g]
+    far = int(0)
+    leaves = int(0)
     node = int(0)
     if n == 1:
         node = n - 1  # one particle: the root is its leaf
     while node >= 0:  # depth first, without a stack: each node knows the one after its subtree
         after = int(-1)
-        taken = int(1)  # a leaf is always taken
         if node >= n - 1:
             j = node - (n - 1)
+            if fill != 0:
+                entries[out_near + leaves] = j
+            leaves += 1
             if j < n - 1:
                 after = after_split[j]
         else:
@@ -380,73 +387,82 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), test: wp.array
             r_near = record[4] + near_far
             links = children[node]
             after = links[0]
-            taken = 0
             if d2 > record[3] * record[3] and d2 > r_near * r_near:
-                taken = 1
+                if fill != 0:
+                    entries[out_far + far] = node
+                far += 1
                 after = links[1]
-        if taken != 0:
-            if fill != 0:
-                entries[out + count] = node
-            count += 1
         node = after
     if fill == 0:
-        counts[g] = wp.int64(count)
+        counts[g] = wp.int64(far + leaves)
+        far_counts[g] = far
 
 
 @wp.kernel
 def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
-                      index: wp.array(dtype=wp.int32), n: int, group_first: wp.array(dtype=wp.int32),
+                      index: wp.array(dtype=wp.int32), group_first: wp.array(dtype=wp.int32),
                       first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64,
-                      entries: wp.array(dtype=wp.int32), test: wp.array(dtype=far_record),
-                      quad: wp.array(dtype=far_record), G: wp.float64, softening: int, g_single: wp.float64,
-                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
+                      far_counts: wp.array(dtype=wp.int32), entries: wp.array(dtype=wp.int32),
+                      test: wp.array(dtype=far_record), quad: wp.array(dtype=far_record), G: wp.float64,
+                      softening: int, g_single: wp.float64, accumulate: int, acc: wp.array(dtype=Any),
+                      phi: wp.array(dtype=Any)):
     """Acceleration and potential of the sorted particle of lane t mod WALK_GROUP of group
-    first_group + t / WALK_GROUP (written at its original index), from its group's list: the
-    lanes of a warp read the same entry and node together. Lanes past the group's end do nothing."""
+    first_group + t / WALK_GROUP (written at its original index), from its group's list. A block
+    is a group: its threads gather WALK_GROUP nodes (or particles) of the list at a time into
+    shared memory, and each sums them all. Lanes past the group's end write nothing."""
     t = wp.tid()
-    g = first_group + t / WALK_GROUP
-    k = group_first[g] + t - (t / WALK_GROUP) * WALK_GROUP
-    if k < group_first[g + 1]:
-        xk = xs[k]
-        hk = hs[k]
-        x_far = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
-        a_far = wp.vec3f()  # float32 sums: the pairs' separations are taken in float64 first
-        phi_far = wp.float32(0.0)
-        G_far = wp.float32(G)
-        g_far = wp.float32(g_single)
-        for e in range(int(offsets[g] - base), int(offsets[g + 1] - base)):
-            node = entries[e]
-            if node >= n - 1:
-                j = node - (n - 1)
-                if j != k:
-                    r_kj = xk - xs[j]
-                    a_kj, phi_kj = softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
-                                                 wp.float32(ms[j]), wp.float32(hk), wp.float32(hs[j]), softening,
-                                                 g_far, G_far)
-                    a_far += a_kj
-                    phi_far += phi_kj
-            else:
-                record = test[node]
-                dvec = x_far - wp.vec3f(record[0], record[1], record[2])
-                inv = wp.float32(1.0) / wp.length(dvec)
-                inv2 = inv * inv
-                inv3 = inv2 * inv
-                qd = quadrupole_dot(quad[node], dvec)
-                dqd = wp.dot(dvec, qd)
-                inv5 = inv3 * inv2
-                a_far += -G_far * record[5] * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
-                phi_far += -G_far * record[5] * inv - wp.float32(0.5) * G_far * dqd * inv5
-        a = wp.vec3d(wp.float64(a_far[0]), wp.float64(a_far[1]), wp.float64(a_far[2]))
-        potential = wp.float64(phi_far)
+    local = t / WALK_GROUP
+    g = first_group + local
+    begin = group_first[g]
+    k = begin + wp.min(t - local * WALK_GROUP, group_first[g + 1] - 1 - begin)
+    xk = xs[k]
+    hk = wp.float32(hs[k])
+    x_far = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
+    a_far = wp.vec3f()  # float32 sums: the pairs' separations are taken in float64 first
+    phi_far = wp.float32(0.0)
+    G_far = wp.float32(G)
+    g_far = wp.float32(g_single)
+    start = int(offsets[g] - base)
+    middle = start + far_counts[g]
+    end = int(offsets[g + 1] - base)
+    for chunk in range(start, middle, WALK_GROUP):
+        ids = wp.tile_load(entries, shape=WALK_GROUP, offset=chunk, storage="shared")
+        records = wp.tile_load_indexed(test, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
+        quads = wp.tile_load_indexed(quad, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
+        for s in range(wp.min(int(WALK_GROUP), middle - chunk)):
+            record = records[s]
+            dvec = x_far - wp.vec3f(record[0], record[1], record[2])
+            inv = wp.float32(1.0) / wp.length(dvec)
+            inv2 = inv * inv
+            inv3 = inv2 * inv
+            qd = quadrupole_dot(quads[s], dvec)
+            dqd = wp.dot(dvec, qd)
+            inv5 = inv3 * inv2
+            a_far += -G_far * record[5] * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
+            phi_far += -G_far * record[5] * inv - wp.float32(0.5) * G_far * dqd * inv5
+    for chunk in range(middle, end, WALK_GROUP):
+        ids = wp.tile_load(entries, shape=WALK_GROUP, offset=chunk, storage="shared")
+        x_near = wp.tile_load_indexed(xs, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
+        m_near = wp.tile_load_indexed(ms, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
+        h_near = wp.tile_load_indexed(hs, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
+        for s in range(wp.min(int(WALK_GROUP), end - chunk)):
+            if ids[s] != k:
+                r_kj = xk - x_near[s]
+                a_kj, phi_kj = softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
+                                             wp.float32(m_near[s]), hk, wp.float32(h_near[s]), softening,
+                                             g_far, G_far)
+                a_far += a_kj
+                phi_far += phi_kj
+    if t - local * WALK_GROUP < group_first[g + 1] - begin:
         i = index[k]
         out = acc[i]
-        total = type(out)(type(out[0])(a[0]), type(out[0])(a[1]), type(out[0])(a[2]))
+        total = type(out)(type(out[0])(a_far[0]), type(out[0])(a_far[1]), type(out[0])(a_far[2]))
         if accumulate != 0:
             acc[i] = out + total
         else:
             acc[i] = total
         if phi.shape[0] > 0:
-            phi[i] = type(phi[i])(potential)
+            phi[i] = type(phi[i])(phi_far)
 
 
 class GravityTree:
@@ -480,6 +496,7 @@ class GravityTree:
         self.groups = 0
         self.boxes = wp.zeros(0, dtype=node_record, device=dev)
         self.counts = wp.zeros(0, dtype=wp.int64, device=dev)
+        self.far_counts = wp.zeros(0, dtype=wp.int32, device=dev)
         self.offsets = wp.zeros(1, dtype=wp.int64, device=dev)
         self.entries = wp.zeros(1, dtype=wp.int32, device=dev)
 
@@ -536,9 +553,10 @@ class GravityTree:
                        wp.float64(h_max), SOFTENING_IDS[softening], g_single]
         if len(self.counts) < groups:
             self.counts = wp.zeros(len(self.boxes), dtype=wp.int64, device=dev)
+            self.far_counts = wp.zeros(len(self.boxes), dtype=wp.int32, device=dev)
             self.offsets = wp.zeros(len(self.boxes) + 1, dtype=wp.int64, device=dev)
         launch(group_list_kernel, dim=groups, device=dev,
-               inputs=walk_inputs + [0, self.offsets, wp.int64(0), 0, self.counts, self.entries])
+               inputs=walk_inputs + [0, self.offsets, wp.int64(0), 0, self.counts, self.far_counts, self.entries])
         wp.utils.array_scan(self.counts[:groups], self.offsets[1:groups + 1], inclusive=True)
         offsets = self.offsets[:groups + 1].numpy()
         for g0, g1 in list_batches(offsets, LIST_CAPACITY):
@@ -546,11 +564,11 @@ class GravityTree:
             if len(self.entries) < offsets[g1] - base:
                 self.entries = wp.zeros(int(offsets[g1] - base), dtype=wp.int32, device=dev)
             launch(group_list_kernel, dim=g1 - g0, device=dev,
-                   inputs=walk_inputs + [g0, self.offsets, wp.int64(base), 1, self.counts, self.entries])
-            launch(list_force_kernel, dim=(g1 - g0) * int(WALK_GROUP), device=dev,
-                   inputs=[self.xs, self.ms, self.hs, self.index, n, self.group_first, g0, self.offsets,
-                           wp.int64(base), self.entries, self.test, self.quad, wp.float64(G), SOFTENING_IDS[softening],
-                           g_single, int(accumulate), acceleration, phi])
+                   inputs=walk_inputs + [g0, self.offsets, wp.int64(base), 1, self.counts, self.far_counts, self.entries])
+            launch(list_force_kernel, dim=(g1 - g0) * int(WALK_GROUP), block_dim=int(WALK_GROUP), device=dev,
+                   inputs=[self.xs, self.ms, self.hs, self.index, self.group_first, g0, self.offsets, wp.int64(base),
+                           self.far_counts, self.entries, self.test, self.quad, wp.float64(G),
+                           SOFTENING_IDS[softening], g_single, int(accumulate), acceleration, phi])
 
 
 def list_batches(offsets: np.ndarray, capacity: int):
