@@ -79,12 +79,12 @@ def test_walk_groups_cover_every_particle_once(particles):
 
 
 def test_each_node_skips_to_the_node_after_its_subtree(particles):
-    """The stackless walk's links: for every internal node, children[i] = (left child, the node that
-    follows its subtree in depth-first order), against a depth-first order found with a stack."""
+    """The stackless walk's links: for every internal node, its record's left child and the node that
+    follows its subtree in depth-first order, against a depth-first order found with a stack."""
     tree = GravityTree(particles, 0.5)
     tree.build()
     n = particles.count
-    left, right, links = tree.left.numpy(), tree.right.numpy(), tree.children.numpy()
+    left, right, nodes = tree.left.numpy(), tree.right.numpy(), tree.nodes.numpy()
     order, stack = [], [0]
     while stack:
         node = stack.pop()
@@ -98,8 +98,8 @@ def test_each_node_skips_to_the_node_after_its_subtree(particles):
         size[node] = 1 if node >= n - 1 else 1 + size[left[node]] + size[right[node]]
     for node in range(n - 1):
         following = position[node] + size[node]
-        assert links[node, 0] == left[node]
-        assert links[node, 1] == (order[following] if following < len(order) else -1)
+        assert nodes[node]["left"] == left[node]
+        assert nodes[node]["after"] == (order[following] if following < len(order) else -1)
 
 
 def test_walk_in_batches_of_groups_gives_the_same_field(particles, monkeypatch):

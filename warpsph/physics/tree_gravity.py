@@ -248,7 +248,18 @@ def range_sum(prefix: wp.array2d(dtype=wp.float64), row: int, a: int, b: int):
 
 
 node_record = wp.types.vector(length=8, dtype=wp.float64)
-far_record = wp.types.vector(length=8, dtype=wp.float32)  # a node as the walk reads it: 32 bytes
+far_record = wp.types.vector(length=8, dtype=wp.float32)  # a node's quadrupole as the sum reads it
+
+
+@wp.struct
+class WalkNode:
+    """An internal node as the walk and the sum read it, in one 32-byte record."""
+    com: wp.vec3f  # centre of mass
+    open: wp.float32  # s/theta + delta: accepted beyond this distance from a group's box
+    reach: wp.float32  # sqrt(3) s: no particle of the node is farther from its centre of mass
+    mass: wp.float32
+    left: wp.int32  # the left child (id >= n - 1: leaf id - (n - 1))
+    after: wp.int32  # the node after its subtree (-1: none)
 
 
 @wp.kernel
@@ -257,12 +268,9 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
                         right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
                         cell_centre: wp.array(dtype=wp.vec3d), theta: wp.float64,
                         after_split: wp.array(dtype=wp.int32), n: int,
-                        test: wp.array(dtype=far_record), quad: wp.array(dtype=far_record),
-                        children: wp.array(dtype=wp.vec2i)):
-    """Node i packed for the walk in float32, one 32-byte record for its acceptance test (centre of
-    mass, s/theta + delta, sqrt(3) s, mass), one for its quadrupole (xx, yy, zz, xy, xz, yz), and
-    in 8 bytes its left child and the node after its subtree (-1: none): a visit reads two 32-byte
-    sectors, an accepted node three."""
+                        nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record)):
+    """Node i packed in float32 for the walk and the sum: its WalkNode (a visit reads one 32-byte
+    sector) and its quadrupole (xx, yy, zz, xy, xz, yz; an accepted node's second sector)."""
     i = wp.tid()
     a = first[i]
     b = last[i]
@@ -274,16 +282,20 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
     trace = sxx + syy + szz
     three = wp.float64(3.0)
     zero = wp.float64(0.0)
-    test[i] = far_record(node_record(c[0], c[1], c[2], size[i] / theta + wp.length(c - cell_centre[i]),
-                                     wp.float64(1.7320508075688772) * size[i], mt, zero, zero))
     quad[i] = far_record(node_record(three * sxx - trace, three * syy - trace, three * szz - trace,
                                      three * (range_sum(prefix, 7, a, b) - mt * c[0] * c[1]),
                                      three * (range_sum(prefix, 8, a, b) - mt * c[0] * c[2]),
                                      three * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]), zero, zero))
-    skip = int(-1)
+    node = WalkNode()
+    node.com = wp.vec3f(wp.float32(c[0]), wp.float32(c[1]), wp.float32(c[2]))
+    node.open = wp.float32(size[i] / theta + wp.length(c - cell_centre[i]))
+    node.reach = wp.float32(wp.float64(1.7320508075688772) * size[i])
+    node.mass = wp.float32(mt)
+    node.left = left[i]
+    node.after = -1
     if b < n - 1:
-        skip = after_split[b]
-    children[i] = wp.vec2i(left[i], skip)
+        node.after = after_split[b]
+    nodes[i] = node
 
 
 @wp.func
@@ -340,8 +352,8 @@ def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64
 
 
 @wp.kernel
-def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), test: wp.array(dtype=far_record),
-                      children: wp.array(dtype=wp.vec2i), after_split: wp.array(dtype=wp.int32),
+def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.array(dtype=WalkNode),
+                      after_split: wp.array(dtype=wp.int32),
                       near: wp.float64, h_max: wp.float64, softening: int, g_single: wp.float64,
                       first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64, fill: int,
                       counts: wp.array(dtype=wp.int64), far_counts: wp.array(dtype=wp.int32),
@@ -378,20 +390,17 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), test: wp.array
             if j < n - 1:
                 after = after_split[j]
         else:
-            record = test[node]
+            record = nodes[node]
             # The group's nearest point to the centre of mass decides for all its particles.
-            gap = wp.max(wp.vec3f(), wp.vec3f(wp.abs(record[0] - centre[0]) - half[0],
-                                              wp.abs(record[1] - centre[1]) - half[1],
-                                              wp.abs(record[2] - centre[2]) - half[2]))
+            gap = wp.max(wp.vec3f(), wp.abs(record.com - centre) - half)
             d2 = wp.dot(gap, gap)
-            r_near = record[4] + near_far
-            links = children[node]
-            after = links[0]
-            if d2 > record[3] * record[3] and d2 > r_near * r_near:
+            r_near = record.reach + near_far
+            after = record.left
+            if d2 > record.open * record.open and d2 > r_near * r_near:
                 if fill != 0:
                     entries[out_far + far] = node
                 far += 1
-                after = links[1]
+                after = record.after
         node = after
     if fill == 0:
         counts[g] = wp.int64(far + leaves)
@@ -403,7 +412,7 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
                       index: wp.array(dtype=wp.int32), group_first: wp.array(dtype=wp.int32),
                       first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64,
                       far_counts: wp.array(dtype=wp.int32), entries: wp.array(dtype=wp.int32),
-                      test: wp.array(dtype=far_record), quad: wp.array(dtype=far_record), G: wp.float64,
+                      nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record), G: wp.float64,
                       softening: int, g_single: wp.float64, accumulate: int, acc: wp.array(dtype=Any),
                       phi: wp.array(dtype=Any)):
     """Acceleration and potential of the sorted particle of lane t mod WALK_GROUP of group
@@ -427,19 +436,19 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
     end = int(offsets[g + 1] - base)
     for chunk in range(start, middle, WALK_GROUP):
         ids = wp.tile_load(entries, shape=WALK_GROUP, offset=chunk, storage="shared")
-        records = wp.tile_load_indexed(test, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
+        records = wp.tile_load_indexed(nodes, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
         quads = wp.tile_load_indexed(quad, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
         for s in range(wp.min(int(WALK_GROUP), middle - chunk)):
             record = records[s]
-            dvec = x_far - wp.vec3f(record[0], record[1], record[2])
+            dvec = x_far - record.com
             inv = wp.float32(1.0) / wp.length(dvec)
             inv2 = inv * inv
             inv3 = inv2 * inv
             qd = quadrupole_dot(quads[s], dvec)
             dqd = wp.dot(dvec, qd)
             inv5 = inv3 * inv2
-            a_far += -G_far * record[5] * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
-            phi_far += -G_far * record[5] * inv - wp.float32(0.5) * G_far * dqd * inv5
+            a_far += -G_far * record.mass * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
+            phi_far += -G_far * record.mass * inv - wp.float32(0.5) * G_far * dqd * inv5
     for chunk in range(middle, end, WALK_GROUP):
         ids = wp.tile_load(entries, shape=WALK_GROUP, offset=chunk, storage="shared")
         x_near = wp.tile_load_indexed(xs, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
@@ -481,9 +490,8 @@ class GravityTree:
         self.last = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.size = wp.zeros(internal, dtype=wp.float64, device=dev)
         self.cell_centre = wp.zeros(internal, dtype=wp.vec3d, device=dev)
-        self.test = wp.zeros(internal, dtype=far_record, device=dev)
+        self.nodes = wp.zeros(internal, dtype=WalkNode, device=dev)
         self.quad = wp.zeros(internal, dtype=far_record, device=dev)
-        self.children = wp.zeros(internal, dtype=wp.vec2i, device=dev)
         self.after_split = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
         self.ms = wp.zeros(n, dtype=wp.float64, device=dev)
@@ -517,8 +525,7 @@ class GravityTree:
         if n > 1:
             launch(node_moments_kernel, dim=n - 1, device=dev,
                    inputs=[self.prefix, self.first, self.last, self.left, self.right, self.size,
-                           self.cell_centre, wp.float64(self.theta), self.after_split, n, self.test, self.quad,
-                           self.children])
+                           self.cell_centre, wp.float64(self.theta), self.after_split, n, self.nodes, self.quad])
         self._find_groups()
 
     def _find_groups(self) -> None:
@@ -549,7 +556,7 @@ class GravityTree:
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=dev)
         h_max = largest(p.smoothing_length) if softening == "per_particle" else h
         g_single = wp.float64(1.0 / h if softening == "single" else 0.0)
-        walk_inputs = [n, self.boxes, self.test, self.children, self.after_split, wp.float64(NEAR_SOFTENING_LENGTHS),
+        walk_inputs = [n, self.boxes, self.nodes, self.after_split, wp.float64(NEAR_SOFTENING_LENGTHS),
                        wp.float64(h_max), SOFTENING_IDS[softening], g_single]
         if len(self.counts) < groups:
             self.counts = wp.zeros(len(self.boxes), dtype=wp.int64, device=dev)
@@ -567,7 +574,7 @@ class GravityTree:
                    inputs=walk_inputs + [g0, self.offsets, wp.int64(base), 1, self.counts, self.far_counts, self.entries])
             launch(list_force_kernel, dim=(g1 - g0) * int(WALK_GROUP), block_dim=int(WALK_GROUP), device=dev,
                    inputs=[self.xs, self.ms, self.hs, self.index, self.group_first, g0, self.offsets, wp.int64(base),
-                           self.far_counts, self.entries, self.test, self.quad, wp.float64(G),
+                           self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
                            SOFTENING_IDS[softening], g_single, int(accumulate), acceleration, phi])
 
 
