@@ -53,9 +53,9 @@ from .gravity import PER_PARTICLE, SOFTENING_IDS, softened_pair
 from .smoothing_length import largest
 
 BITS = wp.constant(21)
-WALK_GROUP = wp.constant(32)  # particles that walk the tree together: one GPU warp
+WALK_GROUP = wp.constant(64)  # particles that walk the tree together: a block of two GPU warps
 NEAR_SOFTENING_LENGTHS = 4.0
-LIST_CAPACITY = 1 << 26  # interaction-list entries held at once (256 MB); longer lists go in batches
+LIST_ENTRIES = 32  # interaction-list entries held at once, per particle (128 bytes); more go in batches
 
 
 @wp.func
@@ -566,7 +566,7 @@ class GravityTree:
                inputs=walk_inputs + [0, self.offsets, wp.int64(0), 0, self.counts, self.far_counts, self.entries])
         wp.utils.array_scan(self.counts[:groups], self.offsets[1:groups + 1], inclusive=True)
         offsets = self.offsets[:groups + 1].numpy()
-        for g0, g1 in list_batches(offsets, LIST_CAPACITY):
+        for g0, g1 in list_batches(offsets, int(LIST_ENTRIES * n)):
             base = int(offsets[g0])
             if len(self.entries) < offsets[g1] - base:
                 self.entries = wp.zeros(int(offsets[g1] - base), dtype=wp.int32, device=dev)
