@@ -52,6 +52,10 @@ from ..launch import launch
 from .gravity import PER_PARTICLE, SOFTENING_IDS, softened_pair
 from .smoothing_length import largest
 
+# CUDA only: float32 division, square root, exp and erf by the fast hardware approximations (a few
+# ulp; float64 and the CPU are untouched), as in physics/density.py.
+wp.set_module_options({"fast_math": True})
+
 BITS = wp.constant(21)
 WALK_GROUP = wp.constant(64)  # particles that walk the tree together: a block of two GPU warps
 NEAR_SOFTENING_LENGTHS = 4.0
