@@ -34,9 +34,11 @@ physics needs per neighbour pair x pairs)/(FMA rate), with the bytes and flops o
 the measured time.
 
 `--accuracy-size N` adds the tree's force error against the direct sum (median, 99th percentile,
-largest) for theta = 0.3, 0.5, 0.7 on a Gaussian cloud of N particles. `--gravity-sizes` adds self-gravity, one evaluation of accelerations and potentials on N particles
-of a Gaussian cloud (physics/gravity.py, tiled direct sum: pair interactions/s = N^2/time;
-physics/tree_gravity.py, Barnes-Hut, theta = 0.5, build + walk: particles/s), beside each other.
+largest) for theta = 0.3, 0.5, 0.7 on a Gaussian cloud of N particles. `--gravity-sizes` adds
+self-gravity, one evaluation of accelerations and potentials on N particles of a Gaussian cloud
+(physics/gravity.py, the tiled direct sum: N interactions a particle; physics/tree_gravity.py,
+Barnes-Hut, theta = 0.5, build + walk: the mean length of the particles' interaction lists),
+beside each other, with particles/s and interactions/s = N x (interactions a particle) / time.
 The mean neighbour number (others within 3h) and the mean number of candidates the grid query
 visits per particle are counted over all particles by a Warp kernel. particles/s = N / time;
 pairs/s = N * (mean neighbours) / time, one pair visit per particle and neighbour per step.
@@ -325,7 +327,7 @@ def gravity_rows(n: int, precision: str, device: str, args) -> list[dict]:
     out = []
     if n <= args.direct_limit:
         out.append({"N": n, "precision": precision, "method": "direct (tiled)",
-                    "seconds": median_time(direct, device, repeats, 1)})
+                    "seconds": median_time(direct, device, repeats, 1), "met": float(n)})
     tree = GravityTree(p, 0.5)
 
     def barnes_hut():
@@ -333,7 +335,7 @@ def gravity_rows(n: int, precision: str, device: str, args) -> list[dict]:
         tree.walk(acc, 1.0, "single", h, accumulate=False, potential=phi)
 
     out.append({"N": n, "precision": precision, "method": "tree, theta = 0.5",
-                "seconds": median_time(barnes_hut, device, repeats, 1)})
+                "seconds": median_time(barnes_hut, device, repeats, 1), "met": tree.interactions_per_particle()})
     return out
 
 
@@ -366,10 +368,10 @@ def accuracy_table(rows: list[dict]) -> str:
 
 
 def gravity_table(rows: list[dict], device: str) -> str:
-    header = ["device", "N", "precision", "method", "ms", "particles/s", "pair interactions/s (direct)"]
+    header = ["device", "N", "precision", "method", "ms", "particles/s", "interactions a particle", "interactions/s"]
     lines = [[device, f"{r['N']:,}", r["precision"], r["method"], f"{1e3 * r['seconds']:.3f}",
-              f"{r['N'] / r['seconds']:.3g}",
-              f"{r['N'] ** 2 / r['seconds']:.3g}" if r["method"].startswith("direct") else ""] for r in rows]
+              f"{r['N'] / r['seconds']:.3g}", f"{r['met']:.0f}", f"{r['N'] * r['met'] / r['seconds']:.3g}"]
+             for r in rows]
     return markdown_table(header, lines)
 
 

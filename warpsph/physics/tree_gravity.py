@@ -10,37 +10,37 @@ Build (every call; all passes are parallel, deterministic and run on the CPU dev
    keys, so they lie in one octree cell of side box/2^level: that side is the node's size.
 3. Node moments from prefix sums over the sorted particles (wp.utils.array_scan): mass, centre of
    mass and the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centre,
-   in float64 with positions relative to the box centre, stored for the walk in float32 (the
-   far field is summed in float32, the pairs of the near field in float64).
+   in float64 with positions relative to the box centre, stored for the walk in float32: a
+   32-byte WalkNode (centre of mass, the two radii of the tests below, mass, left child and the
+   node after its subtree: a visit reads one sector) and the quadrupole in a second record.
 
-Walk (by groups: the largest tree nodes of WALK_GROUP = 32 particles or fewer): the group's box
+Walk (by groups: the largest tree nodes of WALK_GROUP = 64 particles or fewer): the group's box
 takes every decision, so all its particles meet the same nodes. One thread a group walks the tree
-and lists the nodes the group accepts and the leaves it reaches, in depth-first order: a first walk
-counts them, a scan gives each list its place, a second walk writes them (in batches of groups
-whose lists fit LIST_CAPACITY entries). Then one GPU warp a group, a thread a particle, sums its
-list: the warp's threads read the same entry and node together. (A walk by the warp itself, a
-thread a particle, takes each decision 32 times over and keeps only a few thousand walks in flight
-on a whole GPU, each waiting on one node's read after another.)
+and lists the nodes the group accepts, then the particles of the leaves it reaches, each in
+depth-first order: a first walk counts them, a scan gives each list its place, a second walk
+writes them, in batches of groups whose lists fit LIST_ENTRIES entries a particle.
 
 A node of size s whose centre of mass lies at distance d from the box (its nearest point), and at
 distance delta from its cell's centre, is accepted when d > s/theta + delta (Barnes' criterion,
 guarding against a centre of mass near a corner of a large cell) and its cell lies beyond `near`
 softening lengths (d - sqrt(3) s > near h_pair, so the Gaussian softening of physics/gravity.py is
-negligible there: erfc(4) ~ 2e-8). Both tests are made on d^2, with s/theta + delta and sqrt(3) s
-packed per node at the build beside the centre of mass and mass (one 32-byte float32 record), the
-quadrupole in a second record and the left child with the node after the subtree in a third, so
-that a visit reads one or two sectors, not ten arrays.
-The walk goes depth first without a stack: from a node to its left child when it is opened, else
-to the node after its subtree, which is the right child of the internal node split where the
-subtree's range ends (for a Karras tree; none where it ends at the last particle). An accepted
-node's field is Newton's, monopole plus quadrupole:
+negligible there: erfc(4) ~ 2e-8). Both tests are made on d^2. The walk goes depth first without
+a stack: from a node to its left child when it is opened, else to the node after its subtree,
+which is the right child of the internal node split where the subtree's range ends (for a Karras
+tree; none where it ends at the last particle).
+
+Sum (a block of threads a group, a thread a particle): the block gathers the list's nodes 64 at a
+time into shared memory (wp.tile_load_indexed), each thread adds their fields, then the same for
+the leaves' particles. An accepted node's field is Newton's, monopole plus quadrupole:
 
     a = -G M dvec/d^3 + G [Q dvec/d^5 - (5/2) (dvec.Q.dvec) dvec/d^7],
-    phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com.
+    phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com;
 
-Otherwise its children are visited; single particles (leaves) interact through the softened pair
-force and energy of physics/gravity.py ((A7)-(A8), or (A13)-(A15) with h per particle), so the
-near field is exactly the direct sum's.
+a leaf's particle acts through the softened pair force and energy of physics/gravity.py ((A7)-(A8),
+or (A13)-(A15) with h per particle), its separation taken in float64 and the pair in float32. All
+sums are float32. (Measured on the GPU, tools/BENCH_NOTES.md: listing first and then summing is
+much faster than a walk by the block itself, whose threads would take each decision together,
+one node's read after another, with few walks in flight on the card.)
 """
 
 from typing import Any
@@ -53,7 +53,8 @@ from .gravity import PER_PARTICLE, SOFTENING_IDS, softened_pair
 from .smoothing_length import largest
 
 # CUDA only: float32 division, square root, exp and erf by the fast hardware approximations (a few
-# ulp; float64 and the CPU are untouched), as in physics/density.py.
+# ulp; float64 and the CPU are untouched), as in physics/density.py. On an H200 at 8.4 M particles
+# the tree went from 163 to 131 ms with this set, its errors unchanged (tools/BENCH_NOTES.md).
 wp.set_module_options({"fast_math": True})
 
 BITS = wp.constant(21)
@@ -552,7 +553,7 @@ class GravityTree:
         """Add (or write) the tree's gravity to `acceleration`; fill `potential` (pairs j != k) if given.
 
         Each group's interaction list is counted by one walk, then written by a second and summed,
-        in batches of groups whose lists fit LIST_CAPACITY entries (one read back: the offsets)."""
+        in batches of groups whose lists fit LIST_ENTRIES N entries (one read back: the offsets)."""
         p = self.particles
         if softening == "single" and (h is None or not h > 0.0):
             raise ValueError("softening 'single' needs the smoothing length h > 0")
@@ -581,6 +582,13 @@ class GravityTree:
                            self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
                            SOFTENING_IDS[softening], g_single, int(accumulate), acceleration, phi])
 
+
+    def interactions_per_particle(self) -> float:
+        """The nodes and particles each particle met in the last walk, averaged over the particles
+        (its group's list length; reads the counts back)."""
+        counts = self.counts.numpy()[: self.groups]
+        sizes = np.diff(self.group_first.numpy()[: self.groups + 1])
+        return float((counts * sizes).sum() / self.particles.count)
 
 def list_batches(offsets: np.ndarray, capacity: int):
     """Ranges [g0, g1) of groups whose lists (offsets: their exclusive prefix sums, one past the
