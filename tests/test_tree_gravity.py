@@ -113,3 +113,24 @@ def test_walk_in_batches_of_groups_gives_the_same_field(particles, monkeypatch):
     batched = field(particles, "per_particle", 0.5)
     for w, b in zip(whole, batched):
         np.testing.assert_array_equal(w, b)
+
+
+def test_two_distant_clusters_meet_each_other_as_one_node():
+    """Two clusters of 40 particles 100 apart, each well under WALK_GROUP and 0.01 across: each is
+    one walk group, which opens its own node down to its 40 particles and takes the other cluster
+    whole, as one node: 41 interactions a particle. Cluster A's particles are light (1e-15), so
+    their field is cluster B's node: it must match the direct sum to the quadrupole's truncation,
+    (s/d)^3 ~ 1e-11, and float32 rounding of the node's terms (~1e-7); A's own pull on itself is
+    ~1e-12 of it."""
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.uniform(0.0, 0.01, (40, 3)), rng.uniform(0.0, 0.01, (40, 3)) + [100.0, 0.0, 0.0]])
+    m = np.concatenate([np.full(40, 1e-15), np.full(40, 1.0)])
+    p = Particles(x, None, m, np.full(80, 1e-3), device="cpu")
+    a_ref, _ = field(p, "single")
+    tree = GravityTree(p, 0.5)
+    tree.build()
+    acc = wp.zeros_like(p.acceleration)
+    tree.walk(acc, 1.0, "single", 1e-3, accumulate=False)
+    assert tree.groups == 2
+    assert tree.interactions_per_particle() == 41.0
+    np.testing.assert_allclose(acc.numpy()[:40], a_ref[:40], rtol=1e-6, atol=0.0)
