@@ -61,6 +61,7 @@ BITS = wp.constant(21)
 WALK_GROUP = wp.constant(64)  # particles that walk the tree together: a block of two GPU warps
 NEAR_SOFTENING_LENGTHS = 4.0
 LIST_ENTRIES = 32  # interaction-list entries held at once, per particle (128 bytes); more go in batches
+LIST_ENTRIES_MOST = 1 << 30  # and at most this many (4 GB): a batch's entries are indexed by int32
 
 
 @wp.func
@@ -553,7 +554,8 @@ class GravityTree:
         """Add (or write) the tree's gravity to `acceleration`; fill `potential` (pairs j != k) if given.
 
         Each group's interaction list is counted by one walk, then written by a second and summed,
-        in batches of groups whose lists fit LIST_ENTRIES N entries (one read back: the offsets)."""
+        in batches of groups whose lists fit LIST_ENTRIES N entries, at most LIST_ENTRIES_MOST (one
+        read back: the offsets)."""
         p = self.particles
         if softening == "single" and (h is None or not h > 0.0):
             raise ValueError("softening 'single' needs the smoothing length h > 0")
@@ -571,7 +573,7 @@ class GravityTree:
                inputs=walk_inputs + [0, self.offsets, wp.int64(0), 0, self.counts, self.far_counts, self.entries])
         wp.utils.array_scan(self.counts[:groups], self.offsets[1:groups + 1], inclusive=True)
         offsets = self.offsets[:groups + 1].numpy()
-        for g0, g1 in list_batches(offsets, int(LIST_ENTRIES * n)):
+        for g0, g1 in list_batches(offsets, min(int(LIST_ENTRIES * n), LIST_ENTRIES_MOST)):
             base = int(offsets[g0])
             if len(self.entries) < offsets[g1] - base:
                 self.entries = wp.zeros(int(offsets[g1] - base), dtype=wp.int32, device=dev)
