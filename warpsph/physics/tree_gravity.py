@@ -166,14 +166,12 @@ def common_prefix(keys: wp.array(dtype=wp.uint64), n: int, i: int, j: int):
 
 
 @wp.kernel
-def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, box: wp.float64, lo: wp.vec3d,
-                      left: wp.array(dtype=wp.int32), right: wp.array(dtype=wp.int32),
-                      first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-                      size: wp.array(dtype=wp.float64), cell_centre: wp.array(dtype=wp.vec3d),
-                      after_split: wp.array(dtype=wp.int32)):
+def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, left: wp.array(dtype=wp.int32),
+                      right: wp.array(dtype=wp.int32), first: wp.array(dtype=wp.int32),
+                      last: wp.array(dtype=wp.int32), after_split: wp.array(dtype=wp.int32)):
     """Internal node i of the binary radix tree: its range, children (id >= n-1: leaf id-(n-1)),
-    the side and centre of the octree cell that holds it, and its right child as the node that
-    follows, in depth-first order, every subtree ending at its split (after_split[split])."""
+    and its right child as the node that follows, in depth-first order, every subtree ending at
+    its split (after_split[split])."""
     i = wp.tid()
     d = int(1)
     if common_prefix(keys, n, i, i + 1) < common_prefix(keys, n, i, i - 1):
@@ -208,40 +206,53 @@ def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, box: wp.float64, 
     after_split[split] = right[i]
     first[i] = begin
     last[i] = end
-    level = wp.min((wp.min(delta_node, 64) - 1) / 3, 21)  # bit 63 of the keys is always 0
+
+
+@wp.func
+def octree_cell(keys: wp.array(dtype=wp.uint64), n: int, begin: int, end: int, box: wp.float64, lo: wp.vec3d):
+    """Side and centre of the octree cell that holds sorted particles begin..end (a node's range):
+    the top levels their keys share."""
+    level = wp.min((wp.min(common_prefix(keys, n, begin, end), 64) - 1) / 3, 21)  # bit 63 is always 0
     side = box / wp.pow(wp.float64(2.0), wp.float64(float(level)))
-    size[i] = side
     cell = keys[begin] >> wp.uint64(3 * (21 - level))  # the shared top `level` levels
     centre = wp.vec3d()
     for axis in range(3):
         index = wp.float64(float(int(compact_bits(cell >> wp.uint64(2 - axis)))))
         centre[axis] = lo[axis] + (index + wp.float64(0.5)) * side
-    cell_centre[i] = centre
+    return side, centre
 
 
 @wp.kernel
-def sorted_moments_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any),
-                          index: wp.array(dtype=wp.int32), centre: wp.vec3d,
-                          xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64),
-                          hs: wp.array(dtype=wp.float64), parts: wp.array2d(dtype=wp.float64)):
-    """Sorted copies of position, mass, h and the per-particle moments m, m x_a, m x_a x_b."""
+def sorted_copy_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any),
+                       index: wp.array(dtype=wp.int32), centre: wp.vec3d, xs: wp.array(dtype=wp.vec3d),
+                       ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64)):
+    """Sorted float64 copies of position (from the box centre), mass and h."""
     k = wp.tid()
     i = index[k]
-    r = wp.vec3d(wp.float64(x[i][0]), wp.float64(x[i][1]), wp.float64(x[i][2])) - centre
-    mi = wp.float64(m[i])
-    xs[k] = r
-    ms[k] = mi
+    xs[k] = wp.vec3d(wp.float64(x[i][0]), wp.float64(x[i][1]), wp.float64(x[i][2])) - centre
+    ms[k] = wp.float64(m[i])
     hs[k] = wp.float64(h[i])
-    parts[0, k] = mi
-    parts[1, k] = mi * r[0]
-    parts[2, k] = mi * r[1]
-    parts[3, k] = mi * r[2]
-    parts[4, k] = mi * r[0] * r[0]
-    parts[5, k] = mi * r[1] * r[1]
-    parts[6, k] = mi * r[2] * r[2]
-    parts[7, k] = mi * r[0] * r[1]
-    parts[8, k] = mi * r[0] * r[2]
-    parts[9, k] = mi * r[1] * r[2]
+
+
+@wp.kernel
+def moment_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), row: int,
+                  part: wp.array(dtype=wp.float64)):
+    """Moment `row` of each sorted particle: m (0), m x_a (1-3), m x_a x_a (4-6), m x y, m x z,
+    m y z (7-9)."""
+    k = wp.tid()
+    r = xs[k]
+    value = ms[k]
+    if row >= 1 and row <= 3:
+        value = value * r[row - 1]
+    elif row >= 4 and row <= 6:
+        value = value * r[row - 4] * r[row - 4]
+    elif row == 7:
+        value = value * r[0] * r[1]
+    elif row == 8:
+        value = value * r[0] * r[2]
+    elif row == 9:
+        value = value * r[1] * r[2]
+    part[k] = value
 
 
 @wp.func
@@ -271,8 +282,7 @@ class WalkNode:
 @wp.kernel
 def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dtype=wp.int32),
                         last: wp.array(dtype=wp.int32), left: wp.array(dtype=wp.int32),
-                        right: wp.array(dtype=wp.int32), size: wp.array(dtype=wp.float64),
-                        cell_centre: wp.array(dtype=wp.vec3d), theta: wp.float64,
+                        keys: wp.array(dtype=wp.uint64), box: wp.float64, lo: wp.vec3d, theta: wp.float64,
                         after_split: wp.array(dtype=wp.int32), n: int,
                         nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record)):
     """Node i packed in float32 for the walk and the sum: its WalkNode (a visit reads one 32-byte
@@ -294,8 +304,9 @@ def node_moments_kernel(prefix: wp.array2d(dtype=wp.float64), first: wp.array(dt
                                      three * (range_sum(prefix, 9, a, b) - mt * c[1] * c[2]), zero, zero))
     node = WalkNode()
     node.com = wp.vec3f(wp.float32(c[0]), wp.float32(c[1]), wp.float32(c[2]))
-    node.open = wp.float32(size[i] / theta + wp.length(c - cell_centre[i]))
-    node.reach = wp.float32(wp.float64(1.7320508075688772) * size[i])
+    side, centre = octree_cell(keys, n, a, b, box, lo)
+    node.open = wp.float32(side / theta + wp.length(c - centre))
+    node.reach = wp.float32(wp.float64(1.7320508075688772) * side)
     node.mass = wp.float32(mt)
     node.left = left[i]
     node.after = -1
@@ -494,15 +505,13 @@ class GravityTree:
         self.right = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.first = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.last = wp.zeros(internal, dtype=wp.int32, device=dev)
-        self.size = wp.zeros(internal, dtype=wp.float64, device=dev)
-        self.cell_centre = wp.zeros(internal, dtype=wp.vec3d, device=dev)
         self.nodes = wp.zeros(internal, dtype=WalkNode, device=dev)
         self.quad = wp.zeros(internal, dtype=far_record, device=dev)
         self.after_split = wp.zeros(internal, dtype=wp.int32, device=dev)
         self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
         self.ms = wp.zeros(n, dtype=wp.float64, device=dev)
         self.hs = wp.zeros(n, dtype=wp.float64, device=dev)
-        self.parts = wp.zeros((10, n), dtype=wp.float64, device=dev)
+        self.part = wp.zeros(n, dtype=wp.float64, device=dev)
         self.prefix = wp.zeros((10, n), dtype=wp.float64, device=dev)
         self.group_start = wp.zeros(n, dtype=wp.int32, device=dev)
         self.group_offset = wp.zeros(n, dtype=wp.int32, device=dev)
@@ -519,19 +528,19 @@ class GravityTree:
         n, dev = p.count, p.device
         lo, hi, box = morton_sort(p.position, n, self.keys, self.index)
         self.centre = wp.vec3d(*(0.5 * (lo + hi)))
+        corner = wp.vec3d(*(lo - 0.5 * (lo + hi)))  # the bounding cube's lowest corner, from its centre
         if n > 1:
             launch(radix_tree_kernel, dim=n - 1, device=dev,
-                   inputs=[self.keys, n, wp.float64(box), wp.vec3d(*(lo - 0.5 * (lo + hi))), self.left,
-                           self.right, self.first, self.last, self.size, self.cell_centre, self.after_split])
-        launch(sorted_moments_kernel, dim=n, device=dev,
-               inputs=[p.position, p.mass, p.smoothing_length, self.index, self.centre,
-                       self.xs, self.ms, self.hs, self.parts])
-        for row in range(10):
-            wp.utils.array_scan(self.parts[row], self.prefix[row], inclusive=True)
+                   inputs=[self.keys, n, self.left, self.right, self.first, self.last, self.after_split])
+        launch(sorted_copy_kernel, dim=n, device=dev,
+               inputs=[p.position, p.mass, p.smoothing_length, self.index, self.centre, self.xs, self.ms, self.hs])
+        for row in range(10):  # one moment at a time through one scratch row
+            launch(moment_kernel, dim=n, device=dev, inputs=[self.xs, self.ms, row, self.part])
+            wp.utils.array_scan(self.part, self.prefix[row], inclusive=True)
         if n > 1:
             launch(node_moments_kernel, dim=n - 1, device=dev,
-                   inputs=[self.prefix, self.first, self.last, self.left, self.right, self.size,
-                           self.cell_centre, wp.float64(self.theta), self.after_split, n, self.nodes, self.quad])
+                   inputs=[self.prefix, self.first, self.last, self.left, self.keys, wp.float64(box), corner,
+                           wp.float64(self.theta), self.after_split, n, self.nodes, self.quad])
         self._find_groups()
 
     def _find_groups(self) -> None:
