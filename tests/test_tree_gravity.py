@@ -7,6 +7,8 @@ import warp as wp
 from warpsph.physics.gravity import compute_gravity
 from warpsph.physics import tree_gravity
 from warpsph.physics.tree_gravity import GravityTree
+from warpsph.config import resolve
+from warpsph.simulation import Simulation
 from warpsph.state import Particles
 
 
@@ -134,3 +136,36 @@ def test_two_distant_clusters_meet_each_other_as_one_node():
     assert tree.groups == 2
     assert tree.interactions_per_particle() == 41.0
     np.testing.assert_allclose(acc.numpy()[:40], a_ref[:40], rtol=1e-6, atol=0.0)
+
+
+def test_a_simulation_with_the_tree_follows_the_direct_sum():
+    """A self-gravitating gas cloud of 2000 particles (per-particle softening, h rule fixed), 12
+    steps with gravity.method = 'tree' against 'direct': the runs differ only in the tree's force
+    error (a median below 1e-3 of the field at theta 0.5, the target, and of the potential below
+    1e-4, tested above), so the first step's accelerations, the potential energy and the positions
+    after 12 steps must agree to those. (Measured: 1.6e-5, 2.4e-6 and 5.6e-6; some 1400
+    interactions a particle, nodes among them.)"""
+    def config(method):
+        return resolve({
+            "scene": {"name": "tree_cloud"},
+            "run": {"end_time": 10.0, "max_steps": 12, "courant": 0.2},
+            "sph": {"dimension": 3, "kernel": "gaussian", "pressure_force": "symmetric"},
+            "smoothing_length": {"rule": "fixed", "h": 0.08},
+            "eos": {"type": "isothermal", "sound_speed": 0.3},
+            "gravity": {"enabled": True, "method": method, "softening": "per_particle", "opening_angle": 0.5},
+            "initial": {"builder": "random_blob", "n_particles": 2000, "radius": 1.0, "seed": 3,
+                        "velocity_dispersion": 0.0},
+        })
+
+    runs = {}
+    for method in ("direct", "tree"):
+        sim = Simulation(config(method), device="cpu")
+        sim.evaluate_forces()
+        first = sim.particles.acceleration.numpy().copy()
+        last = sim.run(figure=False)
+        runs[method] = (first, last, sim.particles.position.numpy())
+    (a_d, last_d, x_d), (a_t, last_t, x_t) = runs["direct"], runs["tree"]
+    scale = np.median(np.linalg.norm(a_d, axis=1))
+    assert np.median(np.linalg.norm(a_t - a_d, axis=1)) < 1e-3 * scale
+    assert abs(last_t["gravitational"] / last_d["gravitational"] - 1) < 1e-4
+    assert np.max(np.abs(x_t - x_d)) < 1e-4 * np.max(np.abs(x_d))
