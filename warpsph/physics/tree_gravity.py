@@ -38,7 +38,9 @@ the leaves' particles. An accepted node's field is Newton's, monopole plus quadr
 
 a leaf's particle acts through the softened pair force and energy of physics/gravity.py ((A7)-(A8),
 or (A13)-(A15) with h per particle), its separation taken in float64 and the pair in float32. All
-sums are float32. (Measured on the GPU, tools/BENCH_NOTES.md: listing first and then summing is
+sums are float32. The near field's pairs so come from the tree's own leaves, not from the SPH
+hash grid: every particle within the near radius of a group is reached (with those farther out
+whose nodes fail the opening test), and no second structure is built or kept in step with h. (Measured on the GPU, tools/BENCH_NOTES.md: listing first and then summing is
 much faster than a walk by the block itself, whose threads would take each decision together,
 one node's read after another, with few walks in flight on the card.)
 """
