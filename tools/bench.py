@@ -327,7 +327,7 @@ def gravity_rows(n: int, precision: str, device: str, args) -> list[dict]:
     out = []
     if n <= args.direct_limit:
         out.append({"N": n, "precision": precision, "method": "direct (tiled)",
-                    "seconds": median_time(direct, device, repeats, 1), "met": float(n)})
+                    "seconds": median_time(direct, device, repeats, 1), "interactions": float(n)})
     tree = GravityTree(p, 0.5)
 
     def barnes_hut():
@@ -335,7 +335,7 @@ def gravity_rows(n: int, precision: str, device: str, args) -> list[dict]:
         tree.walk(acc, 1.0, "single", h, accumulate=False, potential=phi)
 
     out.append({"N": n, "precision": precision, "method": "tree, theta = 0.5",
-                "seconds": median_time(barnes_hut, device, repeats, 1), "met": tree.interactions_per_particle()})
+                "seconds": median_time(barnes_hut, device, repeats, 1), "interactions": tree.interactions_per_particle()})
     return out
 
 
@@ -370,7 +370,8 @@ def accuracy_table(rows: list[dict]) -> str:
 def gravity_table(rows: list[dict], device: str) -> str:
     header = ["device", "N", "precision", "method", "ms", "particles/s", "interactions a particle", "interactions/s"]
     lines = [[device, f"{r['N']:,}", r["precision"], r["method"], f"{1e3 * r['seconds']:.3f}",
-              f"{r['N'] / r['seconds']:.3g}", f"{r['met']:.0f}", f"{r['N'] * r['met'] / r['seconds']:.3g}"]
+              f"{r['N'] / r['seconds']:.3g}", f"{r['interactions']:.0f}",
+              f"{r['N'] * r['interactions'] / r['seconds']:.3g}"]
              for r in rows]
     return markdown_table(header, lines)
 

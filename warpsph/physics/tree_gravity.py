@@ -38,11 +38,12 @@ the leaves' particles. An accepted node's field is Newton's, monopole plus quadr
 
 a leaf's particle acts through the softened pair force and energy of physics/gravity.py ((A7)-(A8),
 or (A13)-(A15) with h per particle), its separation taken in float64 and the pair in float32. All
-sums are float32. The near field's pairs so come from the tree's own leaves, not from the SPH
-hash grid: every particle within the near radius of a group is reached (with those farther out
-whose nodes fail the opening test), and no second structure is built or kept in step with h. (Measured on the GPU, tools/BENCH_NOTES.md: listing first and then summing is
-much faster than a walk by the block itself, whose threads would take each decision together,
-one node's read after another, with few walks in flight on the card.)
+sums are float32. The near field's pairs so come from the tree's own leaves, not from the SPH hash
+grid: every particle within the near radius of a group is reached (with those farther out whose
+nodes fail the opening test), and no second structure is built or kept in step with h. (Measured on
+the GPU, tools/BENCH_NOTES.md: listing first and then summing is much faster than a walk by the
+block itself, whose threads would take each decision together, one node's read after another, with
+few walks in flight on the card.)
 """
 
 from typing import Any
@@ -445,11 +446,11 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
     k = begin + wp.min(t - local * WALK_GROUP, group_first[g + 1] - 1 - begin)
     xk = xs[k]
     hk = wp.float32(hs[k])
-    x_far = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
-    a_far = wp.vec3f()  # float32 sums: the pairs' separations are taken in float64 first
-    phi_far = wp.float32(0.0)
-    G_far = wp.float32(G)
-    g_far = wp.float32(g_single)
+    x32 = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
+    a_k = wp.vec3f()  # float32 sums: the pairs' separations are taken in float64 first
+    phi_k = wp.float32(0.0)
+    G32 = wp.float32(G)
+    g32 = wp.float32(g_single)
     start = int(offsets[g] - base)
     middle = start + far_counts[g]
     end = int(offsets[g + 1] - base)
@@ -459,15 +460,15 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
         quads = wp.tile_load_indexed(quad, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
         for s in range(wp.min(int(WALK_GROUP), middle - chunk)):
             record = records[s]
-            dvec = x_far - record.com
+            dvec = x32 - record.com
             inv = wp.float32(1.0) / wp.length(dvec)
             inv2 = inv * inv
             inv3 = inv2 * inv
             qd = quadrupole_dot(quads[s], dvec)
             dqd = wp.dot(dvec, qd)
             inv5 = inv3 * inv2
-            a_far += -G_far * record.mass * inv3 * dvec + G_far * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
-            phi_far += -G_far * record.mass * inv - wp.float32(0.5) * G_far * dqd * inv5
+            a_k += -G32 * record.mass * inv3 * dvec + G32 * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
+            phi_k += -G32 * record.mass * inv - wp.float32(0.5) * G32 * dqd * inv5
     for chunk in range(middle, end, WALK_GROUP):
         ids = wp.tile_load(entries, shape=WALK_GROUP, offset=chunk, storage="shared")
         x_near = wp.tile_load_indexed(xs, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
@@ -478,19 +479,19 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
                 r_kj = xk - x_near[s]
                 a_kj, phi_kj = softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
                                              wp.float32(m_near[s]), hk, wp.float32(h_near[s]), softening,
-                                             g_far, G_far)
-                a_far += a_kj
-                phi_far += phi_kj
+                                             g32, G32)
+                a_k += a_kj
+                phi_k += phi_kj
     if t - local * WALK_GROUP < group_first[g + 1] - begin:
         i = index[k]
         out = acc[i]
-        total = type(out)(type(out[0])(a_far[0]), type(out[0])(a_far[1]), type(out[0])(a_far[2]))
+        total = type(out)(type(out[0])(a_k[0]), type(out[0])(a_k[1]), type(out[0])(a_k[2]))
         if accumulate != 0:
             acc[i] = out + total
         else:
             acc[i] = total
         if phi.shape[0] > 0:
-            phi[i] = type(phi[i])(phi_far)
+            phi[i] = type(phi[i])(phi_k)
 
 
 class GravityTree:
@@ -595,13 +596,13 @@ class GravityTree:
                            self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
                            SOFTENING_IDS[softening], g_single, int(accumulate), acceleration, phi])
 
-
     def interactions_per_particle(self) -> float:
         """The nodes and particles each particle met in the last walk, averaged over the particles
         (its group's list length; reads the counts back)."""
         counts = self.counts.numpy()[: self.groups]
         sizes = np.diff(self.group_first.numpy()[: self.groups + 1])
         return float((counts * sizes).sum() / self.particles.count)
+
 
 def list_batches(offsets: np.ndarray, capacity: int):
     """Ranges [g0, g1) of groups whose lists (offsets: their exclusive prefix sums, one past the
