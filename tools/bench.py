@@ -38,7 +38,8 @@ largest) for theta = 0.3, 0.5, 0.7 on a Gaussian cloud of N particles. `--gravit
 self-gravity, one evaluation of accelerations and potentials on N particles of a Gaussian cloud
 (physics/gravity.py, the tiled direct sum: N interactions a particle; physics/tree_gravity.py,
 Barnes-Hut, theta = 0.5, build + walk: the mean length of the particles' interaction lists),
-beside each other, with particles/s and interactions/s = N x (interactions a particle) / time.
+beside each other, with particles/s, interactions/s = N x (interactions a particle) / time and
+the memory the tree's arrays hold, over N.
 The mean neighbour number (others within 3h) and the mean number of candidates the grid query
 visits per particle are counted over all particles by a Warp kernel. particles/s = N / time;
 pairs/s = N * (mean neighbours) / time, one pair visit per particle and neighbour per step.
@@ -335,7 +336,8 @@ def gravity_rows(n: int, precision: str, device: str, args) -> list[dict]:
         tree.walk(acc, 1.0, "single", h, accumulate=False, potential=phi)
 
     out.append({"N": n, "precision": precision, "method": "tree, theta = 0.5",
-                "seconds": median_time(barnes_hut, device, repeats, 1), "interactions": tree.interactions_per_particle()})
+                "seconds": median_time(barnes_hut, device, repeats, 1), "interactions": tree.interactions_per_particle(),
+                "bytes": tree.bytes() / n})
     return out
 
 
@@ -368,10 +370,11 @@ def accuracy_table(rows: list[dict]) -> str:
 
 
 def gravity_table(rows: list[dict], device: str) -> str:
-    header = ["device", "N", "precision", "method", "ms", "particles/s", "interactions a particle", "interactions/s"]
+    header = ["device", "N", "precision", "method", "ms", "particles/s", "interactions a particle", "interactions/s",
+              "tree bytes/particle"]
     lines = [[device, f"{r['N']:,}", r["precision"], r["method"], f"{1e3 * r['seconds']:.3f}",
               f"{r['N'] / r['seconds']:.3g}", f"{r['interactions']:.0f}",
-              f"{r['N'] * r['interactions'] / r['seconds']:.3g}"]
+              f"{r['N'] * r['interactions'] / r['seconds']:.3g}", f"{r['bytes']:.0f}" if "bytes" in r else ""]
              for r in rows]
     return markdown_table(header, lines)
 

@@ -596,6 +596,11 @@ class GravityTree:
                            self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
                            SOFTENING_IDS[softening], g_single, int(accumulate), acceleration, phi])
 
+    def bytes(self) -> int:
+        """Device memory the tree's arrays hold (build and walk scratch included)."""
+        return sum(v.size * wp.types.type_size_in_bytes(v.dtype) for v in vars(self).values()
+                   if isinstance(v, wp.array))
+
     def interactions_per_particle(self) -> float:
         """The nodes and particles each particle met in the last walk, averaged over the particles
         (its group's list length; reads the counts back)."""
