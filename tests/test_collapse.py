@@ -26,7 +26,7 @@ def test_small_pressureless_collapse_follows_free_fall(tmp_path):
     the softening most in its velocity (10% allowed outside it); and in the outer half the
     spacing exceeds the single h, where a particle's density is mostly its own kernel's
     (density checked, against the exact profile smoothed with h, in the inner half: 10%)."""
-    config = small_collapse(tmp_path, "pressureless_collapse", 500, 1.1e14,
+    config = small_collapse(tmp_path, "pressureless_collapse_paper", 500, 1.1e14,
                             **{"run.end_time": 7.0e11, "run.output_interval": 3.5e11})
     errors = measure_pressureless(tmp_path, config)["errors"]
     assert max(errors["radius"][:3]) < 0.05, errors
@@ -34,25 +34,38 @@ def test_small_pressureless_collapse_follows_free_fall(tmp_path):
     assert max(errors["smoothed_density"][:2]) < 0.10, errors
 
 
-def energy_drift(tmp_path, courant):
-    small_collapse(tmp_path, "isothermal_collapse", 400, 1.2e14,
-                   **{"run.courant": courant, "smoothing_length.grad_h_terms": True, "sph.gaussian_cutoff": 4.0})
+def energy_drift(tmp_path, courant, name="isothermal_collapse_paper"):
+    changes = {"run.courant": courant}
+    if name == "isothermal_collapse_paper":
+        changes.update({"smoothing_length.grad_h_terms": True, "sph.pressure_force": "symmetric"})
+    small_collapse(tmp_path, name, 400, 1.2e14, **changes)
     log = read_log(tmp_path)
     return np.max(np.abs(log["energy"] - log["energy"][0])) / np.max(np.abs(log["gravitational"]))
 
 
 def test_isothermal_collapse_conserves_energy_and_drift_falls_with_the_step(tmp_path):
     """N = 400 to 1.5 t_ff, global h (4.1) with its grad-h terms (2.26): better than 1% (the
-    paper's claim for N >= 400), and smaller with a smaller step (the leapfrog's error, down to a
-    floor set by the kernel's cut: ~1e-4 at 3h, so the kernel is cut at 4h here). Without the terms, as in the paper's equations,
-    the drift is ~11% here: the h-dependence of the internal energy is not small at this N."""
+    paper's claim for N >= 400), and smaller with a smaller step (the leapfrog's error; the kernel
+    is continuous at its cut, so no floor). Without the terms, as in the paper's equations, the
+    drift is ~11% here: the h-dependence of the internal energy is not small at this N."""
     coarse = energy_drift(tmp_path / "coarse", 0.4)
     fine = energy_drift(tmp_path / "fine", 0.1)
     assert coarse < 0.01 and fine < 0.01
     assert fine < 0.6 * coarse, (coarse, fine)
 
 
-@pytest.mark.parametrize("rule,softening", [("global", "single"), ("per_particle", "per_particle")])
+def test_default_isothermal_collapse_keeps_energy(tmp_path):
+    """The default scene's numerics (h per particle with Omega, kernel-softened gravity with zeta),
+    N = 400 to 1.5 t_ff: energy kept to 1e-3 of |W|max (measured 9.6e-5 at lambda = 0.2,
+    6.8e-6 at 0.05), where the paper's single h without its grad-h terms loses 11%."""
+    coarse = energy_drift(tmp_path / "coarse", 0.2, "isothermal_collapse")
+    fine = energy_drift(tmp_path / "fine", 0.05, "isothermal_collapse")
+    assert coarse < 1e-3
+    assert fine < 0.25 * coarse, (coarse, fine)
+
+
+@pytest.mark.parametrize("rule,softening", [("global", "single"), ("per_particle", "per_particle"),
+                                            ("adaptive", "kernel")])
 def test_momentum_and_angular_momentum_with_gravity(rule, softening):
     sim = Simulation(resolve({
         "run": {"end_time": 1.0, "device": "cpu"},
@@ -83,7 +96,7 @@ def test_relaxed_placement_settles_on_the_smoothed_profile():
     from warpsph.reference.shells import smoothed_profile
     from warpsph.scenes.spherical_cloud import cloud
 
-    config = scene("pressureless_collapse", **{"initial.n_particles": 400, "initial.placement": "relaxed",
+    config = scene("pressureless_collapse_paper", **{"initial.n_particles": 400, "initial.placement": "relaxed",
                                                "smoothing_length.h": 1.2e14})
     sim = Simulation(config, device="cpu")
     sim.evaluate_forces()

@@ -47,7 +47,7 @@ def test_direct_form_does_not_conserve_momentum():
 
 
 def energy_error(courant):
-    sim = Simulation(blob_config(end_time=1.0, courant=courant, eos="polytropic", cutoff=5.0))
+    sim = Simulation(blob_config(end_time=1.0, courant=courant, eos="polytropic"))
     energies = []
     while True:
         sim.evaluate_forces()
@@ -61,16 +61,17 @@ def energy_error(courant):
 
 def test_energy_drift_is_second_order():
     """With damping off and constant h, (2.23) conserves E = sum m (v^2/2 + U); the leapfrog's
-    error falls as dt^2: halving lambda should cut it by ~4 (we accept 3 to 5.5).
+    error falls as dt^2: each halving of lambda should cut it by ~4 (we accept 3.5 to 4.6), down
+    to 1e-6 of E. Measured: 8.6e-4, 2.1e-4, 5.0e-5, 1.2e-5, 3.1e-6, 7.7e-7 (ratios 4.20 ... 4.02).
 
-    The Gaussian is cut at 5h here: at the default 3h, W jumps by e^-9 ~ 1e-4 W(0) at the cut, and
-    each pair crossing it changes the internal energy by a step that no time step removes (a floor
-    near 1e-3 of E for this cloud)."""
-    errors = [energy_error(c) for c in (0.2, 0.1, 0.05)]
-    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
-    assert errors[0] < 1e-2
+    This holds at the default cut of 3h only because the Gaussian is continuous there in W and
+    dW/dq (kernels.py): with a plain cut W jumps by e^-9 ~ 1e-4 W(0), and each pair crossing it
+    changes the internal energy by a step that no time step removes (a floor near 1e-4 of E)."""
+    errors = [energy_error(c) for c in (0.2, 0.1, 0.05, 0.025, 0.0125, 0.00625)]
+    ratios = [a / b for a, b in zip(errors, errors[1:])]
+    assert errors[0] < 1e-2 and errors[-1] < 1e-6
     for ratio in ratios:
-        assert 3.0 < ratio < 5.5, (errors, ratios)
+        assert 3.5 < ratio < 4.6, (errors, ratios)
 
 
 def test_smoothed_velocity_is_made_only_for_lax_damping(shock_config):

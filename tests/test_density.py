@@ -81,13 +81,18 @@ def test_point_masses_take_no_part_in_the_sph_sums():
 
 def brute_force_pressure_acceleration(x, m, h, rho, pres, form, norm, q_max):
     """The three forms of physics/pressure.py summed over every pair in numpy, with the 3D
-    Gaussian's gradient written out: grad_i W(r_ij, h) = -2 norm h^-5 exp(-(r/h)^2) r_ij, r/h < q_max."""
+    Gaussian's gradient written out: grad_i W(r_ij, h) = norm h^-5 [-2 exp(-q^2) - (1/q) dC/dq] r_ij
+    for q = r/h < q_max, C = c2 t^2 + c3 t^3 the taper on q > q_max - 1/2, t = 2 (q - q_max + 1/2)."""
     rij = x[:, None, :] - x[None, :, :]
     r = np.linalg.norm(rij, axis=-1)
 
     def grad(hh):  # F[i, j] with h = hh[i, j]
         q = r / hh
-        return np.where(q < q_max, -2.0 * norm * hh ** -5 * np.exp(-q * q), 0.0)
+        e_c = np.exp(-q_max * q_max)
+        c2, c3 = (3.0 + q_max) * e_c, -(2.0 + q_max) * e_c
+        t = np.clip(2.0 * (q - q_max + 0.5), 0.0, None)
+        taper_slope = 2.0 * t * (2.0 * c2 + 3.0 * c3 * t) / np.maximum(q, 1e-300)
+        return np.where(q < q_max, norm * hh ** -5 * (-2.0 * np.exp(-q * q) - taper_slope), 0.0)
 
     f_hj, f_hi = grad(np.broadcast_to(h[None, :], r.shape)), grad(np.broadcast_to(h[:, None], r.shape))
     if form == "symmetric":

@@ -67,14 +67,15 @@ def test_both_forms_reach_grad_rho_over_rho_to_the_n(n, form):
 
 
 def test_gaussian_smoothing_of_the_two_scale_density_is_3_1():
-    """D_s of (4.6) by (3.1) equals the quadrature of the (3h-truncated) Gaussian kernel, and the
-    derivative too; the 3h cut moves D_s by ~erfc(3) = 2e-5 of its peak (its slope by 3e-5)."""
+    """D_s of (4.6) by (3.1), the untruncated Gaussian, equals the quadrature of warpsph's Gaussian,
+    cut at 3h and tapered to be continuous there, and the derivative too: the cut and the taper
+    move D_s by 4.8e-5 of its peak (its slope by 1.1e-4, at most 5.7e-4 of D_s) here."""
     x = np.linspace(-3, 3, 61)[:, None]
     exact, exact_grad = R.two_scale(0.2)(x)
     quad, quad_grad = R.smoothed(R.two_scale(), "gaussian", 0.2)(x)
-    assert np.max(np.abs(quad - exact)) < 3e-5 * exact.max()
-    assert np.max(np.abs(quad_grad - exact_grad)) < 1e-4 * np.abs(exact_grad).max()
-    assert np.max(np.abs(quad / exact - 1.0)) < 3e-4
+    assert np.max(np.abs(quad - exact)) < 7e-5 * exact.max()
+    assert np.max(np.abs(quad_grad - exact_grad)) < 1.6e-4 * np.abs(exact_grad).max()
+    assert np.max(np.abs(quad / exact - 1.0)) < 8e-4
     assert R.gumbel(np.array([[0.0]]))[0][0] == pytest.approx(math.exp(-1.0))
 
 

@@ -41,13 +41,46 @@ def test_gradient_matches_finite_differences(name, dim):
     np.testing.assert_allclose(factor * r, dw_dr, rtol=1e-6, atol=1e-9 * np.abs(dw_dr).max())
 
 
+def tapered_gaussian(q, qc=3.0):
+    """exp(-q^2) less the cubic C = c2 t^2 + c3 t^3, t = (q - qc + 1/2)/(1/2), that meets it in
+    value and slope at qc (written out here from the formula, apart from kernels.py)."""
+    e_c = math.exp(-qc * qc)
+    c2, c3 = 3.0 * e_c + qc * e_c, -2.0 * e_c - qc * e_c  # L q_c f(q_c) = (1/2) q_c (-2 e_c)
+    t = np.clip((q - qc + 0.5) / 0.5, 0.0, None)
+    return np.where(q < qc, np.exp(-q ** 2) - (c2 * t ** 2 + c3 * t ** 3), 0.0)
+
+
 def test_gaussian_matches_the_paper_formula():
-    """(3.8) in 1D, untruncated up to the cut-off's normalisation erf(3)."""
+    """(3.8) in 1D, made continuous at the cut by its taper; the normalisation here by quadrature
+    (independent of kernels.py's closed form)."""
     h = 3.0
+    fine = np.linspace(0.0, 3.0, 2_000_001)
+    norm = 1.0 / (2.0 * np.trapezoid(tapered_gaussian(fine), fine))
     r = np.linspace(0, 8.9, 50)
     w, _ = evaluate(kernel_spec("gaussian", 1), r, h)
-    expected = np.exp(-(r / h) ** 2) / (h * math.sqrt(math.pi)) / math.erf(3.0)
-    np.testing.assert_allclose(w, expected, rtol=1e-13)
+    np.testing.assert_allclose(w, norm * tapered_gaussian(r / h) / h, rtol=1e-11, atol=1e-16)
+    # Against (3.8) itself, untruncated: the taper is at most 1.3 e_c = 1.6e-4 of the peak (q near
+    # 2.9) and the cut's normalisation adds 5e-5 at most; measured 1.58e-4 of the peak.
+    paper = np.exp(-(r / h) ** 2) / (h * math.sqrt(math.pi))
+    assert np.max(np.abs(w - paper)) * h * math.sqrt(math.pi) < 2e-4
+
+
+@pytest.mark.parametrize("name", ["gaussian", "bias_reducing_gaussian"])
+@pytest.mark.parametrize("dim", [1, 3])
+def test_gaussians_are_continuous_at_their_cut(name, dim):
+    """W and dW/dr go to zero at q_c: W(q_c - eps) ~ eps^2 and dW/dr(q_c - eps) ~ eps (a plain
+    cut would leave W ~ e_c = 1.2e-4 of the peak there)."""
+    h = 1.0
+    spec = kernel_spec(name, dim)
+    peak = abs(evaluate(spec, np.array([0.0]), h)[0][0])
+    w, factor = evaluate(spec, spec.q_max - np.array([1e-2, 1e-3]), h)
+    slope = factor * (spec.q_max - np.array([1e-2, 1e-3]))
+    # Measured: W(q_c - 1e-3)/W(0) = 2.2e-9 (Gaussian, 1D); a plain cut leaves 1.2e-4 there.
+    assert abs(w[1]) / peak < 1e-7
+    assert 90.0 < w[0] / w[1] < 110.0  # W ~ eps^2
+    assert 9.0 < slope[0] / slope[1] < 11.0  # dW/dr ~ eps
+    beyond, _ = evaluate(spec, np.array([spec.q_max + 1e-9]), h)
+    assert beyond[0] == 0.0
 
 
 def test_unknown_kernel_is_refused():

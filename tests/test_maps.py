@@ -22,9 +22,10 @@ def lattice(n, dim=3, spacing=1.0):
 
 @pytest.mark.parametrize("cutoff", [3.0, 6.0])
 def test_gaussian_particle_projects_to_its_exact_2d_gaussian(cutoff):
-    # One particle seen along an oblique line of sight: the column of W is
-    # norm sqrt(pi) h^-2 exp(-R^2/h^2) erf(sqrt(q_c^2 - R^2/h^2)), and with the cut far out
-    # (q_c = 6, erf = 1, norm = pi^-3/2) the 2D Gaussian (1/(h sqrt(pi)))^2 exp(-R^2/h^2).
+    # One particle seen along an oblique line of sight: with s = R/h and T = sqrt(q_c^2 - s^2) the
+    # column of W = norm h^-3 (exp(-q^2) - C(q)) is norm h^-2 [sqrt(pi) exp(-s^2) erf(T) - the
+    # taper's column], the latter by the trapezoid rule here; with the cut far out (q_c = 6,
+    # erf = 1, the taper ~ e^-36, norm = pi^-3/2) the 2D Gaussian (1/(h sqrt(pi)))^2 exp(-R^2/h^2).
     kernel = kernel_spec("gaussian", 3, cutoff)
     m, h, x = 2.5, 0.3, np.array([0.2, -0.1, 0.4])
     view = View.along((1.0, 2.0, 2.0), (0.1, 0.0, 0.3), (2.4, 1.8), (60, 45))
@@ -32,10 +33,17 @@ def test_gaussian_particle_projects_to_its_exact_2d_gaussian(cutoff):
     d = x - view.centres()[0]
     s2 = (np.sum(d * d, axis=2) - (d @ view.axes[2]) ** 2) / h ** 2
     inside = s2 < cutoff ** 2
-    exact = np.where(inside, m * kernel.norm * math.sqrt(math.pi) / h ** 2 * np.exp(-s2)
-                     * erf(np.sqrt(np.where(inside, cutoff ** 2 - s2, 0.0))), 0.0)
+    t = np.sqrt(np.where(inside, cutoff ** 2 - s2, 0.0))
+    e_c = math.exp(-cutoff ** 2)
+    c2, c3 = (3.0 + cutoff) * e_c, -(2.0 + cutoff) * e_c
+    along = np.linspace(-1.0, 1.0, 4001)[None, None, :] * t[..., None]
+    q = np.sqrt(s2[..., None] + along ** 2)
+    u = np.clip(2.0 * (q - cutoff + 0.5), 0.0, 1.0)
+    taper = np.trapezoid(c2 * u ** 2 + c3 * u ** 3, along, axis=-1)
+    column = math.sqrt(math.pi) * np.exp(-s2) * erf(t) - taper
+    exact = np.where(inside, m * kernel.norm / h ** 2 * column, 0.0)
     if cutoff == 6.0:
-        np.testing.assert_allclose(exact, m / (math.pi * h * h) * np.exp(-s2), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(exact, m / (math.pi * h * h) * np.exp(-s2), rtol=1e-12, atol=1e-13 * exact.max())
     assert np.abs(image - exact).max() < 2e-6 * exact.max()
 
 

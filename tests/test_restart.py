@@ -16,12 +16,15 @@ from conftest import scene
     ("isothermal_shock", {"run.sort_interval": 3, "run.graph": "on"}),
     ("isothermal_shock", {"smoothing_length.rule": "global", "smoothing_length.method": "update"}),
     ("isothermal_shock", {"smoothing_length.rule": "per_particle", "run.precision": "float32"}),
-    ("pressureless_collapse", {"initial.n_particles": 200, "smoothing_length.h": 1.5e14,
-                               "run.end_time": 4e11, "run.output_interval": 1e11}),
+    ("pressureless_collapse_paper", {"initial.n_particles": 200, "smoothing_length.h": 1.5e14,
+                                     "run.end_time": 4e11, "run.output_interval": 1e11}),
+    ("isothermal_collapse_paper", {"initial.n_particles": 200, "smoothing_length.h": 1.5e14,
+                                   "smoothing_length.grad_h_terms": True, "sph.pressure_force": "symmetric",
+                                   "run.end_time": 4e11, "run.output_interval": 1e11}),
     ("isothermal_collapse", {"initial.n_particles": 200, "smoothing_length.h": 1.5e14,
-                             "smoothing_length.grad_h_terms": True, "run.end_time": 4e11,
-                             "run.output_interval": 1e11}),
-], ids=["fixed-h", "cell-sorted", "cell-sorted-graph", "global-h-A5", "per-particle-h-float32", "gravity-SI-gravitational-h", "gravity-grad-h"])
+                             "run.end_time": 4e11, "run.output_interval": 1e11}),
+], ids=["fixed-h", "cell-sorted", "cell-sorted-graph", "global-h-A5", "per-particle-h-float32", "gravity-SI-gravitational-h",
+        "gravity-grad-h", "gravity-adaptive-h"])
 def test_restart_is_bit_for_bit(tmp_path, name, changes):
     if name == "isothermal_shock":
         changes = {"run.end_time": 8.0, "run.output_interval": 2.0, **changes}

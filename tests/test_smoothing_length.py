@@ -10,9 +10,13 @@ Q = 3.0
 
 
 def shifted_gaussian_sums(x, h_rows):
-    """sum_i [exp(-r_ij^2/h_j^2) - exp(-9)] over r_ij < 3 h_j, for each j (all pairs, numpy)."""
-    r2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(-1) / h_rows[:, None] ** 2
-    return np.where(r2 < Q * Q, np.exp(-r2) - np.exp(-Q * Q), 0.0).sum(axis=1)
+    """sum_i [exp(-q^2) - C(q)], q = r_ij/h_j < 3, for each j (all pairs, numpy): the Gaussian
+    continuous in value and slope at its cut, C = c2 t^2 + c3 t^3 its taper, t = 2 (q - 5/2)."""
+    q = np.sqrt(((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)) / h_rows[:, None]
+    e_c = np.exp(-Q * Q)
+    t = np.clip(2.0 * (q - Q + 0.5), 0.0, None)
+    taper = (3.0 + Q) * e_c * t ** 2 - (2.0 + Q) * e_c * t ** 3
+    return np.where(q < Q, np.exp(-q * q) - taper, 0.0).sum(axis=1)
 
 
 def blob(rule, method="newton", sigma=0.0, velocity=0.0, n=120):

@@ -3,7 +3,8 @@
     python tools/collapse_convergence.py --device cuda:0 --sizes 2000,20000,200000,2000000 --out DIR
     python tools/collapse_convergence.py --device cpu --sizes 2000,20000 --out DIR
 
-Each N runs scenes/pressureless_collapse.toml with n_particles = N and the initial h scaled as
+Each N runs scenes/pressureless_collapse_paper.toml (the paper's single h, whose convergence this
+measures) with n_particles = N and the initial h scaled as
 N^(-1/3) from the paper's 7e13 m at N = 2000; gravity by the direct sum up to --direct-limit
 particles, by the Barnes-Hut tree (theta = 0.5) beyond; the gas re-sorted into neighbour-grid order
 every 10 steps. It writes DIR/convergence.md (the table: median errors of radius, radial velocity
@@ -24,7 +25,7 @@ from warpsph.analysis.spherical_collapse import MASS_QUARTERS, measure_pressurel
 from warpsph.config import load_scene  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
-SCENE = Path(__file__).resolve().parent.parent / "scenes" / "pressureless_collapse.toml"
+SCENE = Path(__file__).resolve().parent.parent / "scenes" / "pressureless_collapse_paper.toml"
 
 
 def run_one(n: int, device: str, out: Path, direct_limit: int) -> dict:

@@ -90,14 +90,17 @@ SECTIONS = {
         Key("lax_alpha", float, 1.0, "a number in [0, 1]", lambda v: 0 <= v <= 1, doc="(A10); 1 = no damping"),
     ],
     "smoothing_length": [
-        choice("rule", ("fixed", "global", "per_particle", "gravitational"), "fixed",
-               doc="Sec. 4: fixed, global (4.1), per_particle (4.4), gravitational (h0 W0/W)"),
+        choice("rule", ("fixed", "global", "per_particle", "gravitational", "adaptive"), "fixed",
+               doc="Sec. 4: fixed, global (4.1), per_particle (4.4), gravitational (h0 W0/W); "
+                   "adaptive: h = eta (m/rho)^(1/d) solved with rho, with the grad-h terms"),
         positive("h", doc="initial smoothing length", unit="length"),
         choice("method", ("newton", "update"), "newton", doc="global rule: Newton-Raphson or (A5)"),
         Key("grad_h_terms", bool, False, "true or false",
             doc="global rule: include the dh/dr terms of (2.26)/(A3) that the paper omits"),
         Key("sigma", float, 0.0, "a number >= 0 (0: from the initial h)", lambda v: v >= 0 and math.isfinite(v),
             doc="(4.4) for the per_particle rule"),
+        Key("eta", float, 1.2, "a number in [0.5, 3]", lambda v: 0.5 <= v <= 3.0,
+            doc="adaptive rule: h = eta (m/rho)^(1/d)"),
     ],
     "units": [
         choice("system", ("code", "si"), "code",
@@ -107,8 +110,9 @@ SECTIONS = {
     ],
     "gravity": [
         Key("enabled", bool, False, "true or false", doc="Gaussian-softened self-gravity, G = 1 in code units"),
-        choice("softening", ("single", "per_particle"), "single",
-               doc="single h (A7)-(A8) or each particle's own h (A13)-(A15)"),
+        choice("softening", ("single", "per_particle", "kernel"), "single",
+               doc="single h (A7)-(A8), each particle's own h (A13)-(A15), or kernel: the potential of "
+                   "the SPH kernel (3D gaussian) with each particle's own h"),
         choice("method", ("direct", "tree"), "direct",
                doc="direct O(N^2) sum, or Barnes-Hut tree with monopole and quadrupole moments"),
         Key("opening_angle", float, 0.5, "a number in (0, 1]", lambda v: 0 < v <= 1, doc="tree: theta"),
@@ -171,6 +175,7 @@ def resolve(data: dict) -> dict:
                           "rule = 'per_particle' allowed: softening = 'per_particle'")
     if out["smoothing_length"]["rule"] == "gravitational" and not out["gravity"]["enabled"]:
         raise ConfigError("[smoothing_length] rule = 'gravitational' needs [gravity] enabled = true")
+    _check_adaptive(out)
     if out["run"]["output_interval"] == 0.0:
         out["run"]["output_interval"] = out["run"]["end_time"] / 20.0
     initial = data.get("initial")
@@ -181,6 +186,28 @@ def resolve(data: dict) -> dict:
     out["initial"] = {"builder": builder, **resolve_section("initial", keys, {k: v for k, v in initial.items()
                                                                                if k != "builder"})}
     return out
+
+
+def _check_adaptive(out: dict) -> None:
+    """The combinations the h rule 'adaptive' and the kernel softening allow."""
+    sph, gravity = out["sph"], out["gravity"]
+    if out["smoothing_length"]["rule"] == "adaptive":
+        if sph["pressure_force"] != "symmetric":
+            raise ConfigError("[smoothing_length] rule = 'adaptive' derives its force from the Lagrangian; "
+                              "allowed: [sph] pressure_force = 'symmetric'")
+        if gravity["enabled"] and gravity["softening"] != "kernel":
+            raise ConfigError("[smoothing_length] rule = 'adaptive' with gravity conserves energy only with the "
+                              "kernel's own softening; allowed: [gravity] softening = 'kernel'")
+    if gravity["enabled"] and gravity["softening"] == "kernel":
+        if sph["kernel"] != "gaussian" or sph["dimension"] != 3:
+            raise ConfigError("[gravity] softening = 'kernel' is the potential of the 3D Gaussian; allowed: "
+                              "[sph] kernel = 'gaussian' with dimension = 3")
+        if out["smoothing_length"]["rule"] == "per_particle":
+            raise ConfigError("[gravity] softening = 'kernel' with h per particle needs its h-terms; allowed: "
+                              "[smoothing_length] rule = 'adaptive', 'fixed', 'global' or 'gravitational'")
+        if out["smoothing_length"]["grad_h_terms"]:
+            raise ConfigError("[smoothing_length] grad_h_terms = true carries the h-terms of the single "
+                              "softening; allowed with [gravity] softening = 'kernel': grad_h_terms = false")
 
 
 def section_keys(config: dict) -> dict:

@@ -7,12 +7,22 @@ Every kernel is written as W(r, h) = norm_d h^-d w(q), q = r/h, zero for q >= q_
 so that the gradient is exact and free of the 0/0 at r = 0. The normalisation norm_d makes each
 kernel integrate to one over its support (2.2), the truncated Gaussians included.
 
-Kernels (names as in the scene file):
-    gaussian                 (3.8)  w = exp(-q^2), cut at q_max (default 3)
-    polynomial               (3.9)  w = (1 - q^2)^2 on q < 1
-    bias_reducing_gaussian   (3.5)  w = (1 + d/2 - q^2) exp(-q^2): the bias is O(h^4)
-    cubic_spline             M4 B-spline, support 2h (beyond the paper)
-    wendland_c2              Wendland C2, support 2h (beyond the paper)
+The Gaussians have no natural end, so they are cut at q_c = q_max and made continuous there in
+W and in dW/dq by a taper over the last L = min(1/2, q_c/2) of the support (docs/physics.md, "The
+continuous Gaussian"): with the raw shape w and slope f, q_a = q_c - L and t = (q - q_a)/L,
+
+    w_c(q) = w(q) - C(q),   C(q) = c2 t^2 + c3 t^3 on q_a < q < q_c (0 below),
+    c2 = 3 w(q_c) - L q_c f(q_c),   c3 = -2 w(q_c) + L q_c f(q_c),
+
+the cubic that starts flat at q_a and meets w in value and slope at q_c, so that w_c(q_c) = 0
+and dw_c/dq(q_c) = 0 (the kernel is C^1 at q_a). A plain cut would jump by e_c = exp(-q_c^2)
+(1.2e-4 of the peak at q_c = 3), so that the force and energy jump as neighbours cross it (an
+energy error that stops falling with dt near 1e-4, spurious forces on lattices). The taper keeps
+the kernel's second moment within 0.12% (1D) and 0.62% (3D) of the untruncated Gaussian's (a
+plain cut: 0.04%, 0.25%); a shift of the whole kernel by e_c (1 + q_c^2 - q^2) would move it by
+0.9% and 2.3%. The compact kernels already vanish with their slope at their support. Each pass
+takes e_c as `edge` (KernelSpec.edge; 0 for the compact kernels), so that no pair evaluates a
+second exponential.
 """
 
 import math
@@ -48,6 +58,7 @@ class KernelSpec:
     dim: int
     q_max: float
     norm: float
+    edge: float = 0.0  # exp(-q_max^2) for the Gaussians (their continuity terms), else 0
 
 
 def _gauss_moment(k: int, qc: float) -> float:
@@ -76,22 +87,80 @@ def kernel_spec(name: str, dim: int, gaussian_cutoff: float = 3.0) -> KernelSpec
         raise ValueError(f"dimension {dim} is not allowed; allowed: 1, 2, 3")
     if name in GAUSSIAN_FAMILY:
         qc = float(gaussian_cutoff)
-        surface = _SPHERE_SURFACE[dim]
-        mass = surface * _gauss_moment(dim - 1, qc)
+        edge = math.exp(-qc * qc)
+        raw = _gauss_moment(dim - 1, qc)
         if name == "bias_reducing_gaussian":
-            mass = surface * ((1.0 + 0.5 * dim) * _gauss_moment(dim - 1, qc) - _gauss_moment(dim + 1, qc))
-        return KernelSpec(name, KERNEL_IDS[name], dim, qc, 1.0 / mass)
+            raw = (1.0 + 0.5 * dim) * _gauss_moment(dim - 1, qc) - _gauss_moment(dim + 1, qc)
+        c2, c3 = taper_coefficients(name, dim, qc, edge)
+        mass = _SPHERE_SURFACE[dim] * (raw - taper_moment(dim - 1, qc, c2, c3))
+        return KernelSpec(name, KERNEL_IDS[name], dim, qc, 1.0 / mass, edge)
     return KernelSpec(name, KERNEL_IDS[name], dim, _COMPACT_SUPPORT[name], _COMPACT_NORMS[name][dim])
 
 
+def taper_width(qc: float) -> float:
+    """L: the Gaussians' taper spans q_c - L < q < q_c."""
+    return min(0.5, 0.5 * qc)
+
+
+def taper_coefficients(name: str, dim: int, qc: float, edge: float) -> tuple[float, float]:
+    """(c2, c3) of the taper C = c2 t^2 + c3 t^3 of a Gaussian's raw shape (module docstring)."""
+    if name == "gaussian":
+        w, f = edge, -2.0 * edge
+    else:
+        w, f = (1.0 + 0.5 * dim - qc * qc) * edge, -2.0 * (2.0 + 0.5 * dim - qc * qc) * edge
+    lq = taper_width(qc) * qc * f
+    return 3.0 * w - lq, -2.0 * w + lq
+
+
+def taper_moment(k: int, qc: float, c2: float, c3: float) -> float:
+    """integral of C(q) q^k over the taper q_a < q < q_c (exact, as a polynomial in t)."""
+    from numpy.polynomial import Polynomial
+
+    width = taper_width(qc)
+    integrand = Polynomial([0.0, 0.0, c2, c3]) * Polynomial([qc - width, width]) ** k * width
+    return float(integrand.integ()(1.0))
+
+
 @wp.func
-def kernel_shape(kind: int, dim: int, q: Any):
-    """w(q): the kernel's shape without its normalisation (q = r/h, inside the support)."""
-    one = type(q)(1.0)
-    if kind == GAUSSIAN:
-        return wp.exp(-q * q)
+def taper_terms(kind: int, dim: int, q_max: Any, edge: Any):
+    """(c2, c3, L) of a Gaussian's taper (module docstring), edge = exp(-q_max^2); zeros for the
+    compact kernels, which need none."""
+    zero = type(edge)(0.0)
+    if kind != GAUSSIAN and kind != BIAS_REDUCING_GAUSSIAN:
+        return zero, zero, zero
+    width = wp.min(type(edge)(0.5), type(edge)(0.5) * q_max)
+    w = edge
+    f = type(edge)(-2.0) * edge
     if kind == BIAS_REDUCING_GAUSSIAN:
-        return (one + type(q)(0.5) * type(q)(dim) - q * q) * wp.exp(-q * q)
+        half_d = type(edge)(0.5) * type(edge)(dim)
+        w = (type(edge)(1.0) + half_d - q_max * q_max) * edge
+        f = type(edge)(-2.0) * (type(edge)(2.0) + half_d - q_max * q_max) * edge
+    lq = width * q_max * f
+    return type(edge)(3.0) * w - lq, type(edge)(-2.0) * w + lq, width
+
+
+@wp.func
+def kernel_taper(kind: int, dim: int, q_max: Any, edge: Any, q: Any):
+    """C(q) and (1/q) dC/dq of a Gaussian's taper (0 below q_max - L and for compact kernels)."""
+    c2, c3, width = taper_terms(kind, dim, type(q)(q_max), type(q)(edge))
+    zero = type(q)(0.0)
+    if width == zero or q <= type(q)(q_max) - width:
+        return zero, zero
+    t = (q - (type(q)(q_max) - width)) / width
+    return t * t * (c2 + c3 * t), t * (type(q)(2.0) * c2 + type(q)(3.0) * c3 * t) / (width * q)
+
+
+@wp.func
+def kernel_shape(kind: int, dim: int, q_max: Any, edge: Any, q: Any):
+    """w(q): the kernel's shape without its normalisation (q = r/h, inside the support), the
+    Gaussians made continuous at q_max by their taper (edge = exp(-q_max^2))."""
+    one = type(q)(1.0)
+    if kind == GAUSSIAN or kind == BIAS_REDUCING_GAUSSIAN:
+        taper, _slope = kernel_taper(kind, dim, q_max, edge, q)
+        raw = wp.exp(-q * q)
+        if kind == BIAS_REDUCING_GAUSSIAN:
+            raw = (one + type(q)(0.5) * type(q)(dim) - q * q) * raw
+        return raw - taper
     if kind == POLYNOMIAL:
         a = one - q * q
         return a * a
@@ -109,13 +178,15 @@ def kernel_shape(kind: int, dim: int, q: Any):
 
 
 @wp.func
-def kernel_slope(kind: int, dim: int, q: Any):
-    """f(q) = (1/q) dw/dq, finite at q = 0 for every kernel."""
+def kernel_slope(kind: int, dim: int, q_max: Any, edge: Any, q: Any):
+    """f(q) = (1/q) dw/dq, finite at q = 0 for every kernel (the Gaussians' taper included)."""
     one = type(q)(1.0)
-    if kind == GAUSSIAN:
-        return type(q)(-2.0) * wp.exp(-q * q)
-    if kind == BIAS_REDUCING_GAUSSIAN:
-        return type(q)(-2.0) * (type(q)(2.0) + type(q)(0.5) * type(q)(dim) - q * q) * wp.exp(-q * q)
+    if kind == GAUSSIAN or kind == BIAS_REDUCING_GAUSSIAN:
+        _taper, taper_slope = kernel_taper(kind, dim, q_max, edge, q)
+        raw = type(q)(-2.0) * wp.exp(-q * q)
+        if kind == BIAS_REDUCING_GAUSSIAN:
+            raw = (type(q)(2.0) + type(q)(0.5) * type(q)(dim) - q * q) * raw
+        return raw - taper_slope
     if kind == POLYNOMIAL:
         return type(q)(-4.0) * (one - q * q)
     if kind == CUBIC_SPLINE:
@@ -142,39 +213,39 @@ def inv_h_power(h: Any, dim: int):
 
 
 @wp.func
-def kernel_w(kind: int, dim: int, q_max: Any, norm: Any, r: Any, h: Any):
+def kernel_w(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r: Any, h: Any):
     """W(r, h) for separation r >= 0."""
     q = r / h
     if q >= q_max:
         return type(r)(0.0)
-    return norm * inv_h_power(h, dim) * kernel_shape(kind, dim, q)
+    return norm * inv_h_power(h, dim) * kernel_shape(kind, dim, q_max, edge, q)
 
 
 @wp.func
-def kernel_grad_factor(kind: int, dim: int, q_max: Any, norm: Any, r: Any, h: Any):
+def kernel_grad_factor(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r: Any, h: Any):
     """F with grad_i W(r_ij, h) = F r_ij: F = norm h^-(d+2) f(r/h)."""
     q = r / h
     if q >= q_max:
         return type(r)(0.0)
-    return norm * inv_h_power(h, dim) * kernel_slope(kind, dim, q) / (h * h)
+    return norm * inv_h_power(h, dim) * kernel_slope(kind, dim, q_max, edge, q) / (h * h)
 
 
 @wp.func
-def kernel_dh(kind: int, dim: int, q_max: Any, norm: Any, r: Any, h: Any):
+def kernel_dh(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r: Any, h: Any):
     """dW/dh at fixed r: -norm h^-(d+1) (d w(q) + q^2 f(q)), since W = norm h^-d w(r/h)."""
     q = r / h
     if q >= q_max:
         return type(r)(0.0)
-    return -norm * inv_h_power(h, dim) / h * (type(r)(dim) * kernel_shape(kind, dim, q)
-                                              + q * q * kernel_slope(kind, dim, q))
+    return -norm * inv_h_power(h, dim) / h * (type(r)(dim) * kernel_shape(kind, dim, q_max, edge, q)
+                                              + q * q * kernel_slope(kind, dim, q_max, edge, q))
 
 
 @wp.kernel
-def _evaluate_kernel(kind: int, dim: int, q_max: Any, norm: Any, h: Any,
+def _evaluate_kernel(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, h: Any,
                      r: wp.array(dtype=Any), w: wp.array(dtype=Any), grad_factor: wp.array(dtype=Any)):
     i = wp.tid()
-    w[i] = kernel_w(kind, dim, q_max, norm, r[i], h)
-    grad_factor[i] = kernel_grad_factor(kind, dim, q_max, norm, r[i], h)
+    w[i] = kernel_w(kind, dim, q_max, norm, edge, r[i], h)
+    grad_factor[i] = kernel_grad_factor(kind, dim, q_max, norm, edge, r[i], h)
 
 
 def evaluate(spec: KernelSpec, r, h: float, device: str = "cpu"):
@@ -186,5 +257,6 @@ def evaluate(spec: KernelSpec, r, h: float, device: str = "cpu"):
     w = wp.zeros_like(r_wp)
     g = wp.zeros_like(r_wp)
     launch(_evaluate_kernel, dim=len(r), device=device,
-           inputs=[spec.kind, spec.dim, wp.float64(spec.q_max), wp.float64(spec.norm), wp.float64(h), r_wp, w, g])
+           inputs=[spec.kind, spec.dim, wp.float64(spec.q_max), wp.float64(spec.norm), wp.float64(spec.edge),
+                   wp.float64(h), r_wp, w, g])
     return w.numpy(), g.numpy()

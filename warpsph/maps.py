@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .kernels import BIAS_REDUCING_GAUSSIAN, GAUSSIAN, GAUSSIAN_FAMILY, KernelSpec, kernel_shape, kernel_spec, kernel_w
+from .kernels import BIAS_REDUCING_GAUSSIAN, GAUSSIAN, KernelSpec, kernel_shape, kernel_spec, kernel_taper, kernel_w
 from .launch import launch
 from .neighbors import CellGrid, NeighbourGrid, cell_query, grid_shape, query_span
 from .runtime import default_device, init_warp
@@ -60,22 +60,27 @@ def gaussian_column(s2: float, q_max: float, edge: float):
 @wp.func
 def column_shape(kind: int, s2: float, q_max: float, edge: float, table: wp.array(dtype=float)):
     """F(s) = integral over t of the 3D kernel shape w(sqrt(s^2 + t^2)), within the support q_max:
-    in closed form for the two Gaussians, else interpolated in the table of F against s^2."""
+    for the two Gaussians their raw shape's column in closed form less their taper's (kernels.py)
+    from the table, for the compact kernels the table of F, both tables against s^2."""
     if s2 >= q_max * q_max:
         return 0.0
-    if kind == GAUSSIAN:
-        return SQRT_PI * gaussian_column(s2, q_max, edge)
-    if kind == BIAS_REDUCING_GAUSSIAN:  # w = (5/2 - q^2) exp(-q^2) in 3D
-        return (2.0 - s2) * SQRT_PI * gaussian_column(s2, q_max, edge) + wp.sqrt(q_max * q_max - s2) * edge
     x = s2 / (q_max * q_max) * float(table.shape[0] - 1)
     k = wp.min(int(x), table.shape[0] - 2)
     f = x - float(k)
-    return (1.0 - f) * table[k] + f * table[k + 1]
+    tabulated = (1.0 - f) * table[k] + f * table[k + 1]
+    if kind == GAUSSIAN:
+        return SQRT_PI * gaussian_column(s2, q_max, edge) - tabulated
+    if kind == BIAS_REDUCING_GAUSSIAN:  # w = (5/2 - q^2) exp(-q^2) in 3D
+        return (2.0 - s2) * SQRT_PI * gaussian_column(s2, q_max, edge) + wp.sqrt(q_max * q_max - s2) * edge \
+            - tabulated
+    return tabulated
 
 
 @wp.kernel
 def _tabulate_column(kind: int, q_max: wp.float64, steps: int, table: wp.array(dtype=float)):
-    """table[k] = F(s_k), s_k^2 = q_max^2 k / (size - 1): Simpson's rule over 0 <= t <= sqrt(q_max^2 - s_k^2)."""
+    """table[k] = F(s_k), s_k^2 = q_max^2 k / (size - 1): Simpson's rule over 0 <= t <= sqrt(q_max^2 - s_k^2)
+    of the compact kernels' shape, or of the Gaussians' taper alone."""
+    edge = wp.exp(-q_max * q_max)
     k = wp.tid()
     s2 = q_max * q_max * wp.float64(k) / wp.float64(table.shape[0] - 1)
     dt = wp.sqrt(q_max * q_max - s2) / wp.float64(steps)
@@ -85,7 +90,11 @@ def _tabulate_column(kind: int, q_max: wp.float64, steps: int, table: wp.array(d
         weight = wp.float64(2.0 + 2.0 * float(i % 2))
         if i == 0 or i == steps:
             weight = wp.float64(1.0)
-        total += weight * kernel_shape(kind, 3, wp.min(wp.sqrt(s2 + t * t), q_max))
+        q = wp.min(wp.sqrt(s2 + t * t), q_max)
+        taper, _slope = kernel_taper(kind, 3, q_max, edge, q)
+        if kind != GAUSSIAN and kind != BIAS_REDUCING_GAUSSIAN:
+            taper = kernel_shape(kind, 3, q_max, edge, q)
+        total += weight * taper
     table[k] = float(wp.float64(2.0) * total * dt / wp.float64(3.0))
 
 
@@ -156,7 +165,7 @@ def _map_kernel(cells: CellGrid, x: wp.array(dtype=wp.vec3), h: wp.array(dtype=f
             if column == 1:
                 total += weight[n] * norm * column_shape(kind, wp.dot(d, d) / (hn * hn), q_max, edge, table) / (hn * hn)
             else:
-                total += weight[n] * kernel_w(kind, dim, q_max, norm, wp.length(d), hn)
+                total += weight[n] * kernel_w(kind, dim, q_max, norm, edge, wp.length(d), hn)
     image[k, j, i] = total
 
 
@@ -221,16 +230,13 @@ _TABLES = {}  # (kind, q_max, device) -> table of F
 
 
 def _column_table(spec: KernelSpec, device) -> wp.array:
-    """The table of F for a compact kernel (placeholder of two zeros for the exact Gaussians)."""
+    """The table of F for a compact kernel, or of the taper's column for a Gaussian."""
     key = (spec.kind, spec.q_max, str(device))
     if key not in _TABLES:
-        if spec.name in GAUSSIAN_FAMILY:
-            _TABLES[key] = wp.zeros(2, dtype=float, device=device)
-        else:
-            table = wp.zeros(_TABLE_SIZE, dtype=float, device=device)
-            launch(_tabulate_column, dim=_TABLE_SIZE, device=device,
-                   inputs=[spec.kind, wp.float64(spec.q_max), _SIMPSON_STEPS, table])
-            _TABLES[key] = table
+        table = wp.zeros(_TABLE_SIZE, dtype=float, device=device)
+        launch(_tabulate_column, dim=_TABLE_SIZE, device=device,
+               inputs=[spec.kind, wp.float64(spec.q_max), _SIMPSON_STEPS, table])
+        _TABLES[key] = table
     return _TABLES[key]
 
 

@@ -2,7 +2,7 @@
 
     r_i'' = -[grad rho / rho^n]_i + grad D_s / D_s^n - gamma r_i'          (3.6)
 
-with the external term's sign corrected (DESIGN.md): at rest [grad rho/rho^n]_i = grad D_s/D_s^n,
+with the external term's sign corrected (docs/physics.md): at rest [grad rho/rho^n]_i = grad D_s/D_s^n,
 so rho_sN follows D_s, the target density D smoothed with the kernel (2.1). n = 1 suits
 Gaussian-like densities, n = 2 densities like 1/(r^2 + a^2) (the paper's choice, for stability).
 

@@ -24,6 +24,7 @@ from .io import load_snapshot, write_snapshot
 from .kernels import kernel_spec
 from .neighbors import NeighbourGrid
 from .ordering import CellOrder
+from .physics.adaptive_h import AdaptiveH
 from .physics.density import compute_density
 from .physics.grad_h import GradH
 from .physics.gravity import compute_gravity, gravitational_energy
@@ -99,8 +100,14 @@ class Simulation:
         h_max = float(np.max(self.particles.smoothing_length.numpy()))
         self.grid = NeighbourGrid(self.particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
                                   self.particles.gas_count, run["cells_per_radius"])
+        adaptive = None
+        if hcfg["rule"] == "adaptive":
+            try:
+                adaptive = AdaptiveH(self.particles, self.grid, self.kernel, hcfg["eta"], code["gravity"]["enabled"])
+            except ValueError as e:
+                raise ConfigError(str(e)) from None
         self.smoothing = SmoothingLength(hcfg["rule"], hcfg["method"], sph["gaussian_cutoff"], self.particles,
-                                         self.grid, integ)
+                                         self.grid, integ, adaptive)
         self.integrator = Leapfrog(self.particles, run["courant"], integ["dt_previous"], run["damping"], self.time,
                                    self.step_count)
         self.grad_h = GradH(self.particles) if hcfg["rule"] == "global" and hcfg["grad_h_terms"] else None
@@ -151,9 +158,11 @@ class Simulation:
         p, k = self.particles, self.kernel
         h_max = self.smoothing.solve()
         self.grid.build(k.q_max * h_max)
-        compute_density(p, self.grid, k, h_max)
+        gather = self.smoothing.rule == "adaptive"  # the solve gathered the density itself
+        if not gather:
+            compute_density(p, self.grid, k, h_max)
         compute_pressure(self.eos, p)
-        compute_pressure_force(p, self.grid, k, self.code["sph"]["pressure_force"], h_max)
+        compute_pressure_force(p, self.grid, k, self.code["sph"]["pressure_force"], h_max, gather)
         if self.grad_h is not None:
             gravity = self.code["gravity"]
             self.grad_h.add(self.grid, k, self.smoothing, gravity["enabled"] and gravity["softening"] == "single")
@@ -164,10 +173,10 @@ class Simulation:
             if self.tree is not None:
                 self.tree.build()
                 self.tree.walk(p.acceleration, 1.0, gravity["softening"], h_max, accumulate=True,
-                               potential=self.potential)
+                               potential=self.potential, kernel=k)
             else:
                 compute_gravity(p, p.acceleration, 1.0, gravity["softening"], h=h_max, accumulate=True,
-                                potential=self.potential, include_self=False)
+                                potential=self.potential, include_self=False, kernel=k)
         if self.code["sph"]["lax_alpha"] < 1.0:
             compute_smoothed_velocity(p, self.grid, k, h_max)
 
@@ -182,7 +191,8 @@ class Simulation:
                            p.smoothing_length[p.gas_count:].numpy(), precision="float64", device=self.device)
         phi = wp.zeros_like(points.mass)
         compute_gravity(points, wp.zeros_like(points.acceleration), 1.0, self.code["gravity"]["softening"],
-                        h=self.smoothing.h_max, accumulate=False, potential=phi, include_self=False)
+                        h=self.smoothing.h_max, accumulate=False, potential=phi, include_self=False,
+                        kernel=self.kernel)
         return diag["gravitational"] - diag["point_mass_potential"] + gravitational_energy(points, phi)
 
     def output_time(self, index: int) -> float:
@@ -282,6 +292,10 @@ class Simulation:
         run = self.code["run"]
         if self.smoothing.rule == "gravitational":
             self.smoothing.observe_gravitational_energy(self.gas_gravitational_energy(diag))
+        if self.smoothing.adaptive is not None and self.smoothing.adaptive.failures():
+            t = self.time * self.units.factor("time")
+            raise SimulationError(f"the h solve did not converge for {self.smoothing.adaptive.failures()} particles "
+                                  f"at step {self.step_count} (t = {t:.6g})")
         if not all(math.isfinite(v) for v in diag.values()):
             kept = f"; snapshots up to {self._last_written.name} are kept" if self._last_written else ""
             t = self.time * self.units.factor("time")

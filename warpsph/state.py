@@ -65,6 +65,10 @@ class Particles:
         fixed = np.zeros(n, np.int32) if fixed is None else np.asarray(fixed, np.int32)
         ids = np.arange(n, dtype=np.int32) if ids is None else np.asarray(ids, np.int32)
         self.fixed = wp.array(fixed, dtype=wp.int32, device=device)
+        # The grad-h factor Omega and gravity's h-term zeta of the h rule 'adaptive' (made by it;
+        # empty otherwise): recomputed at every solve, so neither is carried by reorder or snapshots.
+        self.omega = wp.empty(0, dtype=self.scalar, device=device)
+        self.zeta = wp.empty(0, dtype=self.scalar, device=device)
         self.id = wp.array(ids, dtype=wp.int32, device=device)
 
     def numpy(self) -> dict:

@@ -5,8 +5,8 @@ and sound speed, with 50 and 300 shells as in Fig. 6, to the run's last snapshot
 default central sink (the isothermal core of the default cloud goes singular at 1.41 t_ff; the
 sink at 1e-3 R, far inside h, keeps the flow outside it unchanged). SPH densities are compared
 with the 300-shell profile, interpolated in log rho against log r, at each particle's radius,
-outside one smoothing length of the centre (where the paper says the two must differ) and where
-the reference holds at least one particle mass per kernel volume, m/rho_ref < (sqrt(pi) h)^3
+outside two of its smoothing lengths from the centre (the paper: the two must differ within ~h)
+and where the reference holds at least one particle mass per kernel volume, m/rho_ref < (sqrt(pi) h)^3
 (beyond, "in the very low density region SPH is not very accurate because there are very few
 particles there": a particle's own kernel then sets its density).
 """
@@ -42,38 +42,46 @@ def reference_profiles(config: dict, t_end: float, n_shells: int):
                       config["eos"]["sound_speed"], n_shells, t_end)
 
 
-def measure(run_dir, config: dict) -> dict:
-    last = load_snapshot(RunFolder(run_dir).snapshot_paths()[-1])
+def density_errors(snapshot, config: dict) -> dict:
+    """|rho/rho_ref - 1| at one snapshot for the particles outside two of their own smoothing
+    lengths from the centre (r > 2 h_i) where the reference holds at least one particle mass per
+    kernel volume, m/rho_ref < (sqrt(pi) h_i)^3: its median, 90th percentile and how many."""
     ref = reference_cloud(config)
-    r, _, rho, h = particle_radii(last)
-    r_ref, rho_ref, _, sink, _ = reference_profiles(config, last.time, SHELLS[-1])
-    h_med = float(np.median(h))
+    r, _, rho, h = particle_radii(snapshot)
+    r_ref, rho_ref, _, sink, _ = reference_profiles(config, snapshot.time, SHELLS[-1])
     rho_ref_at = np.exp(np.interp(np.log(r), np.log(r_ref), np.log(rho_ref)))
-    particle_mass = ref.mass / len(r)
-    compared = (r > h_med) & (particle_mass / rho_ref_at < (np.sqrt(np.pi) * h_med) ** 3)
-    rho_at = rho_ref_at[compared]
+    compared = (r > 2.0 * h) & (ref.mass / len(r) / rho_ref_at < (np.sqrt(np.pi) * h) ** 3)
+    error = np.abs(rho[compared] / rho_ref_at[compared] - 1)
+    return {"time": snapshot.time, "t_over_tff": snapshot.time / ref.t_ff, "compared": int(compared.sum()),
+            "median": float(np.median(error)), "p90": float(np.quantile(error, 0.9)),
+            "r_outer": float(r[compared].max()), "h_median": float(np.median(h)), "sink_mass_fraction": sink / ref.mass}
+
+
+def measure(run_dir, config: dict) -> dict:
+    """Density errors at the snapshot nearest 1 t_ff and at the last, and the energy drift."""
+    paths = RunFolder(run_dir).snapshot_paths()
+    ref = reference_cloud(config)
+    snapshots = [load_snapshot(path) for path in paths]
+    nearest = min(snapshots[1:] or snapshots, key=lambda snap: abs(snap.time / ref.t_ff - 1.0))
     log = read_log(run_dir)
     return {
-        "time": last.time, "t_over_tff": last.time / ref.t_ff, "n_particles": len(r), "h": h_med,
-        "density_error_median": float(np.median(np.abs(rho[compared] / rho_at - 1))),
-        "density_error_p90": float(np.quantile(np.abs(rho[compared] / rho_at - 1), 0.9)),
-        "compared": int(compared.sum()), "r_outer": float(r[compared].max()),
-        "sink_mass_fraction": sink / ref.mass,
+        "n_particles": len(snapshots[-1].particles["mass"]),
+        "at_tff": density_errors(nearest, config), "last": density_errors(snapshots[-1], config),
         "energy_drift": float(np.max(np.abs(log["energy"] - log["energy"][0])) / np.max(np.abs(log["gravitational"]))),
     }
 
 
 def report(run_dir, config: dict) -> str:
     m = measure(run_dir, config)
-    return "\n".join([
-        f"isothermal collapse, {m['n_particles']} particles, t = {m['time']:.4g} ({m['t_over_tff']:.3f} t_ff);"
-        f" reference: 1D Lagrangian code, {SHELLS[-1]} shells",
-        f"  density vs reference for the {m['compared']} particles with h < r < {m['r_outer']:.3g}"
-        f" (h = {m['h']:.3g}): median |error| {100 * m['density_error_median']:.1f}%,"
-        f" 90th percentile {100 * m['density_error_p90']:.1f}%",
-        f"  reference: {100 * m['sink_mass_fraction']:.1f}% of the mass in its central sink (inside 1e-3 R)",
-        f"  energy drift: {100 * m['energy_drift']:.3f}% of |gravitational energy|",
-    ])
+    lines = [f"isothermal collapse, {m['n_particles']} particles; reference: 1D Lagrangian code, {SHELLS[-1]} shells"]
+    for at in (m["at_tff"], m["last"]):
+        lines.append(f"  t = {at['time']:.4g} ({at['t_over_tff']:.3f} t_ff): density vs reference for the "
+                     f"{at['compared']} particles with 2 h < r < {at['r_outer']:.3g} (median h {at['h_median']:.3g}):"
+                     f" median |error| {100 * at['median']:.1f}%, 90th percentile {100 * at['p90']:.1f}%")
+    lines += [f"  reference: {100 * m['last']['sink_mass_fraction']:.1f}% of the mass in its central sink"
+              f" (inside 1e-3 R) at the end",
+              f"  energy drift: {100 * m['energy_drift']:.3f}% of |gravitational energy|"]
+    return "\n".join(lines)
 
 
 def figure(run_dir, config: dict) -> Path:

@@ -22,7 +22,7 @@ wp.set_module_options({"fast_math": True})
 @wp.kernel
 def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), position_h: wp.array(dtype=Any),
                    mass_term: wp.array(dtype=Any), radius: Any, kind: int, dim: int, q_max: Any, norm: Any,
-                   rho: wp.array(dtype=Any)):
+                   edge: Any, rho: wp.array(dtype=Any)):
     i = cells.work[wp.tid()]
     xi = x[i]
     total = rho.dtype(0.0)
@@ -35,7 +35,7 @@ def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), position_h: wp.array
             r2 = wp.dot(d, d)
             # The spans hold every particle of the nearby cells: test the distance before loading more.
             if r2 < radius * radius:
-                total += mass_term[k][0] * kernel_w(kind, dim, q_max, norm, wp.sqrt(r2), xh[3])
+                total += mass_term[k][0] * kernel_w(kind, dim, q_max, norm, edge, wp.sqrt(r2), xh[3])
     rho[i] = total
 
 
@@ -47,4 +47,4 @@ def compute_density(particles, grid, kernel, h_max: float) -> None:
     launch(density_kernel, dim=particles.gas_count, device=particles.device,
            inputs=[grid.cells, particles.position, slots.position_h, slots.mass_term,
                    s(kernel.q_max * h_max), kernel.kind, kernel.dim, s(kernel.q_max), s(kernel.norm),
-                   particles.density])
+                   s(kernel.edge), particles.density])

@@ -6,7 +6,7 @@ When h follows the particles through sum_j sum_k exp(-r_jk^2/h^2) = gamma, the L
     m_k a_k += (dL/dh) dh/dr_k,    dL/dh = -sum_j m_j (P_j/rho_j^2) d rho_j/dh - dW/dh,
     dh/dr_k = -(dg/dr_k)/(dg/dh) = (4/h^2) sum_i r_ki e_ki / sum_j sum_i (2 r_ji^2/h^3) e_ji,
 
-with e the (shifted, cut) Gaussians of smoothing_length.py, d rho_j/dh = sum_i m_i dW/dh, and
+with e the slope parts -(1/2)(1/q) dw/dq of the rule's continuous Gaussian (smoothing_length.py), d rho_j/dh = sum_i m_i dW/dh, and
 W the gravitational energy of the single-h softening (A7)-(A8), whose pair energy
 -G m_k m_j erf(u/h)/u gives dW/dh = (1/2) sum_(k != j) G m_k m_j (2/sqrt(pi)) exp(-u^2/h^2)/h^2,
 short-ranged, so it is summed over the same neighbours (cut at the rule's 3h). Point masses
@@ -32,12 +32,13 @@ from ..kernels import kernel_dh
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
 from ..reduction import ColumnSums
+from .smoothing_length import rule_gaussian
 
 
 @wp.kernel
 def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any),
                         rho: wp.array(dtype=Any), p: wp.array(dtype=Any), h: Any, radius: Any, q_rule: Any,
-                        kind: int, dim: int, q_max: Any, norm: Any, gravity_factor: Any,
+                        kind: int, dim: int, q_max: Any, norm: Any, edge: Any, gravity_factor: Any,
                         n: int, count: int, rule_gradient: wp.array(dtype=Any),
                         parts: wp.array2d(dtype=wp.float64)):
     """Per gas particle (the first n of count): sum_i r_ki e_ki (of dg/dr_k); and dL/dh summed by
@@ -67,10 +68,11 @@ def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dty
                 r = wp.length(rij)
                 q2 = r * r / (h * h)
                 if q2 < q_rule * q_rule:
-                    s += wp.exp(-q2) * rij
+                    _w, slope = rule_gaussian(q2, q_rule)
+                    s += slope * rij
                     if j != i:
                         near += m[j] * wp.exp(-q2)
-                drho += m[j] * kernel_dh(kind, dim, q_max, norm, r, h)
+                drho += m[j] * kernel_dh(kind, dim, q_max, norm, edge, r, h)
         for j in range(n, count):  # point masses: each pair (i, j) once here, twice among ordered pairs
             d = xi - x[j]
             q2 = wp.dot(d, d) / (h * h)
@@ -106,7 +108,7 @@ class GradH:
         launch(grad_h_parts_kernel, dim=self._lagrangian.threads, device=p.device,
                inputs=[grid.cells, p.position, p.mass, p.density, p.pressure, s(h),
                        s(max(kernel.q_max, smoothing.q_max) * h), s(smoothing.q_max), kernel.kind, kernel.dim,
-                       s(kernel.q_max), s(kernel.norm), s(gravity_factor), p.gas_count, p.count, self._gradient,
+                       s(kernel.q_max), s(kernel.norm), s(kernel.edge), s(gravity_factor), p.gas_count, p.count, self._gradient,
                        self._lagrangian.parts])
         dl_dh = float(self._lagrangian.totals()[0])
         dg_dh = smoothing.rule_h_derivative()

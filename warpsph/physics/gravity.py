@@ -16,11 +16,24 @@ The width 1/g, chosen by `softening`:
     "single"        g = sqrt(f) = 1/h, f = 1/h^2, one h for all particles.  (A7) integrates the
                     kernel of particle a against the point potential 1/|r' - r_j| ("one Monte Carlo
                     integration followed by an exact integration using a kernel estimate"): one
-                    cloud of width h meets a point, hence erf(u sqrt f), as DESIGN.md writes it.
+                    cloud of width h meets a point, hence erf(u sqrt f) (docs/physics.md).
     "per_particle"  g = sqrt(f_k f_j / (f_k + f_j)) = 1/sqrt(h_k^2 + h_j^2)  (A14): both clouds are
                     smoothed, each with its own h, so the widths add in quadrature.
 
-The two readings differ by design: with every h_j = h the per-particle rule gives g = 1/(sqrt(2) h),
+    "kernel"        the potential of the SPH kernel itself, the Gaussian continuous at its cut q_c
+                    (kernels.py), each particle's own h, the pair's two halves averaged
+                    (Price & Monaghan 2007; docs/physics.md, "Softened gravity from the kernel"):
+
+        E_kj = -G m_k m_j [psi(u, h_k) + psi(u, h_j)]/2,   psi(u, h) = P(u/h)/h,
+        a_k  = -G m_j [g(u, h_k) + g(u, h_j)]/2 (r_k - r_j),   g(u, h) = M(u/h)/u^3,
+
+                    with M(q) the kernel's mass within q (1 beyond q_c, where both are Newton's
+                    exactly) and P = M(q)/q + 4 pi norm B(q), B(q) = int_q^q_c w_c(s) s ds, both
+                    in closed form (erf, exp and the taper's polynomials).
+                    dpsi/dh = -(4 pi norm/h^2) B(u/h) vanishes beyond q_c h: the h-derivative
+                    that the variable-h rule 'adaptive' needs (its zeta terms) is a neighbour sum.
+
+The first two readings differ by design: with every h_j = h the per-particle rule gives g = 1/(sqrt(2) h),
 softer than the single-h rule's 1/h, because (A13) smooths both densities of (A6) and (A7) one.
 Both energies are symmetric in k and j, so the pair forces are equal and opposite and central:
 momentum and angular momentum are kept to rounding. A point mass is a particle with its mass and
@@ -46,14 +59,17 @@ from typing import Any
 
 import warp as wp
 
+from ..kernels import GAUSSIAN, taper_terms
 from ..launch import launch
 
 TILE = wp.constant(64)
-SINGLE = wp.constant(0)
 PER_PARTICLE = wp.constant(1)
-SOFTENING_IDS = {"single": 0, "per_particle": 1}
+KERNEL = wp.constant(2)
+SOFTENING_IDS = {"single": 0, "per_particle": 1, "kernel": 2}
 
 TWO_OVER_SQRT_PI = wp.constant(wp.float64(2.0 / math.sqrt(math.pi)))  # float64: a Python float would be float32
+FOUR_PI = wp.constant(wp.float64(4.0 * math.pi))
+SQRT_PI_OVER_4 = wp.constant(wp.float64(0.25 * math.sqrt(math.pi)))
 SERIES_X2 = wp.constant(0.25)  # use the Taylor series where (g u)^2 < 1/4
 SERIES_TERMS = wp.constant(13)
 
@@ -93,6 +109,59 @@ def erf_over_x(x: Any):
 
 
 @wp.func
+def taper_integrals(q: Any, q_max: Any, edge: Any):
+    """integral of C(s) s^2 and of C(s) s over q_a < s < min(q, q_max), C the 3D Gaussian's taper
+    (kernels.py: C = c2 t^2 + c3 t^3, t = (s - q_a)/L), as polynomials in t."""
+    c2, c3, width = taper_terms(GAUSSIAN, 3, q_max, edge)
+    qa = q_max - width
+    t = wp.clamp((q - qa) / width, type(q)(0.0), type(q)(1.0))
+    t3 = t * t * t
+    second = width * t3 * (c2 * qa * qa / type(q)(3.0) + (type(q)(2.0) * c2 * qa * width + c3 * qa * qa) * t / type(q)(4.0)
+                           + (c2 * width * width + type(q)(2.0) * c3 * qa * width) * t * t / type(q)(5.0)
+                           + c3 * width * width * t3 / type(q)(6.0))
+    first = width * t3 * (c2 * qa / type(q)(3.0) + (c2 * width + c3 * qa) * t / type(q)(4.0)
+                          + c3 * width * t * t / type(q)(5.0))
+    return second, first
+
+
+@wp.func
+def kernel_mass_over_q3(q: Any, q_max: Any, norm: Any, edge: Any):
+    """M(q)/q^3, M the mass fraction of the continuous 3D Gaussian (kernels.py) within q < q_max:
+    M(q) = 4 pi norm [(sqrt(pi)/4) q^3 F(q) - int_0^q C(s) s^2 ds], F of enclosed_mass_fraction
+    (its series near 0), C the taper; 1/q^3 beyond q_max."""
+    if q >= q_max:
+        return type(q)(1.0) / (q * q * q)
+    inside = type(q)(SQRT_PI_OVER_4) * enclosed_mass_fraction(q)
+    if q > type(q)(0.5) * q_max:  # the taper lies beyond q_max - L >= q_max/2: no 0/0 at q = 0
+        taper, _first = taper_integrals(q, q_max, edge)
+        inside -= taper / (q * q * q)
+    return type(q)(FOUR_PI) * norm * inside
+
+
+@wp.func
+def kernel_potential_b(q: Any, q_max: Any, edge: Any):
+    """B(q) = int_q^q_max w_c(s) s ds = (e^(-q^2) - e_c)/2 - int_q^q_max C(s) s ds for q < q_max,
+    else 0: the part of the kernel's potential beyond M(q)/q, and -(h^2/(4 pi norm)) dpsi/dh."""
+    if q >= q_max:
+        return type(q)(0.0)
+    _second, first = taper_integrals(q, q_max, edge)
+    _second_all, first_all = taper_integrals(q_max, q_max, edge)
+    return type(q)(0.5) * (wp.exp(-q * q) - edge) - (first_all - first)
+
+
+@wp.func
+def kernel_pair(rkj: Any, u: Any, mj: Any, h: Any, q_max: Any, norm: Any, edge: Any, G: Any):
+    """Half the kernel-softened pair at k due to j for one of the two h's: acceleration
+    -G m_j g(u, h) (r_k - r_j)/2 and potential -G m_j psi(u, h)/2 (module docstring)."""
+    q = u / h
+    ih = type(h)(1.0) / h
+    m_q3 = kernel_mass_over_q3(q, q_max, norm, edge)
+    shape = q * q * m_q3 + type(h)(FOUR_PI) * norm * kernel_potential_b(q, q_max, edge)  # 1/q beyond q_max
+    half = type(h)(0.5) * G * mj
+    return -half * m_q3 * ih * ih * ih * rkj, -half * shape * ih
+
+
+@wp.func
 def pair_softening(hk: Any, hj: Any):
     """g of (A14): sqrt(f_k f_j / (f_k + f_j)) with f = 1/h^2, i.e. 1/sqrt(h_k^2 + h_j^2)."""
     return type(hk)(1.0) / wp.sqrt(hk * hk + hj * hj)
@@ -115,9 +184,18 @@ def pair_gravity_potential(u: Any, mj: Any, g: Any, G: Any):
 
 
 @wp.func
-def softened_pair(rkj: Any, mj: Any, hk: Any, hj: Any, softening: int, g_single: Any, G: Any):
-    """Acceleration of k due to j and the potential at k, with the softening rule's g."""
+def softened_pair(rkj: Any, mj: Any, hk: Any, hj: Any, softening: int, g_single: Any, G: Any,
+                  cut: wp.vec3d):
+    """Acceleration of k due to j and the potential at k, with the softening rule's g, or with
+    the kernel's own potential (softening 'kernel': cut = (q_max, norm, edge) of the Gaussian)."""
     u = wp.length(rkj)
+    if softening == KERNEL:
+        q_max = type(hk)(cut[0])
+        norm = type(hk)(cut[1])
+        edge = type(hk)(cut[2])
+        a_k, phi_k = kernel_pair(rkj, u, mj, hk, q_max, norm, edge, G)
+        a_j, phi_j = kernel_pair(rkj, u, mj, hj, q_max, norm, edge, G)
+        return a_k + a_j, phi_k + phi_j
     g = g_single
     if softening == PER_PARTICLE:
         g = pair_softening(hk, hj)
@@ -126,7 +204,7 @@ def softened_pair(rkj: Any, mj: Any, hk: Any, hj: Any, softening: int, g_single:
 
 @wp.kernel
 def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any), n: int,
-                          G: Any, softening: int, g_single: Any, accumulate: int, include_self: int,
+                          G: Any, softening: int, g_single: Any, cut: wp.vec3d, accumulate: int, include_self: int,
                           write_potential: int, width: int, chunk: int, slices: int,
                           acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
                           part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any)):
@@ -147,7 +225,7 @@ def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.
         for s in range(TILE):
             j = start + s
             if j < end:
-                a, phi_kj = softened_pair(xk - xs[s], ms[s], hk, hs[s], softening, g_single, G)
+                a, phi_kj = softened_pair(xk - xs[s], ms[s], hk, hs[s], softening, g_single, G, cut)
                 total += a
                 if j != k or include_self != 0:
                     potential += phi_kj
@@ -188,13 +266,14 @@ THREADS_TO_FILL_A_GPU = 1 << 18
 
 def compute_gravity(particles, acceleration, G: float, softening: str = "per_particle", h: float | None = None,
                     accumulate: bool = True, potential=None, include_self: bool = True,
-                    slices: int | None = None) -> None:
+                    slices: int | None = None, kernel=None) -> None:
     """Self-gravity of all particles on all particles by the direct sum (the reference for any N).
 
     acceleration: vec3 array (N) of the particles' precision; gravity is added to it when
         `accumulate` (the default: call after the pressure pass, which overwrites), else written.
-    softening: "single" (g = 1/h, `h` required: (A7)/(A8)) or "per_particle" (g of (A14) from
-        particles.smoothing_length: (A13)-(A15)).
+    softening: "single" (g = 1/h, `h` required: (A7)/(A8)), "per_particle" (g of (A14) from
+        particles.smoothing_length: (A13)-(A15)) or "kernel" (the potential of `kernel`, a 3D
+        Gaussian KernelSpec, with each particle's h).
     potential: optional scalar array (N), filled with phi_k = sum_j E_kj / m_k, the sum over every
         j, the self term j = k (-G m_k (2/sqrt(pi)) g_kk, constant while h_k is) included when
         `include_self`, as in the double sums of (A7) and (A13). See `gravitational_energy`.
@@ -206,6 +285,7 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
         raise ValueError(f"softening '{softening}' is unknown; allowed: {', '.join(SOFTENING_IDS)}")
     if softening == "single" and (h is None or not h > 0.0):
         raise ValueError("softening 'single' needs the smoothing length h > 0")
+    cut = kernel_cut(softening, kernel)
     n = particles.count
     if n == 0:
         return
@@ -223,11 +303,20 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
     flags = [int(accumulate), int(include_self), int(potential is not None)]
     launch(gravity_direct_kernel, dim=slices * width, block_dim=TILE, device=particles.device,
            inputs=[particles.position, particles.mass, particles.smoothing_length, n, s(G),
-                   SOFTENING_IDS[softening], s(1.0 / h if softening == "single" else 0.0), *flags,
+                   SOFTENING_IDS[softening], s(1.0 / h if softening == "single" else 0.0), cut, *flags,
                    width, chunk, slices, acceleration, phi, part_acc, part_phi])
     if slices > 1:
         launch(sum_slices_kernel, dim=n, device=particles.device,
                inputs=[part_acc, part_phi, slices, flags[0], flags[2], acceleration, phi])
+
+
+def kernel_cut(softening: str, kernel) -> wp.vec3d:
+    """(q_max, norm, edge) of the kernel softening's Gaussian; zeros for the other softenings."""
+    if softening != "kernel":
+        return wp.vec3d(0.0, 0.0, 0.0)
+    if kernel is None or kernel.name != "gaussian" or kernel.dim != 3:
+        raise ValueError("softening 'kernel' needs the 3D 'gaussian' kernel")
+    return wp.vec3d(kernel.q_max, kernel.norm, kernel.edge)
 
 
 def gravitational_energy(particles, potential) -> float:

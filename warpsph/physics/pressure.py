@@ -5,7 +5,7 @@
     symmetric  (2.23)  a_i = -sum_j m_j [P_i/rho_i^2 grad_i W(r_ij, h_j) + P_j/rho_j^2 grad_i W(r_ij, h_i)]
 
 With one h the symmetric form is (2.23) = the first sum of (2.26); with h per particle it is the
-force from the Lagrangian (2.25) with density (4.5) (the paper's garbled (A16), see DESIGN.md),
+force from the Lagrangian (2.25) with density (4.5) (the paper's garbled (A16), see docs/physics.md),
 grad-h terms omitted as in (A3). `sqrt` and `symmetric` conserve momentum exactly; `symmetric`
 with constant h and P = P(rho) also conserves E = sum m (v^2/2 + U(rho)).
 """
@@ -17,33 +17,39 @@ import warp as wp
 from ..kernels import kernel_grad_factor
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
-from .force_forms import FORM_IDS, SQRT, SYMMETRIC, pressure_term
+from .force_forms import FORM_IDS, GATHER, GATHER_FORM, SQRT, SYMMETRIC, pressure_term
 from .slot_data import slot_data
 
 wp.set_module_options({"fast_math": True})  # CUDA float32 only, as in physics/density.py
 
 
 @wp.func
-def pair_pressure_sum(form: int, kind: int, dim: int, q_max: Any, norm: Any, r: Any, mj: Any, hi: Any,
+def pair_pressure_sum(form: int, kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r: Any, mj: Any, hi: Any,
                       hj: Any, ti: Any, tj: Any):
     """Neighbour j's term F of the sum a_i = -c_i sum_j F r_ij, with the pressure terms T of
     physics/force_forms.py:
     (2.19), (2.21): F = m_j T_j grad W(h_j) (c_i = 1/rho_i, 2 sqrt(P_i)/rho_i);
     (2.23): F = m_j (T_i grad W(h_j) + T_j grad W(h_i)) (c_i = 1)."""
-    grad_hj = kernel_grad_factor(kind, dim, q_max, norm, r, hj)
+    grad_hj = kernel_grad_factor(kind, dim, q_max, norm, edge, r, hj)
+    if form == GATHER:
+        grad_hi = grad_hj
+        if hi != hj:
+            grad_hi = kernel_grad_factor(kind, dim, q_max, norm, edge, r, hi)
+        return mj * (ti * grad_hi + tj * grad_hj)
     if form == SYMMETRIC:
         grad_hi = grad_hj
         if hi != hj:
-            grad_hi = kernel_grad_factor(kind, dim, q_max, norm, r, hi)
+            grad_hi = kernel_grad_factor(kind, dim, q_max, norm, edge, r, hi)
         return mj * (ti * grad_hj + tj * grad_hi)
     return mj * tj * grad_hj
 
 
 @wp.kernel
 def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any),
-                          rho: wp.array(dtype=Any), p: wp.array(dtype=Any), position_h: wp.array(dtype=Any),
+                          rho: wp.array(dtype=Any), p: wp.array(dtype=Any), omega: wp.array(dtype=Any),
+                          zeta: wp.array(dtype=Any), position_h: wp.array(dtype=Any),
                           mass_term: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32), radius: Any,
-                          form: int, kind: int, dim: int, q_max: Any, norm: Any, n_gas: int,
+                          form: int, kind: int, dim: int, q_max: Any, norm: Any, edge: Any, n_gas: int,
                           acc: wp.array(dtype=Any)):
     i = wp.tid()
     if i < n_gas:
@@ -52,7 +58,7 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(d
     total = xi - xi
     if fixed[i] == 0 and i < n_gas:
         hi = h[i]
-        ti = pressure_term(form, p[i], rho[i])
+        ti = pressure_term(form, p[i], rho[i], omega, zeta, i)
         query = cell_query(cells, xi, radius)
         for span in range(query.spans):
             slots = query_span(cells, query, span)
@@ -63,9 +69,9 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(d
                 # No test for j = i: its r_ij = 0 adds an exact zero.
                 if r2 < radius * radius:
                     mt = mass_term[k]
-                    total += pair_pressure_sum(form, kind, dim, q_max, norm, wp.sqrt(r2), mt[0], hi, xh[3], ti,
+                    total += pair_pressure_sum(form, kind, dim, q_max, norm, edge, wp.sqrt(r2), mt[0], hi, xh[3], ti,
                                                mt[1]) * rij
-        if form == SYMMETRIC:
+        if form == SYMMETRIC or form == GATHER:
             total = -total
         elif form == SQRT:
             total = -(type(hi)(2.0) * wp.sqrt(p[i]) / rho[i]) * total
@@ -74,14 +80,16 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(d
     acc[i] = total
 
 
-def compute_pressure_force(particles, grid, kernel, form: str, h_max: float) -> None:
+def compute_pressure_force(particles, grid, kernel, form: str, h_max: float, gather: bool = False) -> None:
     """Fill particles.acceleration with the pressure acceleration (zero on fixed particles and
-    point masses)."""
+    point masses); `gather`: the density was gathered with each particle's own h (h rule
+    'adaptive', form 'symmetric' only), so the force is the gather form with Omega and zeta."""
     s = particles.scalar
+    form_id = GATHER_FORM if gather else FORM_IDS[form]
     slots = slot_data(particles, grid)
-    slots.pack(FORM_IDS[form])
+    slots.pack(form_id)
     launch(pressure_force_kernel, dim=particles.count, device=particles.device,
            inputs=[grid.cells, particles.position, particles.smoothing_length, particles.density,
-                   particles.pressure, slots.position_h, slots.mass_term, particles.fixed,
-                   s(kernel.q_max * h_max), FORM_IDS[form], kernel.kind, kernel.dim, s(kernel.q_max),
-                   s(kernel.norm), particles.gas_count, particles.acceleration])
+                   particles.pressure, particles.omega, particles.zeta, slots.position_h, slots.mass_term,
+                   particles.fixed, s(kernel.q_max * h_max), form_id, kernel.kind, kernel.dim, s(kernel.q_max),
+                   s(kernel.norm), s(kernel.edge), particles.gas_count, particles.acceleration])

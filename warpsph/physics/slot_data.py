@@ -26,7 +26,8 @@ wp.set_module_options({"fast_math": True})
 
 @wp.kernel
 def _pack_kernel(order: wp.array(dtype=wp.int32), x: wp.array(dtype=Any), h: wp.array(dtype=Any),
-                 m: wp.array(dtype=Any), p: wp.array(dtype=Any), rho: wp.array(dtype=Any), form: int,
+                 m: wp.array(dtype=Any), p: wp.array(dtype=Any), rho: wp.array(dtype=Any),
+                 omega: wp.array(dtype=Any), zeta: wp.array(dtype=Any), form: int,
                  position_h: wp.array(dtype=Any), mass_term: wp.array(dtype=Any)):
     k = wp.tid()
     j = order[k]
@@ -34,7 +35,7 @@ def _pack_kernel(order: wp.array(dtype=wp.int32), x: wp.array(dtype=Any), h: wp.
     position_h[k] = wp.vector(xj[0], xj[1], xj[2], h[j])
     t = m.dtype(0.0)
     if form >= 0:
-        t = pressure_term(form, p[j], rho[j])
+        t = pressure_term(form, p[j], rho[j], omega, zeta, j)
     mass_term[k] = wp.vector(m[j], t)
 
 
@@ -54,7 +55,8 @@ class SlotData:
         p, g = self.particles, self.grid
         if g.count:
             launch(_pack_kernel, dim=g.count, device=p.device,
-                   inputs=[g.order, p.position, p.smoothing_length, p.mass, p.pressure, p.density, int(form),
+                   inputs=[g.order, p.position, p.smoothing_length, p.mass, p.pressure, p.density, p.omega,
+                           p.zeta, int(form),
                            self.position_h, self.mass_term])
 
 

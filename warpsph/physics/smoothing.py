@@ -1,6 +1,6 @@
 """Smoothed velocity for generalised Lax damping (A11): v_s,i = sum_j m_j (v_j/rho_j) W(r_ij, h_j).
 
-(The print shows v_j/2; the kernel estimate of v, like (2.12), has v_j/rho_j: see DESIGN.md.)
+(The print shows v_j/2; the kernel estimate of v, like (2.12), has v_j/rho_j: see docs/physics.md.)
 """
 
 from typing import Any
@@ -15,7 +15,7 @@ from ..neighbors import CellGrid, cell_query, query_span
 @wp.kernel
 def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.array(dtype=Any),
                              m: wp.array(dtype=Any), h: wp.array(dtype=Any), rho: wp.array(dtype=Any),
-                             radius: Any, kind: int, dim: int, q_max: Any, norm: Any, vs: wp.array(dtype=Any)):
+                             radius: Any, kind: int, dim: int, q_max: Any, norm: Any, edge: Any, vs: wp.array(dtype=Any)):
     i = wp.tid()
     xi = x[i]
     total = v[i] - v[i]
@@ -28,7 +28,7 @@ def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.arra
             r2 = wp.dot(d, d)
             # As in the density pass: the distance first, the neighbour's data only within the radius.
             if r2 < radius * radius:
-                total += m[j] / rho[j] * kernel_w(kind, dim, q_max, norm, wp.sqrt(r2), h[j]) * v[j]
+                total += m[j] / rho[j] * kernel_w(kind, dim, q_max, norm, edge, wp.sqrt(r2), h[j]) * v[j]
     vs[i] = total
 
 
@@ -41,4 +41,4 @@ def compute_smoothed_velocity(particles, grid, kernel, h_max: float) -> None:
     launch(smoothed_velocity_kernel, dim=particles.gas_count, device=particles.device,
            inputs=[grid.cells, particles.position, particles.velocity_half_step, particles.mass,
                    particles.smoothing_length, particles.density, s(kernel.q_max * h_max), kernel.kind,
-                   kernel.dim, s(kernel.q_max), s(kernel.norm), particles.smoothed_velocity])
+                   kernel.dim, s(kernel.q_max), s(kernel.norm), s(kernel.edge), particles.smoothed_velocity])

@@ -6,15 +6,18 @@
                   (method "newton") or advanced with dh/dt = sum_k dh/dr_k . v_k  (A5)
                   (method "update"), which from (A4) is  dh/dt = h SS (r_jk.v_jk) e_jk / SS r_jk^2 e_jk.
     per_particle  h_j from sum_i exp(-r_ij^2/h_j^2) = sigma  (4.4), solved per particle by Newton.
+    adaptive      h_i = eta (m_i/rho_i)^(1/d) solved with the density (physics/adaptive_h.py).
     gravitational one h for all, h = h0 W0 / W: the length scale G M^2/|W| of the gravitational
                   energy W (Sec. 4, Appendix b; the paper's rule for its collapses, from its ref.
                   [10], is of this kind but not spelled out), W taken from the previous step's
                   gravity pass (W0 from the first).
 
 The sums run over the Gaussian's support q < q_max (the kernel's cut-off), self terms included,
-with each term lowered by exp(-q_max^2) so that it falls to zero at the cut: the sums are then
-continuous in h and Newton's method converges to any tolerance (a plain cut would jump by
-exp(-9) ~ 1e-4 whenever a neighbour crosses 3h). gamma and sigma carry the same shift.
+each term the Gaussian made continuous at the cut in value and slope as the kernel is
+(kernels.py: exp(-q^2) less its taper near q_max). The sums are then smooth in h and in the
+positions, and Newton's method converges to any tolerance (a plain cut would jump by exp(-9) ~
+1e-4 whenever a neighbour crosses 3h). gamma and sigma carry the same taper, and the rates of
+(A5) and the grad-h terms its slope -(1/2)(1/q) dw/dq in place of exp(-q^2).
 Sums are reduced per particle and then with a fixed-order device reduction, so they are the same
 from run to run on one device: a restart repeats the run bit for bit.
 """
@@ -25,6 +28,7 @@ import numpy as np
 import warp as wp
 
 from ..integrate import DT
+from ..kernels import GAUSSIAN, kernel_shape, kernel_slope
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span
 from ..reduction import ColumnSums
@@ -33,6 +37,15 @@ _NEWTON_ITERATIONS = 50
 # Relative tolerance on (4.1)/(4.4), reachable in each precision. A solve that starts from a
 # converged h then leaves it untouched, which is what lets a restart repeat a run bit for bit.
 _TOLERANCE = {"float64": 1e-10, "float32": 1e-5}
+
+
+@wp.func
+def rule_gaussian(q2: Any, q_max: Any):
+    """The rules' Gaussian at q^2 = r^2/h^2 < q_max^2, continuous at the cut as the kernel is
+    (kernels.py: exp(-q^2) less its taper), and its slope part -(1/2)(1/q) dw/dq."""
+    q = wp.sqrt(q2)
+    edge = wp.exp(-q_max * q_max)
+    return kernel_shape(GAUSSIAN, 3, q_max, edge, q), type(q2)(-0.5) * kernel_slope(GAUSSIAN, 3, q_max, edge, q)
 
 
 @wp.kernel
@@ -57,8 +70,9 @@ def global_h_sums_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.array(dt
                 r2 = wp.dot(rij, rij)
                 q2 = r2 / (h * h)
                 if q2 < q_max * q_max:
-                    e = wp.float64(wp.exp(-q2))
-                    s += e - wp.float64(wp.exp(-q_max * q_max))
+                    w, slope = rule_gaussian(q2, q_max)
+                    e = wp.float64(slope)
+                    s += wp.float64(w)
                     ds += wp.float64(type(h)(2.0) * q2 / h) * e
                     a += wp.float64(wp.dot(rij, v[i] - v[j])) * e
                     b += wp.float64(r2) * e
@@ -81,9 +95,9 @@ def gaussian_neighbour_sum(cells: CellGrid, x: wp.array(dtype=Any), xi: Any, h: 
             rij = xi - x[cells.order[k]]
             q2 = wp.dot(rij, rij) / (h * h)
             if q2 < q_max * q_max:
-                e = wp.exp(-q2)
-                s += e - wp.exp(-q_max * q_max)
-                ds += type(h)(2.0) * q2 / h * e
+                w, slope = rule_gaussian(q2, q_max)
+                s += w
+                ds += type(h)(2.0) * q2 / h * slope
     return s, ds
 
 
@@ -135,11 +149,14 @@ def largest(values) -> float:
 class SmoothingLength:
     """Applies one rule of Sec. 4 to a Particles set; `h_max` is the largest h, for search radii."""
 
-    def __init__(self, rule: str, method: str, gaussian_cutoff: float, particles, grid, state: dict | None = None):
+    def __init__(self, rule: str, method: str, gaussian_cutoff: float, particles, grid, state: dict | None = None,
+                 adaptive=None):
         """`state` is what constants() returned for the interrupted run (restarts), or holds only
-        a given sigma; gamma (A4) and sigma (4.4) default to their values for the present h."""
+        a given sigma; gamma (A4) and sigma (4.4) default to their values for the present h.
+        `adaptive`: the AdaptiveH solver of rule 'adaptive'."""
         state = state or {}
         self.rule = rule
+        self.adaptive = adaptive
         self.method = method
         self.q_max = gaussian_cutoff
         self.particles = particles
@@ -209,6 +226,10 @@ class SmoothingLength:
             self.w_solved = self.w_last
             self.h_max = self.h_initial * self.w_initial / self.w_last
             p.smoothing_length[: p.gas_count].fill_(p.scalar(self.h_max))
+        elif self.rule == "adaptive":
+            self.grid.build(self.adaptive.kernel.q_max * self.h_max)
+            self.adaptive.solve()
+            self.h_max = largest(p.smoothing_length[: p.gas_count])
         elif self.rule == "per_particle":
             self.grid.build(self.q_max * self.h_max)
             launch(per_particle_h_kernel, dim=p.gas_count, device=p.device,

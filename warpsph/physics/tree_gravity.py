@@ -52,7 +52,7 @@ import numpy as np
 import warp as wp
 
 from ..launch import launch
-from .gravity import PER_PARTICLE, SOFTENING_IDS, softened_pair
+from .gravity import KERNEL, PER_PARTICLE, SOFTENING_IDS, kernel_cut, softened_pair
 from .smoothing_length import largest
 
 # CUDA only: float32 division, square root, exp and erf by the fast hardware approximations (a few
@@ -389,6 +389,8 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.arra
     h_near = wp.float64(1.0) / g_single
     if softening == PER_PARTICLE:
         h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
+    if softening == KERNEL:  # compact: Newton's beyond q_max max(h_k, h_j), and near >= q_max
+        h_near = h_max
     near_far = wp.float32(near * h_near)
     out_far = int(0)
     out_near = int(0)
@@ -433,7 +435,7 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
                       first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64,
                       far_counts: wp.array(dtype=wp.int32), entries: wp.array(dtype=wp.int32),
                       nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record), G: wp.float64,
-                      softening: int, g_single: wp.float64, accumulate: int, acc: wp.array(dtype=Any),
+                      softening: int, g_single: wp.float64, cut: wp.vec3d, accumulate: int, acc: wp.array(dtype=Any),
                       phi: wp.array(dtype=Any)):
     """Acceleration and potential of the sorted particle of lane t mod WALK_GROUP of group
     first_group + t / WALK_GROUP (written at its original index), from its group's list. A block
@@ -479,7 +481,7 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
                 r_kj = xk - x_near[s]
                 a_kj, phi_kj = softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
                                              wp.float32(m_near[s]), hk, wp.float32(h_near[s]), softening,
-                                             g32, G32)
+                                             g32, G32, cut)
                 a_k += a_kj
                 phi_k += phi_kj
     if t - local * WALK_GROUP < group_first[g + 1] - begin:
@@ -562,7 +564,7 @@ class GravityTree:
                inputs=[self.xs, self.hs, n, self.group_start, self.group_offset, self.group_first, self.boxes])
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
-             potential=None) -> None:
+             potential=None, kernel=None) -> None:
         """Add (or write) the tree's gravity to `acceleration`; fill `potential` (pairs j != k) if given.
 
         Each group's interaction list is counted by one walk, then written by a second and summed,
@@ -573,9 +575,11 @@ class GravityTree:
             raise ValueError("softening 'single' needs the smoothing length h > 0")
         n, dev, groups = p.count, p.device, self.groups
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=dev)
-        h_max = largest(p.smoothing_length) if softening == "per_particle" else h
+        cut = kernel_cut(softening, kernel)
+        h_max = h if softening == "single" else largest(p.smoothing_length)
         g_single = wp.float64(1.0 / h if softening == "single" else 0.0)
-        walk_inputs = [n, self.boxes, self.nodes, self.after_split, wp.float64(NEAR_SOFTENING_LENGTHS),
+        near = max(NEAR_SOFTENING_LENGTHS, cut[0])  # kernel softening: beyond its support q_max h
+        walk_inputs = [n, self.boxes, self.nodes, self.after_split, wp.float64(near),
                        wp.float64(h_max), SOFTENING_IDS[softening], g_single]
         if len(self.counts) < groups:
             self.counts = wp.zeros(len(self.boxes), dtype=wp.int64, device=dev)
@@ -594,7 +598,7 @@ class GravityTree:
             launch(list_force_kernel, dim=(g1 - g0) * int(WALK_GROUP), block_dim=int(WALK_GROUP), device=dev,
                    inputs=[self.xs, self.ms, self.hs, self.index, self.group_first, g0, self.offsets, wp.int64(base),
                            self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
-                           SOFTENING_IDS[softening], g_single, int(accumulate), acceleration, phi])
+                           SOFTENING_IDS[softening], g_single, cut, int(accumulate), acceleration, phi])
 
     def bytes(self) -> int:
         """Device memory the tree's arrays hold (build and walk scratch included)."""

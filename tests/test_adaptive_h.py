@@ -1,0 +1,116 @@
+"""The h rule 'adaptive' (h = eta (m/rho)^(1/d) with rho) and the kernel softening of gravity:
+the solve against brute-force sums, the softened potential against the kernel's own, and energy
+conserved to the leapfrog's second order with the grad-h (Omega) and gravity's h (zeta) terms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from warpsph.config import resolve
+from warpsph.kernels import evaluate, kernel_spec
+from warpsph.simulation import Simulation
+
+ETA = 1.2
+
+
+def cloud(gravity=False, end_time=1.0, courant=0.25, n=200, eos="polytropic"):
+    """A 3D random cloud: polytropic gas expanding into vacuum, or isothermal and self-gravitating."""
+    return resolve({
+        "scene": {"name": "cloud"},
+        "run": {"end_time": end_time, "output_interval": end_time, "device": "cpu", "courant": courant},
+        "sph": {"dimension": 3, "kernel": "gaussian", "pressure_force": "symmetric"},
+        "smoothing_length": {"rule": "adaptive", "h": 0.3, "eta": ETA},
+        "gravity": {"enabled": gravity, "softening": "kernel"},
+        "eos": {"type": eos, "sound_speed": 0.3, "K": 1.0, "gamma": 5.0 / 3.0},
+        "initial": {"builder": "random_blob", "n_particles": n, "radius": 1.0, "seed": 3,
+                    "velocity_dispersion": 0.1},
+    })
+
+
+def brute_force_density(x, m, h, spec):
+    """rho_i = sum_j m_j W(|x_i - x_j|, h_i), every pair, W from kernels.evaluate."""
+    r = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
+    return np.array([np.sum(m * evaluate(spec, r[i], h[i])[0]) for i in range(len(m))])
+
+
+def test_solve_ties_h_to_density_and_omega_to_its_derivative():
+    sim = Simulation(cloud())
+    sim.evaluate_forces()
+    p = sim.particles
+    x, m, h, rho = (a.numpy() for a in (p.position, p.mass, p.smoothing_length, p.density))
+    spec = sim.kernel
+    # The solve's tolerance is 1e-12 on rho against m (eta/h)^3.
+    np.testing.assert_allclose(h, ETA * (m / rho) ** (1.0 / 3.0), rtol=1e-12)
+    np.testing.assert_allclose(rho, brute_force_density(x, m, h, spec), rtol=1e-12)
+    # Omega = 1 + (h/(3 rho)) drho/dh, drho/dh by central differences of the brute-force sum.
+    eps = 1e-5 * h
+    drho = (brute_force_density(x, m, h + eps, spec) - brute_force_density(x, m, h - eps, spec)) / (2 * eps)
+    np.testing.assert_allclose(p.omega.numpy(), 1.0 + h / (3.0 * rho) * drho, rtol=1e-7)
+    assert sim.smoothing.adaptive.failures() == 0
+
+
+def test_kernel_softening_is_the_potential_of_the_kernel():
+    """A unit mass spread as the continuous Gaussian W(r, h): its potential -[M(<r)/r + 4 pi int_r
+    rho r' dr'] by quadrature of kernels.evaluate, against the pair potential of physics/gravity.py
+    (both h equal), and the force against its finite-difference gradient."""
+    from warpsph.physics.gravity import compute_gravity
+    from warpsph.state import Particles
+
+    h = 0.7
+    spec = kernel_spec("gaussian", 3)
+    s = np.linspace(0.0, spec.q_max * h, 300_001)
+    rho = evaluate(spec, s, h)[0]
+    shell = 4.0 * np.pi * s ** 2 * rho
+    mass_inside = np.concatenate([[0.0], np.cumsum(0.5 * (shell[1:] + shell[:-1]) * np.diff(s))])
+    outer = 4.0 * np.pi * s * rho
+    beyond = np.concatenate([[0.0], np.cumsum(0.5 * (outer[1:] + outer[:-1]) * np.diff(s))])
+    beyond = beyond[-1] - beyond
+    radii = np.array([1e-3, 0.3, 0.9, 1.5, 1.8, 1.95, 2.05, 2.5, 3.5])
+    expected = -(np.interp(radii, s, mass_inside) / radii + np.interp(radii, s, beyond))
+    expected[radii >= spec.q_max * h] = -1.0 / radii[radii >= spec.q_max * h]
+    assert mass_inside[-1] == pytest.approx(1.0, abs=1e-9)
+    for eps in (0.0, 1e-6):
+        x = np.zeros((len(radii) + 1, 3))
+        x[1:, 0] = radii + eps
+        m = np.zeros(len(x))
+        m[0] = 1.0
+        p = Particles(x, None, m, np.full(len(x), h), device="cpu")
+        acc = p.acceleration
+        phi = p.pressure  # any scalar array of the right size
+        compute_gravity(p, acc, 1.0, "kernel", accumulate=False, potential=phi, kernel=spec)
+        if eps == 0.0:
+            potential, force = phi.numpy()[1:], acc.numpy()[1:, 0]
+        else:
+            gradient = (phi.numpy()[1:] - potential) / eps
+    np.testing.assert_allclose(potential, expected, rtol=2e-9)
+    # Measured agreement of -dphi/dr (forward difference, eps = 1e-6) with the force: 5e-7.
+    np.testing.assert_allclose(force, -gradient, rtol=3e-6, atol=3e-6 * np.abs(force).max())
+
+
+def energy_error(config):
+    sim = Simulation(config)
+    end = config["run"]["end_time"]
+    energies, scale = [], 0.0
+    while True:
+        sim.evaluate_forces()
+        d = sim.diagnostics.measure(sim.integrator.clock)
+        energies.append(d["energy"])
+        scale = max(scale, abs(d["gravitational"]), abs(d["kinetic"]))
+        if sim.time >= end:
+            break
+        sim.advance(end)
+    return np.max(np.abs(np.array(energies) - energies[0])) / scale
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_energy_error_is_second_order_in_the_step(gravity):
+    """With the Omega terms (and zeta with self-gravity) the force is the gradient of E = sum m
+    (v^2/2 + U(rho)) + W: the leapfrog's error falls as dt^2, ~4x per halving (accepted 3 to 5.5).
+    A force that was not the gradient would leave a drift that no step removes."""
+    errors = [energy_error(cloud(gravity, end_time=0.5, courant=c, n=150,
+                                 eos="isothermal" if gravity else "polytropic")) for c in (0.2, 0.1, 0.05)]
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert errors[0] < 1e-2
+    for ratio in ratios:
+        assert 3.0 < ratio < 5.5, (errors, ratios)
