@@ -1,0 +1,428 @@
+"""Record the measured figures the README and docs quote into docs/results.json.
+
+    python tools/record_results.py                       # every cheap measurement (seconds on a CPU)
+    python tools/record_results.py --only shock_94       # the measurements whose name starts so
+    python tools/record_results.py --only pressureless_collapse   # an expensive one: only when named
+    python tools/record_results.py --list                # the registry and what results.json holds
+    python tools/record_results.py --from-bench bench.md # GPU figures from a tools/bench.py report
+
+Each entry of docs/results.json is
+
+    "KEY": {"value": number or list, "quote": the text the doc shows, "doc": "README.md",
+            "line": (optional) a text that marks the one line of the doc where the quote stands,
+            "command": the command that measured it, "commit": git's short HEAD (+dirty),
+            "machine": CPU model and cores, or the GPU's name, "date": UTC, ISO 8601}
+
+The quote is made from the value by the measurement's own format, so a doc that quotes an entry
+quotes exactly what was measured; tests/test_readme_figures.py fails when the doc's text differs.
+Where one number could stand in several places (a table whose rows repeat the same words), the
+entry names its row with "line".
+
+Adding a measurement: write a function that takes a `Context` and returns {key: Figure(...)}
+(or {key: (value, quote)}), and register it under a name with `@measurement("name")`; keys should
+start with that name. Pass expensive=True when it takes more than a minute on a laptop's CPU: it
+then runs only when `--only` names it. Keep the measuring in warpsph or tools/ (call it, do not
+copy it here); here only the choice of numbers and their wording.
+
+GPU figures come from tools/bench.py reports (its markdown, `--out FILE` or the printed text):
+BENCH_FIGURES says which row and column each README figure is and how it is worded; the machine
+is the device column of the bench table (the card's name). Rows found that no figure uses are
+listed, so a new one is one more BENCH_FIGURES entry.
+"""
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # the checkout's warpsph, installed or not
+
+RESULTS = ROOT / "docs" / "results.json"
+
+
+# ---- what an entry is -----------------------------------------------------------------------------
+
+@dataclass
+class Figure:
+    """A measured value and the text a doc shows for it (made from the value by `fmt`)."""
+
+    value: Any
+    fmt: str | Callable[[Any], str]
+    line: str | None = None   # marks the doc's one line where the quote stands (tables)
+    doc: str | None = None    # default: the measurement's doc
+
+    @property
+    def quote(self) -> str:
+        return self.fmt(self.value) if callable(self.fmt) else self.fmt.format(self.value)
+
+
+@dataclass
+class Context:
+    """What a measurement gets: the device, a scratch folder, and the command line being run."""
+
+    device: str
+    scratch: Path
+    command: str
+
+
+@dataclass
+class Measurement:
+    func: Callable[[Context], dict]
+    expensive: bool
+    doc: str
+    about: str
+
+
+REGISTRY: dict[str, Measurement] = {}
+
+
+def measurement(name: str, *, expensive: bool = False, doc: str = "README.md"):
+    """Register `func(context) -> {key: Figure}` under `name` (see the module's docstring)."""
+    def register(func):
+        REGISTRY[name] = Measurement(func, expensive, doc, (func.__doc__ or "").strip().splitlines()[0])
+        return func
+    return register
+
+
+def sci(digits: int) -> Callable[[float], str]:
+    """A number in the README's exponent style: 5.4e8, 4.7e13 (not Python's 5.4e+08)."""
+    def text(v: float) -> str:
+        mantissa, _, exponent = f"{v:.{digits - 1}e}".partition("e")
+        return f"{mantissa}e{int(exponent)}"
+    return text
+
+
+# ---- the measurements -----------------------------------------------------------------------------
+
+def _run_scene(scene: str, ctx: Context, edit: Callable[[dict], None] | None = None) -> Path:
+    """Run a scene file into a fresh folder of the scratch space through warpsph's API; the folder."""
+    from warpsph.config import load_scene
+    from warpsph.simulation import Simulation
+
+    out = ctx.scratch / Path(scene).stem
+    if edit is None:
+        sim = Simulation.from_scene(ROOT / scene, device=ctx.device, out=out)
+    else:
+        config = load_scene(ROOT / scene)
+        edit(config)
+        sim = Simulation(config, device=ctx.device, out=out)
+    sim.run(progress=False, figure=False)
+    return out
+
+
+def _shock(n: int, scene: str, ctx: Context) -> dict:
+    from warpsph.analysis import compare
+    from warpsph.analysis.isothermal_shock import measure
+    from warpsph.config import load_scene
+
+    run = _run_scene(scene, ctx)
+    config = load_scene(run / "config.toml")
+    m = measure(run, config)  # what `warpsph compare` prints, as numbers
+    c = config["eos"]["sound_speed"]
+    row = f"| shock, {n} particles |"
+    figures = {
+        f"shock_{n}.speed": Figure(m["shock_speed"] / c, "shock speed {:.3f} c_s", line=row),
+        f"shock_{n}.speed_exact": Figure(m["shock_speed_exact"] / c, "exact {:.3f}", line=row),
+        f"shock_{n}.speed_error": Figure(m["shock_speed"] / m["shock_speed_exact"] - 1, "error " + "{:+.2%}", line=row),
+        f"shock_{n}.density_error": Figure(m["rho_star"] / m["rho_star_exact"] - 1,
+                                           "intermediate density {:+.2%}", line=row),
+        f"shock_{n}.velocity_error": Figure(m["v_star"] / m["v_star_exact"] - 1, "velocity {:+.2%}", line=row),
+    }
+    if n == 94:  # the Quick start shows the whole comparison `warpsph run` prints at its end
+        text = compare(run)
+        figures[f"shock_{n}.compare"] = Figure(
+            [m["shock_speed"] / c, m["shock_speed_exact"] / c, m["rho_star"], m["rho_star_exact"],
+             m["v_star"] / c, m["v_star_exact"] / c], lambda _v, text=text: text)
+    return figures
+
+
+@measurement("shock_94")
+def shock_94(ctx: Context) -> dict:
+    """Isothermal shock (Sec. 5a), 94 particles: scenes/isothermal_shock.toml and its `warpsph compare`."""
+    return _shock(94, "scenes/isothermal_shock.toml", ctx)
+
+
+@measurement("shock_140")
+def shock_140(ctx: Context) -> dict:
+    """Isothermal shock (Sec. 5a), 140 particles: scenes/isothermal_shock_140.toml and its comparison."""
+    return _shock(140, "scenes/isothermal_shock_140.toml", ctx)
+
+
+@measurement("pressureless_collapse", expensive=True)
+def pressureless_collapse(ctx: Context) -> dict:
+    """Pressureless collapse (Sec. 5b), N = 2000 to 0.936 t_ff (minutes on a CPU)."""
+    from warpsph.analysis.spherical_collapse import measure_pressureless
+    from warpsph.config import load_scene
+
+    run = _run_scene("scenes/pressureless_collapse.toml", ctx)
+    m = measure_pressureless(run, load_scene(run / "config.toml"))
+    row = "| pressureless collapse, N = 2000"
+    radius = m["errors"]["radius"]
+    return {
+        "pressureless_collapse.radius_error_outer_three_quarters": Figure(
+            [min(radius[1:]), max(radius[1:])],
+            lambda v: f"radius within {100 * v[0]:.1f}-{100 * v[1]:.1f}% of free fall", line=row),
+        "pressureless_collapse.central_density_ratio": Figure(m["central_density_ratio"],
+                                                              "central density up {:.0f}x", line=row),
+        "pressureless_collapse.central_density_ratio_smoothed": Figure(
+            [m["h"], m["central_density_ratio_smoothed"]],
+            lambda v: f"exact smoothed with the final h = {sci(2)(v[0])} m: {v[1]:.0f}x", line=row),
+        "pressureless_collapse.central_density_ratio_exact": Figure(m["central_density_ratio_exact"],
+                                                                    "exact {:.0f}x", line=row),
+        "pressureless_collapse.energy_drift": Figure(m["energy_drift"], "energy drift {:.2%} of |W|", line=row),
+    }
+
+
+def _isothermal_collapse(scene: str, n: int, ctx: Context) -> dict:
+    from warpsph.analysis.isothermal_collapse import measure
+    from warpsph.config import load_scene
+
+    run = _run_scene(scene, ctx)
+    m = measure(run, load_scene(run / "config.toml"))
+    row = f"| isothermal collapse, N = {n}"
+    name = Path(scene).stem
+    return {
+        f"{name}.density_error_median": Figure(m["density_error_median"],
+                                               "median |rho/rho_ref - 1| {:.1%} outside h", line=row),
+        f"{name}.density_error_p90": Figure(m["density_error_p90"], "90th percentile {:.1%}", line=row),
+        f"{name}.energy_drift": Figure(m["energy_drift"], "energy drift {:.2%} of |W|", line=row),
+    }
+
+
+@measurement("isothermal_collapse", expensive=True)
+def isothermal_collapse(ctx: Context) -> dict:
+    """Isothermal collapse (Sec. 5c), N = 2000 to 1.5 t_ff, against the 300-shell reference (~10 min+ on a CPU)."""
+    return _isothermal_collapse("scenes/isothermal_collapse.toml", 2000, ctx)
+
+
+@measurement("isothermal_collapse_400", expensive=True)
+def isothermal_collapse_400(ctx: Context) -> dict:
+    """Isothermal collapse (Sec. 5c), N = 400 to 1.5 t_ff, against the 300-shell reference."""
+    return _isothermal_collapse("scenes/isothermal_collapse_400.toml", 400, ctx)
+
+
+@measurement("tidal_80", expensive=True)
+def tidal_80(ctx: Context) -> dict:
+    """Tidal capture (Sec. 5d), N = 80: tools/tidal_sweep.py's relaxation and seven encounters."""
+    out = ctx.scratch / "tidal_sweep"
+    command = [sys.executable, str(ROOT / "tools" / "tidal_sweep.py"), "--n", "80", "--device", ctx.device,
+               "--out", str(out)]
+    subprocess.run(command, check=True, cwd=ROOT)
+    results = json.loads((out / "N80" / "results.json").read_text())
+    ratios = {int(e["delta0"]): e["sph_inverse_a"] / e["theory_inverse_a"] for e in results["encounters"]}
+    return {"tidal_80.inverse_a_over_theory": Figure(
+        [ratios[d] for d in sorted(ratios)],
+        lambda v: f"1/a over theory at delta0 = 12 is {v[-1]:.2f}")}
+
+
+@measurement("density", expensive=True)
+def density(ctx: Context) -> dict:
+    """Kernel estimation (Sec. 3-4): Fig. 1's errors and clusters, Table I (tools/reproduce_density.py's parts)."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    import numpy as np
+    import reproduce_density as rd
+
+    fig1, _poly = rd.figure1(ctx.scratch, ctx.device)
+    gauss = [row for row in fig1 if row[0] == "gaussian"]
+    polynomial = [row for row in fig1 if row[0] == "polynomial"][0]
+    table = rd.table_one(ctx.device)
+    jittered = np.mean([np.median(r[6]) for r in table]) / (np.mean([rd.PAPER_TABLE_I[s][2] for s in
+                                                                     rd.TABLE_I_SIGMA]) * 1e-3)
+    return {
+        "density.fig1_gaussian_mean_error": Figure([g[2] for g in gauss],
+                                                   lambda v: f"within {100 * max(v):.0f}% at N = 50"),
+        "density.fig1_polynomial_cluster_interval": Figure(polynomial[5], "clusters particles {:.1f}h apart"),
+        "density.table1_jittered_over_paper": Figure(float(jittered), "averages {:.1f}x the paper's"),
+    }
+
+
+# ---- GPU figures from tools/bench.py reports --------------------------------------------------------
+
+# key -> which table ("step" or "gravity"), the row's cells, the column, a conversion, the wording.
+BENCH_FIGURES = {
+    "gpu.step_8M.ms": dict(table="step", row={"N": "8,388,608", "precision": "float32", "order": "cell",
+                                              "measured": "full step"},
+                           column="ms/step", wording="8.4 million particles in {:.3g} ms"),
+    "gpu.step_8M.particles_per_s": dict(table="step", row={"N": "8,388,608", "precision": "float32",
+                                                           "order": "cell", "measured": "full step"},
+                                        column="particles/s", wording=lambda v: f"({sci(2)(v)} particles/s)"),
+    "gpu.graph_20k.ms": dict(table="step", row={"N": "20,000", "precision": "float32", "order": "cell",
+                                                "measured": "graph step"},
+                             column="ms/step", wording="20 000 particles then take {:.2g} ms a step"),
+    "gpu.full_20k.ms": dict(table="step", row={"N": "20,000", "precision": "float32", "order": "cell",
+                                               "measured": "full step"},
+                            column="ms/step", wording="a step instead of {:.3g} ms"),
+    "gpu.tree_8M.s": dict(table="gravity", row={"N": "8,388,608", "method": "tree, theta = 0.5"},
+                          column="ms", scale=1e-3, wording="8.4 million particles in {:.2g} s"),
+}
+
+
+def parse_bench(text: str) -> list[dict]:
+    """The rows of every table of a tools/bench.py report: [{"table": "step"|"gravity"|..., column: cell}]."""
+    rows, header, kind = [], None, None
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")] if line.lstrip().startswith("|") else None
+        if cells is None:
+            header = None
+            continue
+        if header is None:
+            header = cells
+            kind = ("step" if "ms/step" in cells else "gravity" if "method" in cells
+                    else "accuracy" if "theta" in cells else "parts")
+        elif not all(set(c) <= set("-:") for c in cells):
+            rows.append({"table": kind, **dict(zip(header, cells))})
+    return rows
+
+
+def bench_entries(path: Path) -> tuple[dict, list[dict]]:
+    """Entries for the BENCH_FIGURES found in a bench report (markdown; or JSON {"device", "rows"}), and
+    the rows no figure used."""
+    text = path.read_text()
+    if path.suffix == ".json":
+        data = json.loads(text)
+        rows = [{"table": r.get("table", "step"), "device": data["device"], **{k: str(v) for k, v in r.items()}}
+                for r in data["rows"]]
+    else:
+        rows = parse_bench(text)
+    entries, used = {}, set()
+    for key, spec in BENCH_FIGURES.items():
+        for index, row in enumerate(rows):
+            if row["table"] == spec["table"] and all(row.get(k) == v for k, v in spec["row"].items()):
+                value = float(row[spec["column"]].replace(",", "")) * spec.get("scale", 1.0)
+                figure = Figure(value, spec["wording"], line=spec.get("line"), doc=spec.get("doc"))
+                entries[key] = (figure, row.get("device", "unknown device"))
+                used.add(index)
+                break
+    return entries, [row for index, row in enumerate(rows) if index not in used and row["table"] in ("step", "gravity")]
+
+
+# ---- bookkeeping ------------------------------------------------------------------------------------
+
+def git_commit() -> str:
+    def git(*args):
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True).stdout.strip()
+    commit = git("rev-parse", "--short", "HEAD") or "unknown"
+    # results.json itself is what a recording changes: it does not make the measured code dirty
+    changed = git("status", "--porcelain", "--", ".", ":(exclude)docs/results.json")
+    return commit + ("+dirty" if changed else "")
+
+
+def machine(device: str) -> str:
+    """'CPU: <model>, <n> cores' or the GPU's name."""
+    from warpsph import runtime
+
+    name = runtime.device_name(device)
+    if name.startswith("CPU"):
+        return f"{name}, {os.cpu_count()} cores"
+    return name
+
+
+def load_results() -> dict:
+    return json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+
+
+def save_results(results: dict) -> None:
+    check_distinct(results)
+    RESULTS.write_text(json.dumps(dict(sorted(results.items())), indent=1, ensure_ascii=False) + "\n")
+
+
+def check_distinct(results: dict) -> None:
+    """Two entries of one doc (and one line) must not share a quote, or neither could be checked."""
+    seen = {}
+    for key, e in results.items():
+        place = (e.get("doc", "README.md"), e.get("line"), e["quote"])
+        if place in seen:
+            raise SystemExit(f"record_results.py: {key} and {seen[place]} both quote {e['quote']!r} "
+                             f"in {place[0]}: give them different wordings or lines")
+        seen[place] = key
+
+
+def entry(figure: Figure, doc: str, command: str, commit: str, where: str, date: str) -> dict:
+    e = {"value": figure.value, "quote": figure.quote, "doc": figure.doc or doc}
+    if figure.line:
+        e["line"] = figure.line
+    return {**e, "command": command, "commit": commit, "machine": where, "date": date}
+
+
+def now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat()
+
+
+def selected(only: list[str] | None) -> list[str]:
+    """Cheap measurements by default; with --only, every one whose name starts with a given prefix
+    (or that a given key prefix belongs to)."""
+    if not only:
+        return [name for name, m in REGISTRY.items() if not m.expensive]
+    return [name for name in REGISTRY if any(name.startswith(p) or p.startswith(name + ".") or p == name
+                                             for p in only)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", nargs="+", metavar="KEY_PREFIX", help="run only these measurements (the "
+                    "expensive ones run only when named here)")
+    ap.add_argument("--list", action="store_true", help="list the measurements and the recorded entries")
+    ap.add_argument("--from-bench", type=Path, metavar="FILE", help="record BENCH_FIGURES from a tools/bench.py "
+                    "report (markdown, as --out writes or as printed)")
+    ap.add_argument("--device", default="cpu", help="Warp device for the measurements (default cpu)")
+    args = ap.parse_args(argv)
+    results = load_results()
+
+    if args.list:
+        for name, m in REGISTRY.items():
+            print(f"{name:<28}{'expensive' if m.expensive else 'cheap':<11}{m.doc:<12}{m.about}")
+        for key in BENCH_FIGURES:
+            print(f"{key:<28}{'--from-bench':<11}{'README.md':<12}from a tools/bench.py report")
+        print(f"\n{RESULTS.relative_to(ROOT)}: {len(results)} entries")
+        for key, e in sorted(results.items()):
+            print(f"  {key:<44}{e['quote'][:40]!r:<44}{e['machine']}, {e['commit']}, {e['date']}")
+        return 0
+
+    commit, date = git_commit(), now()
+    if args.from_bench:
+        found, unused = bench_entries(args.from_bench)
+        command = f"python tools/bench.py ... (report {args.from_bench.name}); " \
+                  f"python tools/record_results.py --from-bench {args.from_bench.name}"
+        for key, (figure, device_name) in found.items():
+            results[key] = entry(figure, "README.md", command, commit, device_name, date)
+            print(f"{key}: {figure.quote!r} ({device_name})")
+        for row in unused:
+            print("unused bench row (add a BENCH_FIGURES entry to quote it):", row)
+        if not found:
+            print(f"record_results.py: no BENCH_FIGURES row in {args.from_bench}", file=sys.stderr)
+        save_results(results)
+        return 0 if found else 1
+
+    names = selected(args.only)
+    if not names:
+        raise SystemExit(f"record_results.py: no measurement matches {args.only}; see --list")
+    where = machine(args.device)
+    for name in names:
+        m = REGISTRY[name]
+        command = "python tools/record_results.py --only " + name + (
+            "" if args.device == "cpu" else f" --device {args.device}")
+        with tempfile.TemporaryDirectory(prefix=f"record_{name}_") as scratch:
+            ctx = Context(args.device, Path(scratch), command)
+            print(f"{name}: {m.about}", flush=True)
+            figures = m.func(ctx)
+        for key, figure in figures.items():
+            if isinstance(figure, tuple):
+                figure = Figure(figure[0], lambda _v, q=figure[1]: q)
+            results[key] = entry(figure, m.doc, command, commit, where, date)
+            print(f"  {key} = {figure.value!r}: {figure.quote!r}")
+    save_results(results)
+    print(f"wrote {RESULTS.relative_to(ROOT)} ({len(results)} entries; machine: {where}; commit {commit})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
