@@ -250,10 +250,11 @@ def density(ctx: Context) -> dict:
 # key -> which table ("step" or "gravity"), the row's cells, the column, a conversion, the wording.
 BENCH_FIGURES = {
     "gpu.step_8M.ms": dict(table="step", row={"N": "8,388,608", "precision": "float32", "order": "cell",
-                                              "measured": "full step"},
+                                              "cells/radius": "2", "measured": "full step"},
                            column="ms/step", wording="8.4 million particles in {:.3g} ms"),
     "gpu.step_8M.particles_per_s": dict(table="step", row={"N": "8,388,608", "precision": "float32",
-                                                           "order": "cell", "measured": "full step"},
+                                                           "order": "cell", "cells/radius": "2",
+                                                           "measured": "full step"},
                                         column="particles/s", wording=lambda v: f"({sci(2)(v)} particles/s)"),
     "gpu.graph_20k.ms": dict(table="step", row={"N": "20,000", "precision": "float32", "order": "cell",
                                                 "measured": "graph step"},
