@@ -4,7 +4,8 @@
     python tools/record_results.py --only shock_94       # the measurements whose name starts so
     python tools/record_results.py --only pressureless_collapse   # an expensive one: only when named
     python tools/record_results.py --list                # the registry and what results.json holds
-    python tools/record_results.py --from-bench bench.md # GPU figures from a tools/bench.py report
+    python tools/record_results.py --from-bench bench.md --bench-command "python tools/bench.py ..."
+                                                         # GPU figures from a tools/bench.py report
 
 Each entry of docs/results.json is
 
@@ -374,15 +375,17 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="list the measurements and the recorded entries")
     ap.add_argument("--from-bench", type=Path, metavar="FILE", help="record BENCH_FIGURES from a tools/bench.py "
                     "report (markdown, as --out writes or as printed)")
+    ap.add_argument("--bench-command", default="python tools/bench.py (its arguments are not in the report)",
+                    metavar="COMMAND", help="with --from-bench: the bench.py command line that wrote FILE")
     ap.add_argument("--device", default="cpu", help="Warp device for the measurements (default cpu)")
     args = ap.parse_args(argv)
     results = load_results()
 
     if args.list:
         for name, m in REGISTRY.items():
-            print(f"{name:<28}{'expensive' if m.expensive else 'cheap':<11}{m.doc:<12}{m.about}")
+            print(f"{name:<28}{'expensive' if m.expensive else 'cheap':<14}{m.doc:<12}{m.about}")
         for key in BENCH_FIGURES:
-            print(f"{key:<28}{'--from-bench':<11}{'README.md':<12}from a tools/bench.py report")
+            print(f"{key:<28}{'--from-bench':<14}{'README.md':<12}from a tools/bench.py report")
         print(f"\n{RESULTS.relative_to(ROOT)}: {len(results)} entries")
         for key, e in sorted(results.items()):
             print(f"  {key:<44}{e['quote'][:40]!r:<44}{e['machine']}, {e['commit']}, {e['date']}")
@@ -391,8 +394,7 @@ def main(argv=None) -> int:
     commit, date = git_commit(), now()
     if args.from_bench:
         found, unused = bench_entries(args.from_bench)
-        command = f"python tools/bench.py ... (report {args.from_bench.name}); " \
-                  f"python tools/record_results.py --from-bench {args.from_bench.name}"
+        command = f"{args.bench_command}; python tools/record_results.py --from-bench {args.from_bench.name}"
         for key, (figure, device_name) in found.items():
             results[key] = entry(figure, "README.md", command, commit, device_name, date)
             print(f"{key}: {figure.quote!r} ({device_name})")
