@@ -8,6 +8,7 @@ from warpsph.physics.gravity import compute_gravity
 from warpsph.physics import tree_gravity
 from warpsph.physics.tree_gravity import GravityTree
 from warpsph.config import resolve
+from warpsph.kernels import kernel_spec
 from warpsph.simulation import Simulation
 from warpsph.state import Particles
 
@@ -18,15 +19,19 @@ def cloud(n, seed=1, h=0.05):
     return Particles(x, None, rng.uniform(0.5, 1.5, n) / n, rng.uniform(0.5, 1.5, n) * h, device="cpu")
 
 
+KERNEL = kernel_spec("gaussian", 3)  # for softening = "kernel"
+
+
 def field(p, softening, theta=None):
     acc, phi = wp.zeros_like(p.acceleration), wp.zeros_like(p.mass)
     h = float(np.max(p.smoothing_length.numpy()))
     if theta is None:
-        compute_gravity(p, acc, 1.0, softening, h=h, accumulate=False, potential=phi, include_self=False)
+        compute_gravity(p, acc, 1.0, softening, h=h, accumulate=False, potential=phi, include_self=False,
+                        kernel=KERNEL)
     else:
         tree = GravityTree(p, theta)
         tree.build()
-        tree.walk(acc, 1.0, softening, h, accumulate=False, potential=phi)
+        tree.walk(acc, 1.0, softening, h, accumulate=False, potential=phi, kernel=KERNEL)
     return acc.numpy(), phi.numpy()
 
 
@@ -35,7 +40,7 @@ def particles():
     return cloud(3001)  # not a power of two
 
 
-@pytest.mark.parametrize("softening", ["single", "per_particle"])
+@pytest.mark.parametrize("softening", ["single", "per_particle", "kernel"])
 def test_tree_force_errors_against_the_direct_sum(particles, softening):
     """Median relative force error below 1e-3 at theta = 0.5 (the target of issue 6), smaller at
     theta = 0.3; the quadrupole makes the error scale roughly as theta^4 (2^-4 from 0.5 to 0.3 is

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..io import load_snapshot
 from ..reference.lagrangian_collapse import run_collapse
+from ..reference.shells import smoothed_shell_density
 from ..run_folder import RunFolder, read_log
 from ..units import Units
 from .spherical_collapse import _gravitational_constant, particle_radii, reference_cloud
@@ -31,30 +32,46 @@ def _reference(initial_items: tuple, system: str, sound_speed: float, n_shells: 
     ref = reference_cloud(config)
     run = run_collapse(ref.rho0, ref.R, ref.mass, sound_speed, n_shells, t_end, _gravitational_constant(config),
                        sink_radius="default")
-    r, rho, v = run.shell_profile(len(run.t) - 1)
-    return r, rho, v, float(run.sink_mass[-1]), float(run.relative_energy_error)
+    last = len(run.t) - 1
+    r, rho, v = run.shell_profile(last)
+    shell_mass = np.diff(run.m)[int(run.n_accreted[last]):]
+    return r, rho, v, float(run.sink_mass[-1]), float(run.relative_energy_error), shell_mass
 
 
 def reference_profiles(config: dict, t_end: float, n_shells: int):
-    """(r, rho, v, sink mass, energy error) of the Lagrangian reference at t_end, scene units
-    (cached: the figure and the report ask for the same runs)."""
+    """(r, rho, v, sink mass, energy error, shell masses) of the Lagrangian reference at t_end,
+    scene units (cached: the figure and the report ask for the same runs)."""
     return _reference(tuple(sorted(config["initial"].items())), config["units"]["system"],
                       config["eos"]["sound_speed"], n_shells, t_end)
+
+
+def smoothed_reference(r, h, r_ref, shell_mass, sink):
+    """The reference's shells (and its sink, a point at the centre) smoothed with the Gaussian of
+    each particle's own h, at the particles' radii: what the kernel estimate of the exact
+    profile would give there, apart from the estimator's sampling."""
+    point = sink * np.exp(-(r / h) ** 2) / (np.pi ** 1.5 * h ** 3)
+    shells = [smoothed_shell_density(r[k:k + 256], r_ref, shell_mass, h[k:k + 256, None])
+              for k in range(0, len(r), 256)]  # blocks of particles against every shell
+    return point + np.concatenate(shells)
 
 
 def density_errors(snapshot, config: dict) -> dict:
     """|rho/rho_ref - 1| at one snapshot for the particles outside two of their own smoothing
     lengths from the centre (r > 2 h_i) where the reference holds at least one particle mass per
-    kernel volume, m/rho_ref < (sqrt(pi) h_i)^3: its median, 90th percentile and how many."""
+    kernel volume of the median h, m/rho_ref < (sqrt(pi) h_med)^3: median, 90th percentile and how
+    many; and the median against the reference smoothed with each particle's h."""
     ref = reference_cloud(config)
     r, _, rho, h = particle_radii(snapshot)
-    r_ref, rho_ref, _, sink, _ = reference_profiles(config, snapshot.time, SHELLS[-1])
+    r_ref, rho_ref, _, sink, _, shell_mass = reference_profiles(config, snapshot.time, SHELLS[-1])
     rho_ref_at = np.exp(np.interp(np.log(r), np.log(r_ref), np.log(rho_ref)))
-    compared = (r > 2.0 * h) & (ref.mass / len(r) / rho_ref_at < (np.sqrt(np.pi) * h) ** 3)
+    h_med = float(np.median(h))
+    compared = (r > 2.0 * h) & (ref.mass / len(r) / rho_ref_at < (np.sqrt(np.pi) * h_med) ** 3)
     error = np.abs(rho[compared] / rho_ref_at[compared] - 1)
+    smoothed = smoothed_reference(r[compared], h[compared], r_ref, shell_mass, sink)
     return {"time": snapshot.time, "t_over_tff": snapshot.time / ref.t_ff, "compared": int(compared.sum()),
             "median": float(np.median(error)), "p90": float(np.quantile(error, 0.9)),
-            "r_outer": float(r[compared].max()), "h_median": float(np.median(h)), "sink_mass_fraction": sink / ref.mass}
+            "median_smoothed": float(np.median(np.abs(rho[compared] / smoothed - 1))),
+            "r_outer": float(r[compared].max()), "h_median": h_med, "sink_mass_fraction": sink / ref.mass}
 
 
 def measure(run_dir, config: dict) -> dict:
@@ -77,7 +94,8 @@ def report(run_dir, config: dict) -> str:
     for at in (m["at_tff"], m["last"]):
         lines.append(f"  t = {at['time']:.4g} ({at['t_over_tff']:.3f} t_ff): density vs reference for the "
                      f"{at['compared']} particles with 2 h < r < {at['r_outer']:.3g} (median h {at['h_median']:.3g}):"
-                     f" median |error| {100 * at['median']:.1f}%, 90th percentile {100 * at['p90']:.1f}%")
+                     f" median |error| {100 * at['median']:.1f}%, 90th percentile {100 * at['p90']:.1f}%;"
+                     f" against the reference smoothed with each h: median {100 * at['median_smoothed']:.1f}%")
     lines += [f"  reference: {100 * m['last']['sink_mass_fraction']:.1f}% of the mass in its central sink"
               f" (inside 1e-3 R) at the end",
               f"  energy drift: {100 * m['energy_drift']:.3f}% of |gravitational energy|"]

@@ -37,7 +37,9 @@ the leaves' particles. An accepted node's field is Newton's, monopole plus quadr
     phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com;
 
 a leaf's particle acts through the softened pair force and energy of physics/gravity.py ((A7)-(A8),
-or (A13)-(A15) with h per particle), its separation taken in float64 and the pair in float32. All
+(A13)-(A15) with h per particle, or the kernel's own potential, compact within q_max h, for which
+`near` is at least q_max softening lengths of the largest h), its separation taken in float64 and
+the pair in float32. All
 sums are float32. The near field's pairs so come from the tree's own leaves, not from the SPH hash
 grid: every particle within the near radius of a group is reached (with those farther out whose
 nodes fail the opening test), and no second structure is built or kept in step with h. (Measured on
