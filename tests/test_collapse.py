@@ -34,6 +34,19 @@ def test_small_pressureless_collapse_follows_free_fall(tmp_path):
     assert max(errors["smoothed_density"][:2]) < 0.10, errors
 
 
+def test_small_pressureless_collapse_with_h_per_particle(tmp_path):
+    """The default scene's numerics (h per particle, kernel-softened gravity), N = 500 to 0.7 t_ff:
+    radii within 2% of free fall in every quarter of the mass (measured 1.3%, 0.6%, 0.7%, 0.8%),
+    where the single h of the paper's rule lags by up to 5%; densities within 12% of the exact
+    profile smoothed with each particle's h (measured 9.2%, 5.3%, 2.4%, 6.3%; the outer quarter
+    too, where a single h leaves each particle at its own kernel's density)."""
+    config = small_collapse(tmp_path, "pressureless_collapse", 500, 1.1e14,
+                            **{"run.end_time": 7.0e11, "run.output_interval": 3.5e11})
+    errors = measure_pressureless(tmp_path, config)["errors"]
+    assert max(errors["radius"]) < 0.02, errors
+    assert max(errors["smoothed_density"]) < 0.12, errors
+
+
 def energy_drift(tmp_path, courant, name="isothermal_collapse_paper"):
     changes = {"run.courant": courant}
     if name == "isothermal_collapse_paper":

@@ -158,57 +158,71 @@ def shock_140(ctx: Context) -> dict:
     return _shock(140, "scenes/isothermal_shock_140.toml", ctx)
 
 
-@measurement("pressureless_collapse", expensive=True)
-def pressureless_collapse(ctx: Context) -> dict:
-    """Pressureless collapse (Sec. 5b), N = 2000 to 0.936 t_ff (minutes on a CPU)."""
+def _pressureless_collapse(scene: str, ctx: Context) -> dict:
     from warpsph.analysis.spherical_collapse import measure_pressureless
     from warpsph.config import load_scene
 
-    run = _run_scene("scenes/pressureless_collapse.toml", ctx)
+    run = _run_scene(scene, ctx)
     m = measure_pressureless(run, load_scene(run / "config.toml"))
-    row = "| pressureless collapse, N = 2000"
-    radius = m["errors"]["radius"]
+    name = Path(scene).stem
+    row = f"| `{name}`"
+    pct = lambda v: ", ".join(f"{100 * x:.1f}%" for x in v)
     return {
-        "pressureless_collapse.radius_error_outer_three_quarters": Figure(
-            [min(radius[1:]), max(radius[1:])],
-            lambda v: f"radius within {100 * v[0]:.1f}-{100 * v[1]:.1f}% of free fall", line=row),
-        "pressureless_collapse.central_density_ratio": Figure(m["central_density_ratio"],
-                                                              "central density up {:.0f}x", line=row),
-        "pressureless_collapse.central_density_ratio_smoothed": Figure(
-            [m["h"], m["central_density_ratio_smoothed"]],
-            lambda v: f"exact smoothed with the final h = {sci(2)(v[0])} m: {v[1]:.0f}x", line=row),
-        "pressureless_collapse.central_density_ratio_exact": Figure(m["central_density_ratio_exact"],
-                                                                    "exact {:.0f}x", line=row),
-        "pressureless_collapse.energy_drift": Figure(m["energy_drift"], "energy drift {:.2%} of |W|", line=row),
+        f"{name}.radius_error": Figure(m["errors"]["radius"], lambda v: f"radius {pct(v)}", line=row),
+        f"{name}.density_error": Figure(m["errors"]["density"], lambda v: f"density {pct(v)}", line=row),
+        f"{name}.smoothed_density_error": Figure(m["errors"]["smoothed_density"],
+                                                 lambda v: f"against the exact smoothed with h: {pct(v)}", line=row),
+        f"{name}.energy_drift": Figure(m["energy_drift"], "energy {:.2%}", line=row),
     }
 
 
-def _isothermal_collapse(scene: str, n: int, ctx: Context) -> dict:
+@measurement("pressureless_collapse", expensive=True)
+def pressureless_collapse(ctx: Context) -> dict:
+    """Pressureless collapse (Sec. 5b), N = 2000 to 0.936 t_ff, h per particle (~1 min on a CPU)."""
+    return _pressureless_collapse("scenes/pressureless_collapse.toml", ctx)
+
+
+@measurement("pressureless_collapse_paper", expensive=True)
+def pressureless_collapse_paper(ctx: Context) -> dict:
+    """Pressureless collapse (Sec. 5b), N = 2000 to 0.936 t_ff, the paper's single h (~1 min on a CPU)."""
+    return _pressureless_collapse("scenes/pressureless_collapse_paper.toml", ctx)
+
+
+def _isothermal_collapse(scene: str, ctx: Context) -> dict:
     from warpsph.analysis.isothermal_collapse import measure
     from warpsph.config import load_scene
 
     run = _run_scene(scene, ctx)
     m = measure(run, load_scene(run / "config.toml"))
-    row = f"| isothermal collapse, N = {n}"
     name = Path(scene).stem
+    row = f"| `{name}`"
+    pct = lambda v: "none compared" if v is None else f"{100 * v:.1f}%"
+    pair = lambda key: [m["at_tff"][key], m["last"][key]]
     return {
-        f"{name}.density_error_median": Figure(m["density_error_median"],
-                                               "median |rho/rho_ref - 1| {:.1%} outside h", line=row),
-        f"{name}.density_error_p90": Figure(m["density_error_p90"], "90th percentile {:.1%}", line=row),
-        f"{name}.energy_drift": Figure(m["energy_drift"], "energy drift {:.2%} of |W|", line=row),
+        f"{name}.density_error_all": Figure(pair("median_all"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
+        f"{name}.density_error": Figure(pair("median"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
+        f"{name}.density_error_smoothed": Figure(pair("median_smoothed"), lambda v: f"{pct(v[0])}, {pct(v[1])}",
+                                                 line=row),
+        f"{name}.energy_drift": Figure(m["energy_drift"], "{:.2%}", line=row),
     }
 
 
 @measurement("isothermal_collapse", expensive=True)
 def isothermal_collapse(ctx: Context) -> dict:
-    """Isothermal collapse (Sec. 5c), N = 2000 to 1.5 t_ff, against the 300-shell reference (~10 min+ on a CPU)."""
-    return _isothermal_collapse("scenes/isothermal_collapse.toml", 2000, ctx)
+    """Isothermal collapse (Sec. 5c), N = 2000 to 1.5 t_ff, h per particle (~6 min on a CPU)."""
+    return _isothermal_collapse("scenes/isothermal_collapse.toml", ctx)
 
 
 @measurement("isothermal_collapse_400", expensive=True)
 def isothermal_collapse_400(ctx: Context) -> dict:
-    """Isothermal collapse (Sec. 5c), N = 400 to 1.5 t_ff, against the 300-shell reference."""
-    return _isothermal_collapse("scenes/isothermal_collapse_400.toml", 400, ctx)
+    """Isothermal collapse (Sec. 5c), N = 400 to 1.5 t_ff, h per particle (seconds)."""
+    return _isothermal_collapse("scenes/isothermal_collapse_400.toml", ctx)
+
+
+@measurement("isothermal_collapse_paper", expensive=True)
+def isothermal_collapse_paper(ctx: Context) -> dict:
+    """Isothermal collapse (Sec. 5c), N = 2000 to 1.5 t_ff, the paper's single h and (2.19)."""
+    return _isothermal_collapse("scenes/isothermal_collapse_paper.toml", ctx)
 
 
 @measurement("tidal_80", expensive=True)

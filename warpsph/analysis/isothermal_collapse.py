@@ -57,21 +57,27 @@ def smoothed_reference(r, h, r_ref, shell_mass, sink):
 
 def density_errors(snapshot, config: dict) -> dict:
     """|rho/rho_ref - 1| at one snapshot for the particles outside two of their own smoothing
-    lengths from the centre (r > 2 h_i) where the reference holds at least one particle mass per
-    kernel volume of the median h, m/rho_ref < (sqrt(pi) h_med)^3: median, 90th percentile and how
-    many; and the median against the reference smoothed with each particle's h."""
+    lengths from the centre (r > 2 h_i): over all of them ("all"), and over those where the
+    reference holds at least one particle mass per kernel volume of the median h,
+    m/rho_ref < (sqrt(pi) h_med)^3 ("resolved": median, 90th percentile, how many, and the median
+    against the reference smoothed with each particle's h). None where no particle qualifies."""
     ref = reference_cloud(config)
     r, _, rho, h = particle_radii(snapshot)
     r_ref, rho_ref, _, sink, _, shell_mass = reference_profiles(config, snapshot.time, SHELLS[-1])
     rho_ref_at = np.exp(np.interp(np.log(r), np.log(r_ref), np.log(rho_ref)))
     h_med = float(np.median(h))
-    compared = (r > 2.0 * h) & (ref.mass / len(r) / rho_ref_at < (np.sqrt(np.pi) * h_med) ** 3)
-    error = np.abs(rho[compared] / rho_ref_at[compared] - 1)
-    smoothed = smoothed_reference(r[compared], h[compared], r_ref, shell_mass, sink)
-    return {"time": snapshot.time, "t_over_tff": snapshot.time / ref.t_ff, "compared": int(compared.sum()),
-            "median": float(np.median(error)), "p90": float(np.quantile(error, 0.9)),
-            "median_smoothed": float(np.median(np.abs(rho[compared] / smoothed - 1))),
-            "r_outer": float(r[compared].max()), "h_median": h_med, "sink_mass_fraction": sink / ref.mass}
+    outside = r > 2.0 * h
+    compared = outside & (ref.mass / len(r) / rho_ref_at < (np.sqrt(np.pi) * h_med) ** 3)
+    error = np.abs(rho / rho_ref_at - 1)
+    out = {"time": snapshot.time, "t_over_tff": snapshot.time / ref.t_ff, "compared": int(compared.sum()),
+           "h_median": h_med, "sink_mass_fraction": sink / ref.mass, "median": None, "median_smoothed": None,
+           "median_all": float(np.median(error[outside])) if outside.any() else None, "outside": int(outside.sum())}
+    if compared.any():
+        smoothed = smoothed_reference(r[compared], h[compared], r_ref, shell_mass, sink)
+        out.update(median=float(np.median(error[compared])), p90=float(np.quantile(error[compared], 0.9)),
+                   median_smoothed=float(np.median(np.abs(rho[compared] / smoothed - 1))),
+                   r_outer=float(r[compared].max()))
+    return out
 
 
 def measure(run_dir, config: dict) -> dict:
@@ -92,10 +98,15 @@ def report(run_dir, config: dict) -> str:
     m = measure(run_dir, config)
     lines = [f"isothermal collapse, {m['n_particles']} particles; reference: 1D Lagrangian code, {SHELLS[-1]} shells"]
     for at in (m["at_tff"], m["last"]):
-        lines.append(f"  t = {at['time']:.4g} ({at['t_over_tff']:.3f} t_ff): density vs reference for the "
-                     f"{at['compared']} particles with 2 h < r < {at['r_outer']:.3g} (median h {at['h_median']:.3g}):"
-                     f" median |error| {100 * at['median']:.1f}%, 90th percentile {100 * at['p90']:.1f}%;"
-                     f" against the reference smoothed with each h: median {100 * at['median_smoothed']:.1f}%")
+        lines.append(f"  t = {at['time']:.4g} ({at['t_over_tff']:.3f} t_ff), median h {at['h_median']:.3g}: density"
+                     f" vs reference, median |error| of the {at['outside']} particles at r > 2 h: "
+                     + ("-" if at["median_all"] is None else f"{100 * at['median_all']:.1f}%"))
+        if at["median"] is None:
+            lines.append("    none where the reference holds a particle mass per kernel volume of the median h")
+        else:
+            lines.append(f"    of the {at['compared']} where the reference holds a particle mass per kernel volume of the"
+                         f" median h (r < {at['r_outer']:.3g}): {100 * at['median']:.1f}% (90th percentile"
+                         f" {100 * at['p90']:.1f}%), against it smoothed with each h: {100 * at['median_smoothed']:.1f}%")
     lines += [f"  reference: {100 * m['last']['sink_mass_fraction']:.1f}% of the mass in its central sink"
               f" (inside 1e-3 R) at the end",
               f"  energy drift: {100 * m['energy_drift']:.3f}% of |gravitational energy|"]

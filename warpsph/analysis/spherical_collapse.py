@@ -3,8 +3,9 @@
 pressureless (Sec. 5b): the exact free fall of shells (reference/free_fall.py). Each particle is
 followed from its initial radius r0: its radius against the exact r(r0, t), its radial velocity
 against v(r0, t), its SPH density against the exact density at its radius and against the exact
-density smoothed with the run's kernel and h (the fair comparison near the centre, where the
-exact profile varies on scales below h). Errors are medians over the particles of each quarter of
+density smoothed with the Gaussian of its own h (the fair comparison near the centre, where the
+exact profile varies on scales below h), by quarter of the mass and in radial bins across
+0.11-0.87 of the profile's scale radius (5e13-4e14 m for the paper's cloud). Errors are medians over the particles of each quarter of
 the mass (by initial radius): the outer quarter, where the spacing exceeds a global h and each
 particle's own kernel sets a density floor m W(0), is the paper's "outermost layers".
 
@@ -46,13 +47,23 @@ def particle_radii(snap):
 
 
 def exact_free_fall(config: dict, t: float, h: float, n_shells: int = 4000):
-    """Exact (r, rho, v, rho smoothed with h) on shells of equal initial thickness at time t."""
+    """Exact (r, rho, v, rho smoothed with h, shell masses) on shells of equal initial thickness at time t."""
     ref = reference_cloud(config)
     r0 = (np.arange(n_shells) + 0.5) / n_shells * ref.R
     r, rho, v = ref.profiles(t, r0)
     edges = np.linspace(0.0, ref.R, n_shells + 1)
     shell_mass = np.diff(ref.enclosed_mass(edges))
-    return r, rho, v, smoothed_shell_density(r, r, shell_mass, h)
+    return r, rho, v, smoothed_shell_density(r, r, shell_mass, h), shell_mass
+
+
+def smoothed_at(r, h, shell_radius, shell_mass):
+    """Thin shells smoothed with the Gaussian of each point's own h, at the points' radii."""
+    return np.concatenate([smoothed_shell_density(r[k:k + 256], shell_radius, shell_mass, h[k:k + 256, None])
+                           for k in range(0, len(r), 256)])
+
+
+BAND = (0.11, 0.87)  # radii compared bin by bin, in units of the profile's scale radius a
+BAND_BINS = 6
 
 
 def measure_pressureless(run_dir, config: dict) -> dict:
@@ -63,20 +74,25 @@ def measure_pressureless(run_dir, config: dict) -> dict:
     r, v_r, rho, h = particle_radii(last)
     t = last.time
     mass_fraction = ref.enclosed_mass(r0) / ref.mass
-    grid_r, grid_rho, _, grid_rho_s = exact_free_fall(config, t, float(np.median(h)))
+    grid_r, grid_rho, _, grid_rho_s, shell_mass = exact_free_fall(config, t, float(np.median(h)))
+    smoothed = smoothed_at(r, h, grid_r, shell_mass)
     ratios = {"radius": r / ref.radius(r0, t), "velocity": v_r / ref.velocity(r0, t),
-              "density": rho / np.interp(r, grid_r, grid_rho), "smoothed_density": rho / np.interp(r, grid_r, grid_rho_s)}
+              "density": rho / np.interp(r, grid_r, grid_rho), "smoothed_density": rho / smoothed}
     errors = {name: [float(np.median(np.abs(q[(mass_fraction >= a) & (mass_fraction < b)] - 1)))
                      for a, b in MASS_QUARTERS] for name, q in ratios.items()}
+    a = config["initial"]["scale_radius"]
+    edges = np.geomspace(BAND[0] * a, BAND[1] * a, BAND_BINS + 1)
+    band = [float(abs(np.median(ratios["smoothed_density"][(r >= lo) & (r < hi)]) - 1))
+            for lo, hi in zip(edges, edges[1:]) if np.any((r >= lo) & (r < hi))]
     log = read_log(run_dir)
     energy = log["energy"]
     return {
         "time": t, "t_over_tff": t / ref.t_ff, "n_particles": len(r), "errors": errors,
         "central_density_ratio": float(np.max(rho) / ref.rho_c),
         "central_density_ratio_exact": float(grid_rho[0] / ref.rho_c),
-        "central_density_ratio_smoothed": float(grid_rho_s[0] / ref.rho_c),
+        "central_density_ratio_smoothed": float(smoothed[np.argmax(rho)] / ref.rho_c),  # at that particle, its h
         "energy_drift": float(np.max(np.abs(energy - energy[0])) / np.max(np.abs(log["gravitational"]))),
-        "h": float(np.median(h)),
+        "h": float(np.median(h)), "band": (BAND[0] * a, BAND[1] * a), "band_worst": max(band),
     }
 
 
@@ -87,12 +103,15 @@ def report(run_dir, config: dict) -> str:
             f"pressureless collapse, {m['n_particles']} particles, t = {m['time']:.4g} ({m['t_over_tff']:.3f} t_ff);"
             f" reference: exact free fall of shells",
             f"  median |error| by quarter of the mass (inner to outer); h = {m['h']:.3g}",
-            f"    {'':<26}" + "".join(f"{f'{a:.0%}-{b:.0%}':>10}" for a, b in MASS_QUARTERS),
+            f"    {'':<26}" + "".join(f"{f'{lo:.0%}-{hi:.0%}':>10}" for lo, hi in MASS_QUARTERS),
             *[f"    {label:<26}" + "".join(f"{100 * e:>9.2f}%" for e in m["errors"][key])
               for key, label in (("radius", "radius"), ("velocity", "radial velocity"),
-                                 ("density", "density vs exact"), ("smoothed_density", "density vs exact smoothed"))],
-            f"  central density / initial: SPH {m['central_density_ratio']:.3g}, exact "
-            f"{m['central_density_ratio_exact']:.3g}, exact smoothed {m['central_density_ratio_smoothed']:.3g}",
+                                 ("density", "density vs exact"), ("smoothed_density", "density vs exact smoothed, own h"))],
+            f"  density vs exact smoothed with each particle's h, across {m['band'][0]:.3g}-{m['band'][1]:.3g} in"
+            f" {BAND_BINS} radial bins: worst bin's median |error| {100 * m['band_worst']:.1f}%",
+            f"  central density / initial: SPH's densest particle {m['central_density_ratio']:.3g}, exact centre "
+            f"{m['central_density_ratio_exact']:.3g}, exact smoothed with that particle's h there "
+            f"{m['central_density_ratio_smoothed']:.3g}",
             f"  energy drift: {100 * m['energy_drift']:.3f}% of |gravitational energy|",
         ]
         return "\n".join(lines)
@@ -114,7 +133,7 @@ def figure(run_dir, config: dict) -> Path:
     last = load_snapshot(RunFolder(run_dir).snapshot_paths()[-1])
     r, v_r, rho, h = particle_radii(last)
     units = Units.from_config(config)
-    grid_r, grid_rho, grid_v, grid_rho_s = exact_free_fall(config, last.time, float(np.median(h)))
+    grid_r, grid_rho, grid_v, grid_rho_s, _ = exact_free_fall(config, last.time, float(np.median(h)))
     lu, du, vu = units.name("length"), units.name("density").replace("^d", "^3"), units.name("velocity")
     fig, (ax_rho, ax_v) = plt.subplots(1, 2, figsize=(11, 4.5))
     ax_rho.semilogy(r, rho, "x", ms=3, color="C0", label=f"SPH, N = {len(r)}")
