@@ -1,16 +1,18 @@
-"""The pressureless collapse of Sec. 5b at growing N: SPH against the exact free fall (issue 6).
+"""The collapses of Sec. 5b and 5c at growing N: SPH against the exact free fall or the 1D code.
 
     python tools/collapse_convergence.py --device cuda:0 --sizes 2000,20000,200000,2000000 --out DIR
     python tools/collapse_convergence.py --device cpu --sizes 2000,20000 --out DIR
+    python tools/collapse_convergence.py --scene isothermal_collapse --device cuda:0 --sizes 400,2000,20000 --out DIR
 
-Each N runs scenes/pressureless_collapse_paper.toml (the paper's single h, whose convergence this
-measures) with n_particles = N and the initial h scaled as
-N^(-1/3) from the paper's 7e13 m at N = 2000; gravity by the direct sum up to --direct-limit
+Each N runs the scene (default scenes/pressureless_collapse_paper.toml, the paper's single h) with
+n_particles = N and, for the paper's h rules, the initial h scaled as N^(-1/3) from the paper's
+7e13 m at N = 2000 (the 'adaptive' rule follows N by itself); gravity by the direct sum up to --direct-limit
 particles, by the Barnes-Hut tree (theta = 0.5) beyond; the gas re-sorted into neighbour-grid order
 every 10 steps. It writes DIR/convergence.md (the table: median errors of radius, radial velocity
 and density against the exact solution smoothed with the run's h, by quarter of the mass; energy
 drift; wall time per unit of simulated time) and DIR/convergence.json for the figure, which
-`--figure DIR` draws (matplotlib) from the JSON, on any machine.
+`--figure DIR` draws (matplotlib) from the JSON, on any machine. For the isothermal collapse the
+table gives the median density errors of warpsph/analysis/isothermal_collapse.py at 1 and 1.5 t_ff.
 """
 
 import argparse
@@ -21,46 +23,70 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from warpsph.analysis import isothermal_collapse  # noqa: E402
 from warpsph.analysis.spherical_collapse import MASS_QUARTERS, measure_pressureless  # noqa: E402
 from warpsph.config import load_scene  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
-SCENE = Path(__file__).resolve().parent.parent / "scenes" / "pressureless_collapse_paper.toml"
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
 
-def run_one(n: int, device: str, out: Path, direct_limit: int) -> dict:
-    config = load_scene(SCENE)
+def run_one(scene: str, n: int, device: str, out: Path, direct_limit: int) -> dict:
+    config = load_scene(SCENES / f"{scene}.toml")
     config["initial"]["n_particles"] = n
-    config["smoothing_length"]["h"] = 7.0e13 * (2000.0 / n) ** (1.0 / 3.0)
+    if config["smoothing_length"]["rule"] != "adaptive":
+        config["smoothing_length"]["h"] = 7.0e13 * (2000.0 / n) ** (1.0 / 3.0)
     config["gravity"]["method"] = "direct" if n <= direct_limit else "tree"
     config["run"]["sort_interval"] = 10
-    config["run"]["output_interval"] = config["run"]["end_time"]
+    pressureless = config["eos"]["type"] == "pressureless"
+    if pressureless:  # the isothermal comparison reads the snapshot nearest 1 t_ff too
+        config["run"]["output_interval"] = config["run"]["end_time"]
     folder = out / f"n{n}"
     sim = Simulation(config, device=device, out=folder)
     start = time.perf_counter()
     sim.run(figure=False)
     wall = time.perf_counter() - start
+    row = {"N": n, "gravity": config["gravity"]["method"], "steps": sim.step_count, "wall_s": wall}
+    if not pressureless:
+        m = isothermal_collapse.measure(folder, config)
+        return {**row, "wall_per_tff": wall / m["last"]["t_over_tff"], "at_tff": m["at_tff"], "last": m["last"],
+                "energy_drift": m["energy_drift"]}
     m = measure_pressureless(folder, config)
-    return {"N": n, "gravity": config["gravity"]["method"], "steps": sim.step_count, "wall_s": wall,
-            "wall_per_tff": wall / m["t_over_tff"], "errors": m["errors"], "energy_drift": m["energy_drift"],
-            "central_density_ratio": m["central_density_ratio"], "h": m["h"]}
+    return {**row, "wall_per_tff": wall / m["t_over_tff"], "errors": m["errors"], "energy_drift": m["energy_drift"],
+            "central_density_ratio": m["central_density_ratio"], "h": m["h"], "band_worst": m["band_worst"]}
+
+
+def isothermal_table(rows: list[dict], device: str) -> str:
+    pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"
+    header = ["N", "gravity", "steps", "r > 2h, 1 t_ff", "r > 2h, 1.5 t_ff", "resolved, 1 t_ff", "resolved, 1.5 t_ff",
+              "energy drift", "wall s / t_ff"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---:|" * len(header)]
+    for r in rows:
+        cells = [f"{r['N']:,}", r["gravity"], str(r["steps"]), pct(r["at_tff"]["median_all"]),
+                 pct(r["last"]["median_all"]), pct(r["at_tff"]["median"]), pct(r["last"]["median"]),
+                 f"{100 * r['energy_drift']:.3f}%", f"{r['wall_per_tff']:.3g}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return (f"Isothermal collapse (Sec. 5c) on {device}: median |rho/rho_ref - 1| against the 300-shell 1D code, "
+            "for the particles at r > 2 h and for those where the reference holds a particle mass per kernel "
+            "volume of the median h ('resolved').\n\n" + "\n".join(lines) + "\n")
 
 
 def table(rows: list[dict], device: str) -> str:
     quarters = [f"{a:.0%}-{b:.0%}" for a, b in MASS_QUARTERS]
     header = ["N", "gravity", "steps", *[f"radius {q}" for q in quarters[:3]],
               *[f"velocity {q}" for q in quarters[1:3]], *[f"density {q}" for q in quarters[:2]],
-              "central rho/rho0", "energy drift", "wall s / t_ff"]
+              "worst bin 0.11-0.87 a", "central rho/rho0", "energy drift", "wall s / t_ff"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---:|" * len(header)]
     for r in rows:
         e = r["errors"]
         cells = [f"{r['N']:,}", r["gravity"], str(r["steps"]), *[f"{100 * v:.2f}%" for v in e["radius"][:3]],
                  *[f"{100 * v:.2f}%" for v in e["velocity"][1:3]],
-                 *[f"{100 * v:.2f}%" for v in e["smoothed_density"][:2]],
+                 *[f"{100 * v:.2f}%" for v in e["smoothed_density"][:2]], f"{100 * r['band_worst']:.2f}%",
                  f"{r['central_density_ratio']:.3g}", f"{100 * r['energy_drift']:.3f}%", f"{r['wall_per_tff']:.3g}"]
         lines.append("| " + " | ".join(cells) + " |")
     return (f"Pressureless collapse (Sec. 5b) to 0.936 t_ff on {device}: median |error| against the exact free "
-            "fall (density: against the exact profile smoothed with the run's h), by quarter of the mass.\n\n"
+            "fall (density: against the exact profile smoothed with each particle's h), by quarter of the mass, and the "
+            "worst radial bin's median density error across 0.11-0.87 of the scale radius a.\n\n"
             + "\n".join(lines) + "\n")
 
 
@@ -92,6 +118,9 @@ def figure(folder: Path) -> Path:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="auto")
+    ap.add_argument("--scene", default="pressureless_collapse_paper",
+                    choices=("pressureless_collapse_paper", "pressureless_collapse", "isothermal_collapse",
+                             "isothermal_collapse_paper"))
     ap.add_argument("--sizes", default="2000,20000")
     ap.add_argument("--direct-limit", type=int, default=20000)
     ap.add_argument("--out", default="runs/collapse_convergence")
@@ -110,10 +139,10 @@ def main(argv=None) -> int:
     name = wp.get_device(device).name if device != "cpu" else "CPU"
     rows = []
     for n in (int(s) for s in args.sizes.split(",")):
-        rows.append(run_one(n, device, out, args.direct_limit))
+        rows.append(run_one(args.scene, n, device, out, args.direct_limit))
         print(f"N = {n:,}: {rows[-1]['steps']} steps, {rows[-1]['wall_s']:.1f} s", flush=True)
         (out / "convergence.json").write_text(json.dumps({"device": name, "rows": rows}, indent=1))
-    text = table(rows, name)
+    text = (table if "pressureless" in args.scene else isothermal_table)(rows, name)
     (out / "convergence.md").write_text(text)
     print(text)
     return 0

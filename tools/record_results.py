@@ -172,6 +172,9 @@ def _pressureless_collapse(scene: str, ctx: Context) -> dict:
         f"{name}.density_error": Figure(m["errors"]["density"], lambda v: f"density {pct(v)}", line=row),
         f"{name}.smoothed_density_error": Figure(m["errors"]["smoothed_density"],
                                                  lambda v: f"against the exact smoothed with h: {pct(v)}", line=row),
+        f"{name}.band_worst": Figure(
+            [*m["band"], m["band_worst"]],
+            lambda v: f"worst radial bin across {sci(2)(v[0])}-{sci(2)(v[1])} m: {100 * v[2]:.1f}%", line=row),
         f"{name}.energy_drift": Figure(m["energy_drift"], "energy {:.2%}", line=row),
     }
 

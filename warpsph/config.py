@@ -99,7 +99,7 @@ SECTIONS = {
             doc="global rule: include the dh/dr terms of (2.26)/(A3) that the paper omits"),
         Key("sigma", float, 0.0, "a number >= 0 (0: from the initial h)", lambda v: v >= 0 and math.isfinite(v),
             doc="(4.4) for the per_particle rule"),
-        Key("eta", float, 1.2, "a number in [0.5, 3]", lambda v: 0.5 <= v <= 3.0,
+        Key("eta", float, 1.0, "a number in [0.5, 3]", lambda v: 0.5 <= v <= 3.0,
             doc="adaptive rule: h = eta (m/rho)^(1/d)"),
     ],
     "units": [
