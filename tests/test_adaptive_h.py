@@ -50,6 +50,21 @@ def test_solve_ties_h_to_density_and_omega_to_its_derivative():
     assert sim.smoothing.adaptive.failures() == 0
 
 
+def test_solve_converges_in_float32():
+    """float32's sums round at ~1e-7 per term: the solve's float32 tolerance (2e-6) is still met,
+    step after step (a particle that missed it would stop the run)."""
+    config = cloud()
+    config["run"]["precision"] = "float32"
+    sim = Simulation(config)
+    for _ in range(5):
+        sim.evaluate_forces()
+        assert sim.smoothing.adaptive.failures() == 0
+        sim.advance(1.0)
+    p = sim.particles
+    m, h, rho = (a.numpy().astype(float) for a in (p.mass, p.smoothing_length, p.density))
+    np.testing.assert_allclose(h, ETA * (m / rho) ** (1.0 / 3.0), rtol=2e-6)
+
+
 def test_kernel_softening_is_the_potential_of_the_kernel():
     """A unit mass spread as the continuous Gaussian W(r, h): its potential -[M(<r)/r + 4 pi int_r
     rho r' dr'] by quadrature of kernels.evaluate, against the pair potential of physics/gravity.py
