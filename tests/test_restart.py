@@ -1,46 +1,84 @@
-"""A restart from a snapshot repeats the uninterrupted run bit for bit (same device)."""
+"""A restart from any snapshot repeats the uninterrupted run bit for bit (same device): every later
+snapshot (particles, code-unit restart arrays, integrator state) and every later row of the log,
+for every h rule and each shipped scene kind, re-sort steps included (sort_interval 1 re-sorts on
+every step, so every restart lands on one)."""
 
 import numpy as np
 import pytest
 
 from warpsph.io import load_snapshot
-from warpsph.run_folder import RunFolder, read_log
+from warpsph.run_folder import LOG_NAME, RunFolder, read_log
 from warpsph.simulation import Simulation
 
 from conftest import scene
 
+SHOCK = {"run.end_time": 5.0, "run.output_interval": 1.0}
+CLOUD = {"initial.n_particles": 100, "smoothing_length.h": 1.8e14, "run.end_time": 4e11,
+         "run.output_interval": 1e11}
+STAR = {"initial.n_particles": 30, "smoothing_length.h": 1.2, "run.end_time": 6.0, "run.output_interval": 1.5}
 
-@pytest.mark.parametrize("name,changes", [
-    ("isothermal_shock", {}),
-    ("isothermal_shock", {"run.sort_interval": 3}),
-    ("isothermal_shock", {"run.sort_interval": 3, "run.graph": "on"}),
-    ("isothermal_shock", {"smoothing_length.rule": "global", "smoothing_length.method": "update"}),
-    ("isothermal_shock", {"smoothing_length.rule": "per_particle", "run.precision": "float32"}),
-    ("pressureless_collapse", {"initial.n_particles": 200, "smoothing_length.h": 1.5e14,
-                               "run.end_time": 4e11, "run.output_interval": 1e11}),
-    ("isothermal_collapse", {"initial.n_particles": 200, "smoothing_length.h": 1.5e14,
-                             "smoothing_length.grad_h_terms": True, "run.end_time": 4e11,
-                             "run.output_interval": 1e11}),
-], ids=["fixed-h", "cell-sorted", "cell-sorted-graph", "global-h-A5", "per-particle-h-float32", "gravity-SI-gravitational-h", "gravity-grad-h"])
-def test_restart_is_bit_for_bit(tmp_path, name, changes):
-    if name == "isothermal_shock":
-        changes = {"run.end_time": 8.0, "run.output_interval": 2.0, **changes}
-    config = scene(name, **changes)
+CASES = {
+    "shock-fixed-h": ("isothermal_shock", SHOCK),
+    "shock-fixed-h-sorted": ("isothermal_shock", {**SHOCK, "run.sort_interval": 1}),
+    "shock-fixed-h-graph": ("isothermal_shock", {**SHOCK, "run.sort_interval": 3, "run.graph": "on"}),
+    "shock-global-h-A5": ("isothermal_shock", {**SHOCK, "run.sort_interval": 1, "smoothing_length.rule": "global",
+                                               "smoothing_length.method": "update"}),
+    "shock-per-particle-h-float32": ("isothermal_shock", {**SHOCK, "run.sort_interval": 1, "run.precision": "float32",
+                                                          "smoothing_length.rule": "per_particle"}),
+    "pressureless-gravitational-h-SI": ("pressureless_collapse", {**CLOUD, "run.sort_interval": 1}),
+    "isothermal-collapse-global-h-grad-h": ("isothermal_collapse", {**CLOUD, "run.sort_interval": 1,
+                                                                    "smoothing_length.grad_h_terms": True}),
+    "isothermal-collapse-per-particle-h": ("isothermal_collapse_per_particle_h", {**CLOUD, "run.sort_interval": 1}),
+    "polytrope-global-h-damped": ("polytrope_relax", {**STAR, "run.sort_interval": 1}),
+}
+
+
+def assert_same_snapshot(a, b):
+    assert (a.step, a.time) == (b.step, b.time)
+    assert a.integrator == b.integrator
+    for group in ("particles", "restart"):
+        for name, values in getattr(a, group).items():
+            assert np.array_equal(values, getattr(b, group)[name]), (group, name)
+
+
+def assert_restarts_repeat(whole_dir, tmp_path):
+    """Restart from every snapshot but the last into a new folder; compare what follows."""
+    whole = RunFolder(whole_dir)
+    paths = whole.snapshot_paths()
+    assert len(paths) >= 4
+    log = read_log(whole_dir)
+    for k, path in enumerate(paths[:-1]):
+        resumed = tmp_path / f"from_{k}"
+        Simulation.from_snapshot(path, device="cpu", out=resumed).run(figure=False)
+        later = [p.name for p in paths[k + 1:]]
+        assert [p.name for p in RunFolder(resumed).snapshot_paths()] == later
+        for name in later:
+            assert_same_snapshot(load_snapshot(whole.snapshots / name), load_snapshot(resumed / "snapshots" / name))
+        resumed_log = read_log(resumed)
+        start = load_snapshot(path).step
+        assert resumed_log["step"][0] == start
+        for column, values in resumed_log.items():
+            assert np.array_equal(values, log[column][start:]), (k, column)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_restart_from_every_snapshot_is_bit_for_bit(tmp_path, case):
+    name, changes = CASES[case]
+    Simulation(scene(name, **changes), device="cpu", out=tmp_path / "whole").run(figure=False)
+    assert_restarts_repeat(tmp_path / "whole", tmp_path)
+
+
+def test_tidal_encounter_restart_is_bit_for_bit(tmp_path):
+    Simulation(scene("polytrope_relax", **STAR), device="cpu", out=tmp_path / "star").run(figure=False)
+    config = scene("tidal_capture", **{"initial.star_snapshot": str(tmp_path / "star"), "run.end_time": 4.0,
+                                       "run.output_interval": 1.0, "run.sort_interval": 1})
     Simulation(config, device="cpu", out=tmp_path / "whole").run(figure=False)
-    whole = RunFolder(tmp_path / "whole")
-    Simulation.from_snapshot(whole.snapshot_path(2), device="cpu", out=tmp_path / "resumed").run(figure=False)
-    resumed = RunFolder(tmp_path / "resumed")
-    a, b = load_snapshot(whole.snapshot_path(4)), load_snapshot(resumed.snapshot_path(4))
-    assert a.step == b.step and a.time == b.time
-    for name, values in a.particles.items():
-        assert np.array_equal(values, b.particles[name]), name
+    assert_restarts_repeat(tmp_path / "whole", tmp_path)
 
 
 def test_restart_in_place_keeps_the_log_whole(tmp_path):
     config = scene("isothermal_shock", **{"run.end_time": 4.0, "run.output_interval": 1.0})
     Simulation(config, device="cpu", out=tmp_path).run(figure=False)
-    before = read_log(tmp_path)
+    before = (tmp_path / LOG_NAME).read_bytes()
     Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(2), device="cpu").run(figure=False)
-    after = read_log(tmp_path)
-    assert np.array_equal(before["step"], after["step"])
-    assert np.array_equal(before["energy"], after["energy"])
+    assert (tmp_path / LOG_NAME).read_bytes() == before

@@ -1,14 +1,34 @@
 """The `warpsph` command: run | compare | render | info.
 
-Exit status: 0 success, 2 bad input (one line on stderr, nothing written), 3 a run that failed
-(non-finite values; snapshots already written are kept).
+Exit status (README, "The command"): 0 success; 1 an internal error (a bug: a traceback);
+2 bad input: a scene, snapshot, argument or run folder that cannot be used (one line on stderr,
+nothing written); 3 a run that failed (non-finite values; snapshots already written are kept);
+4 output that cannot be written (full disk, read-only; one line naming the file and what is
+kept); 5 a run that stopped at run.max_steps before its end time; 130 interrupted; 141 the
+reader of the output went away (`warpsph compare RUN | head`), quietly.
 """
 
 import argparse
+import os
+import re
 import sys
 from pathlib import Path
 
 from .config import ConfigError
+from .files import OutputError
+
+EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_OUTPUT, EXIT_MAX_STEPS, EXIT_INTERRUPTED, EXIT_PIPE = 2, 3, 4, 5, 130, 141
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def printable(text: str) -> str:
+    """`text` with control characters (ESC sequences, carriage returns, ...) shown as escapes, not
+    sent to the terminal; newlines and tabs are kept."""
+    return _CONTROL.sub(lambda m: repr(m.group())[1:-1], str(text))
+
+
+def say(text: str, stream=None) -> None:
+    print(printable(text), file=stream or sys.stdout)
 
 
 def _run(args) -> int:
@@ -18,30 +38,33 @@ def _run(args) -> int:
     if args.restart:
         if args.scene:
             raise ConfigError("give either a scene file or --restart SNAPSHOT, not both")
-        sim = Simulation.from_snapshot(args.restart, device=args.device, out=args.out)
+        sim = Simulation.from_snapshot(args.restart, device=args.device, out=args.out, overwrite=args.overwrite)
     else:
         if not args.scene:
             raise ConfigError("a scene file is required (or --restart SNAPSHOT)")
         config = load_scene(args.scene)
-        out = Path(args.out or Path("runs") / config["scene"]["name"])
-        if (out / "config.toml").exists() and not args.overwrite:
-            raise ConfigError(f"{out} already holds a run; choose another --out or pass --overwrite")
-        sim = Simulation(config, device=args.device, out=out)
-    print(f"warpsph: {sim.config['scene']['name']}: {sim.particles.count} particles on {sim.device}, "
-          f"{sim.config['run']['precision']}, to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
+        out = Path(args.out) if args.out is not None else Path("runs") / config["scene"]["name"]
+        sim = Simulation(config, device=args.device, out=out, overwrite=args.overwrite)
+    say(f"warpsph: {sim.config['scene']['name']}: {sim.particles.count} particles on {sim.device}, "
+        f"{sim.config['run']['precision']}, to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
     sim.run(progress=not args.quiet)
-    print(f"warpsph: done in {sim.step_count} steps; snapshots, diagnostics.csv and the figure are in {sim.out.path}")
+    if not sim.finished:
+        t, unit = sim.time, sim.units.factor("time")
+        say(f"warpsph: stopped at run.max_steps = {sim.step_count} steps, at t = {t * unit:.6g} before the end time "
+            f"{sim.config['run']['end_time']:g}; what was written is in {sim.out.path}", sys.stderr)
+        return EXIT_MAX_STEPS
+    say(f"warpsph: done in {sim.step_count} steps; snapshots, diagnostics.csv and the figure are in {sim.out.path}")
     from .analysis import ANALYSES, compare
 
     if sim.config["initial"]["builder"] in ANALYSES:
-        print(compare(sim.out.path))
+        say(compare(sim.out.path))
     return 0
 
 
 def _compare(args) -> int:
     from .analysis import compare
 
-    print(compare(args.run))
+    say(compare(args.run))
     return 0
 
 
@@ -55,8 +78,8 @@ def _render(args) -> int:
         device = runtime.check_device(args.device)
     except ValueError as e:
         raise ConfigError(str(e)) from None
-    print(render(args.source, args.output, args.kind, args.quantity, args.axis, args.scale, args.pixels, args.fps,
-                 device))
+    say(render(args.source, args.output, args.kind, args.quantity, args.axis, args.scale, args.pixels, args.fps,
+               device))
     return 0
 
 
@@ -66,10 +89,10 @@ def _info(args) -> int:
     from . import __version__, runtime
 
     runtime.init_warp()
-    print(f"warpsph {__version__}, warp {wp.config.version}")
+    say(f"warpsph {__version__}, warp {wp.config.version}")
     for device in wp.get_devices():
-        print(f"  {device.alias}: {device.name}")
-    print(f"default device: {runtime.default_device()}")
+        say(f"  {device.alias}: {device.name}")
+    say(f"default device: {runtime.default_device()}")
     return 0
 
 
@@ -107,22 +130,37 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def _error(text: str, status: int) -> int:
+    say(f"warpsph: error: {' '.join(str(text).split())}", sys.stderr)
+    return status
+
+
 def main(argv=None) -> int:
+    """Run one command; every error a user can cause is one line on stderr and an exit status
+    (the module's docstring), never a traceback."""
     args = parser().parse_args(argv)
     try:
         return args.func(args)
     except ConfigError as e:
-        print(f"warpsph: error: {e}", file=sys.stderr)
-        return 2
+        return _error(e, EXIT_BAD_INPUT)
+    except OutputError as e:
+        return _error(e, EXIT_OUTPUT)
     except KeyboardInterrupt:
-        print("warpsph: interrupted; snapshots written so far are kept", file=sys.stderr)
-        return 130
-    except Exception as e:  # noqa: BLE001 - a run that failed: say so in one line
+        say("warpsph: interrupted; snapshots written so far are kept", sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing more to flush at exit
+        return EXIT_PIPE
+    except OSError as e:
+        where = f"{e.filename}: " if e.filename else ""
+        return _error(f"{where}{e.strerror or e}", EXIT_BAD_INPUT)
+    except MemoryError:
+        return _error("out of memory; allowed: a smaller run", EXIT_BAD_INPUT)
+    except Exception as e:
         from .simulation import SimulationError
 
         if isinstance(e, SimulationError):
-            print(f"warpsph: error: {e}", file=sys.stderr)
-            return 3
+            return _error(e, EXIT_RUN_FAILED)
         raise
 
 

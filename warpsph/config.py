@@ -7,6 +7,7 @@ each snapshot, so a run is described completely by its own output.
 """
 
 import math
+import re
 import sys
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -21,7 +22,20 @@ from .eos import EOS_IDS
 from .kernels import KERNEL_IDS
 from .physics.force_forms import FORM_IDS
 
+import tomli_w
+
 REQUIRED = object()
+MAX_SCENE_BYTES = 1 << 20  # a scene file (and a snapshot's configuration) is at most 1 MiB
+MAX_CONFIG_CHARS = MAX_SCENE_BYTES
+MAX_STRING = 10_000  # characters of a string value (a description is copied into every snapshot)
+MAX_PARTICLES = 1_000_000_000  # the neighbour grid's int32 key arrays hold 2N entries, below 2^31
+MAX_OUTPUTS = 100_000  # snapshots a run may write (end_time / output_interval)
+MAX_STEPS = 1_000_000_000
+# Every number of a scene, once in code units, is 0 or of a magnitude in this range: wider than any
+# run needs when [units] sets the code units near the problem's scales, and well inside float64
+# (a product of two such values is still finite and normal).
+CODE_RANGE = (1e-30, 1e30)
+NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}")
 
 
 class ConfigError(ValueError):
@@ -42,8 +56,10 @@ class Key:
     unit: str = ""  # a dimension of units.DIMENSIONS: converted to code units for SI scenes
 
 
-def positive(name, default=REQUIRED, doc="", unit=""):
-    return Key(name, float, default, "a number > 0", lambda v: v > 0 and math.isfinite(v), doc=doc, unit=unit)
+def positive(name, default=REQUIRED, doc="", unit="", high=math.inf):
+    """A number > 0 (and <= high, where given)."""
+    allowed = "a number > 0" + (f" and <= {high:g}" if high < math.inf else "")
+    return Key(name, float, default, allowed, lambda v: 0 < v <= high and math.isfinite(v), doc=doc, unit=unit)
 
 
 def choice(name, options, default=REQUIRED, doc=""):
@@ -54,14 +70,15 @@ def number(name, default=REQUIRED, doc="", unit=""):
     return Key(name, float, default, "a finite number", math.isfinite, doc=doc, unit=unit)
 
 
-def integer(name, low, default=REQUIRED, doc=""):
-    return Key(name, int, default, f"an integer >= {low}", lambda v: v >= low, doc=doc)
+def integer(name, low, default=REQUIRED, doc="", high=MAX_PARTICLES):
+    return Key(name, int, default, f"an integer in {low} ... {high}", lambda v: low <= v <= high, doc=doc)
 
 
 SECTIONS = {
     "scene": [
-        Key("name", str, "scene", "a string", doc="name used for the default run folder"),
-        Key("description", str, "", "a string"),
+        Key("name", str, "scene", "a file name of 1-100 letters, digits, '_', '-' or '.', not starting with '.'",
+            lambda v: NAME.fullmatch(v) is not None, doc="name used for the default run folder (runs/<name>)"),
+        Key("description", str, "", f"a string of at most {MAX_STRING} characters"),
     ],
     "run": [
         positive("end_time", doc="time to stop", unit="time"),
@@ -71,8 +88,9 @@ SECTIONS = {
             lambda v: v in ("auto", "cpu", "cuda") or (v.startswith("cuda:") and v[5:].isdigit())),
         choice("precision", ("float64", "float32"), "float64"),
         Key("courant", float, 0.25, "a number in (0, 1]", lambda v: 0 < v <= 1, doc="lambda of (A12)"),
-        integer("max_steps", 1, 10_000_000),
-        integer("sort_interval", 0, 10, doc="re-sort the gas into neighbour-grid order every this many steps (0: never)"),
+        integer("max_steps", 1, 10_000_000, high=MAX_STEPS),
+        integer("sort_interval", 0, 10, high=1_000_000,
+                doc="re-sort the gas into neighbour-grid order every this many steps (0: never)"),
         Key("cells_per_radius", int, 2, "1, 2, 3 or 4", lambda v: v in (1, 2, 3, 4),
             doc="neighbour-grid cells per search radius (speed only; 2 was 5% faster than 1 on an H100)"),
         choice("graph", ("auto", "on", "off"), "auto",
@@ -84,7 +102,7 @@ SECTIONS = {
     "sph": [
         Key("dimension", int, REQUIRED, "1, 2 or 3", lambda v: v in (1, 2, 3)),
         choice("kernel", tuple(KERNEL_IDS), "gaussian"),
-        positive("gaussian_cutoff", 3.0, doc="Gaussian cut-off radius in units of h"),
+        positive("gaussian_cutoff", 3.0, doc="Gaussian cut-off radius in units of h", high=10.0),
         choice("pressure_force", tuple(FORM_IDS), "symmetric",
                doc="direct (2.19), sqrt (2.21), symmetric (2.23)"),
         Key("lax_alpha", float, 1.0, "a number in [0, 1]", lambda v: 0 <= v <= 1, doc="(A10); 1 = no damping"),
@@ -96,14 +114,17 @@ SECTIONS = {
         choice("method", ("newton", "update"), "newton", doc="global rule: Newton-Raphson or (A5)"),
         Key("grad_h_terms", bool, False, "true or false",
             doc="global rule: include the dh/dr terms of (2.26)/(A3) that the paper omits"),
-        Key("sigma", float, 0.0, "a number >= 0 (0: from the initial h)", lambda v: v >= 0 and math.isfinite(v),
+        Key("sigma", float, 0.0, f"a number in 0 ... {MAX_PARTICLES} (0: from the initial h)",
+            lambda v: 0 <= v <= MAX_PARTICLES,
             doc="(4.4) for the per_particle rule"),
     ],
     "units": [
         choice("system", ("code", "si"), "code",
                doc="code: every number is in code units; si: scene values and all output in SI"),
-        positive("length", 1.0, doc="si: the code unit of length, in m"),
-        positive("mass", 1.0, doc="si: the code unit of mass, in kg (the time unit follows from G = 1)"),
+        Key("length", float, 1.0, "a number in 1e-15 ... 1e30 (m: a nucleus to beyond the observable universe)",
+            lambda v: 1e-15 <= v <= 1e30, doc="si: the code unit of length, in m"),
+        Key("mass", float, 1.0, "a number in 1e-30 ... 1e60 (kg: an electron to beyond the observable universe)",
+            lambda v: 1e-30 <= v <= 1e60, doc="si: the code unit of mass, in kg (the time unit follows from G = 1)"),
     ],
     "gravity": [
         Key("enabled", bool, False, "true or false", doc="Gaussian-softened self-gravity, G = 1 in code units"),
@@ -130,6 +151,10 @@ def _check_value(section: str, key: Key, value):
         value = float(value)
     if not isinstance(value, key.kind):
         raise ConfigError(f"{where} = {value!r} has the wrong type; allowed: {key.allowed}")
+    if isinstance(value, str) and len(value) > MAX_STRING:
+        raise ConfigError(f"{where} is a string of {len(value)} characters; allowed: at most {MAX_STRING}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where} = {value!r} is not finite; allowed: {key.allowed}")
     if key.choices and value not in key.choices:
         raise ConfigError(f"{where} = {value!r} is unknown; allowed: {key.allowed}")
     if key.check is not None and not key.check(value):
@@ -173,6 +198,9 @@ def resolve(data: dict) -> dict:
         raise ConfigError("[smoothing_length] rule = 'gravitational' needs [gravity] enabled = true")
     if out["run"]["output_interval"] == 0.0:
         out["run"]["output_interval"] = out["run"]["end_time"] / 20.0
+    if out["run"]["end_time"] / out["run"]["output_interval"] > MAX_OUTPUTS:
+        raise ConfigError(f"[run] end_time / output_interval = {out['run']['end_time'] / out['run']['output_interval']:.3g}"
+                          f" snapshots; allowed: at most {MAX_OUTPUTS}")
     initial = data.get("initial")
     if not isinstance(initial, dict) or "builder" not in initial:
         raise ConfigError("[initial] builder is missing; it names the initial conditions (see warpsph/scenes)")
@@ -180,7 +208,30 @@ def resolve(data: dict) -> dict:
     keys = builder_keys(builder)
     out["initial"] = {"builder": builder, **resolve_section("initial", keys, {k: v for k, v in initial.items()
                                                                                if k != "builder"})}
+    check_code_units(out)
     return out
+
+
+def check_code_units(config: dict) -> None:
+    """Every number of a resolved configuration, converted to code units, is 0 or within CODE_RANGE."""
+    from .units import config_to_code
+
+    low, high = CODE_RANGE
+    code = config_to_code(config, section_keys(config))
+    for section, table in code.items():
+        for key, value in table.items():
+            if section == "units" or isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            if not (value == 0 or low <= abs(value) <= high):
+                raise ConfigError(f"[{section}] {key} = {config[section][key]!r} is {value:.3g} in code units; allowed:"
+                                  f" 0 or a magnitude in {low:g} ... {high:g} in code units (set [units] length and "
+                                  f"mass near the problem's scales)")
+
+
+def output_count(code: dict) -> int:
+    """The most snapshots a run of a configuration (in code units) writes: indices 0 ... this - 1."""
+    run = code["run"]
+    return int(math.ceil(run["end_time"] / run["output_interval"])) + 2
 
 
 def section_keys(config: dict) -> dict:
@@ -190,17 +241,29 @@ def section_keys(config: dict) -> dict:
     return {**SECTIONS, "initial": builder_keys(config["initial"]["builder"])}
 
 
-def load_scene(path) -> dict:
-    """Read and resolve a scene file; every problem is a ConfigError naming the file."""
+def parse_toml(text: str) -> dict:
+    """TOML text as a dict; not TOML (or nested too deeply to parse) is a ConfigError."""
     try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such scene file") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+        raise ConfigError(f"not valid TOML ({e})") from None
+    except RecursionError:
+        raise ConfigError("not valid TOML here (nested too deeply); allowed: tables of numbers, strings and "
+                          "booleans") from None
+
+
+def load_scene(path) -> dict:
+    """Read (at most MAX_SCENE_BYTES) and resolve a scene file; every problem is a ConfigError
+    naming the file."""
+    from .files import read_bounded
+
+    data = read_bounded(path, MAX_SCENE_BYTES, "scene file")
     try:
-        return resolve(data)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start}); a scene file is TOML, UTF-8") from None
+    try:
+        return resolve(parse_toml(text))
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
 
@@ -210,26 +273,12 @@ def to_namespace(config: dict) -> SimpleNamespace:
     return SimpleNamespace(**{k: SimpleNamespace(**v) for k, v in config.items()})
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
 def to_toml(config: dict) -> str:
-    """A resolved configuration as TOML text (sections of scalars and lists), readable by load_scene."""
-    lines = []
-    for section, table in config.items():
-        lines.append(f"[{section}]")
-        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
-        lines.append("")
-    return "\n".join(lines)
+    """A resolved configuration as TOML text, readable by load_scene; written by tomli-w, so that
+    every string (quotes, backslashes, newlines, control characters) comes back as it was."""
+    return tomli_w.dumps(config)
 
 
 def from_toml(text: str) -> dict:
     """Parse and resolve TOML text (the inverse of to_toml)."""
-    return resolve(tomllib.loads(text))
+    return resolve(parse_toml(text))

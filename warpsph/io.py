@@ -14,20 +14,26 @@ Layout of one snapshot file (every dataset carries `description` and `units` att
     /restart/         (SI scenes only) position, velocity_half_step, smoothing_length, mass in
                       code units, exactly as the run held them
 
+A snapshot read back is checked as a scene file is (warpsph.snapshot_checks): its layout (hard
+links and contiguous or chunked storage inside the file only), every array's shape, dtype and
+range, and the integrator state against its configuration.
+
 /particles is in the scene's units (`units` attributes say which). In a code-unit scene it keeps
 the run's precision and is itself the restart state; in an SI scene it is float64 SI and
 /restart keeps the code-unit arrays, so a restart continues bit for bit either way. A file is
 written to a temporary name and renamed into place: a crash never leaves half a snapshot.
 """
 
-import os
+import io
 from dataclasses import dataclass
+from pathlib import Path
 
 import h5py
 import numpy as np
 
 from . import __version__
-from .config import ConfigError, from_toml, to_toml
+from .config import ConfigError, to_toml
+from .snapshot_checks import PARTICLE_ARRAYS, RESTART_ARRAYS, check_layout, check_snapshot, read_arrays, snapshot_config
 
 FORMAT = "warpsph-snapshot"
 FORMAT_VERSION = 1
@@ -47,7 +53,6 @@ DESCRIPTIONS = {
     "fixed": ("1 for fixed (boundary) particles, 0 for moving ones", ""),
     "point_mass": ("1 for point masses (gravity only; density and pressure 0), 0 for gas", ""),
 }
-RESTART_ARRAYS = ("position", "velocity_half_step", "smoothing_length", "mass")
 
 
 @dataclass
@@ -64,12 +69,14 @@ class Snapshot:
     restart: dict  # code-unit arrays of RESTART_ARRAYS
 
 
-def write_snapshot(path, particles: dict, time: float, step: int, config: dict, integrator: dict,
-                   units, restart: dict | None = None) -> None:
-    """Write one snapshot atomically. `particles` holds numpy arrays keyed as in DESCRIPTIONS, in
-    the scene's units; `restart` the code-unit arrays where those differ (SI scenes)."""
-    tmp = f"{path}.partial"
-    with h5py.File(tmp, "w") as f:
+def snapshot_image(particles: dict, time: float, step: int, config: dict, integrator: dict, units,
+                   restart: dict | None = None) -> bytes:
+    """The bytes of one snapshot file. `particles` holds numpy arrays keyed as in DESCRIPTIONS, in
+    the scene's units; `restart` the code-unit arrays where those differ (SI scenes). Built in
+    memory, so that writing it to disk (warpsph.files.write_atomic) fails, if it fails, with an
+    OSError that names the file and leaves nothing half written."""
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as f:
         f.attrs.update({
             "format": FORMAT, "format_version": FORMAT_VERSION, "code": "warpsph", "code_version": __version__,
             "time": float(time), "step": int(step), "dimension": int(config["sph"]["dimension"]),
@@ -91,25 +98,40 @@ def write_snapshot(path, particles: dict, time: float, step: int, config: dict, 
             conf.create_group(section).attrs.update(table)
         state = f.create_group("integrator")
         state.attrs.update({k: (np.nan if v is None else v) for k, v in integrator.items()})
-        f.flush()
-    os.replace(tmp, path)
+    return buffer.getvalue()
+
+
+def _value(v):
+    """An HDF5 attribute as a plain Python value (lists for arrays, None for NaN)."""
+    v = v.tolist() if isinstance(v, np.ndarray) else (v.item() if hasattr(v, "item") else v)
+    return None if isinstance(v, float) and np.isnan(v) else v
 
 
 def load_snapshot(path) -> Snapshot:
-    """Read a snapshot; a file that is not one is a ConfigError naming it."""
+    """Read and check a snapshot (warpsph.snapshot_checks); a file that is not a valid one is a
+    ConfigError naming it and what is wrong."""
+    if not Path(path).is_file():
+        raise ConfigError(f"{path}: no such snapshot file" if not Path(path).exists() else
+                          f"{path}: not a regular file; a snapshot is an HDF5 file")
     try:
         with h5py.File(path, "r") as f:
             if f.attrs.get("format") != FORMAT:
-                raise ConfigError(f"{path}: not a warpsph snapshot")
-            attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
-            arrays = {name: f["particles"][name][()] for name in f["particles"]}
-            source = f["restart"] if "restart" in f else f["particles"]
-            restart = {name: source[name][()] for name in RESTART_ARRAYS}
-            integrator = {}
-            for k, v in f["integrator"].attrs.items():
-                v = v.tolist() if isinstance(v, np.ndarray) else (v.item() if hasattr(v, "item") else v)
-                integrator[k] = None if isinstance(v, float) and np.isnan(v) else v
-    except (OSError, KeyError) as e:
-        raise ConfigError(f"{path}: cannot read snapshot ({e})") from None
-    return Snapshot(str(path), float(attrs["time"]), int(attrs["step"]), from_toml(attrs["config_toml"]),
-                    arrays, integrator, attrs, restart)
+                raise ConfigError("not a warpsph snapshot")
+            check_layout(f)
+            attrs = {k: _value(v) for k, v in f.attrs.items()}
+            config = snapshot_config(attrs)
+            particles = read_arrays(f["particles"], PARTICLE_ARRAYS, config, restart=False)
+            restart = particles if "restart" not in f else read_arrays(f["restart"], RESTART_ARRAYS, config,
+                                                                      restart=True)
+            integrator = {k: _value(v) for k, v in f["integrator"].attrs.items()}
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError, AttributeError) as e:
+        raise ConfigError(f"{path}: cannot read snapshot ({type(e).__name__}: {e})") from None
+    snap = Snapshot(str(path), float(attrs["time"]), int(attrs["step"]), config, particles, integrator, attrs,
+                    {name: restart[name] for name in RESTART_ARRAYS})
+    try:
+        check_snapshot(snap)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
+    return snap

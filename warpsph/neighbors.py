@@ -52,11 +52,16 @@ class CellGrid:
     inv_width: wp.float64
 
 
+def axis_cap(dim: int, count: int) -> int:
+    """The most buckets along a used axis: the larger of a fixed size (256 an axis in 3D) and
+    (2 count)^(1/dim), so that a large set of `count` points still finds a bucket for each occupied
+    cell rather than sharing buckets among far cells."""
+    return max(_MAX_CELLS[dim], int(math.ceil((2.0 * count) ** (1.0 / dim))))
+
+
 def grid_shape(dim: int, extent: np.ndarray, cell_width: float, count: int = 0) -> tuple[int, int, int]:
-    """Buckets per axis: enough to cover twice the extent, one on unused axes, capped at the larger
-    of a fixed size (256 an axis in 3D) and (2 count)^(1/dim), so that a large set of `count`
-    points still finds a bucket for each occupied cell rather than sharing buckets among far cells."""
-    cap = max(_MAX_CELLS[dim], int(math.ceil((2.0 * count) ** (1.0 / dim))))
+    """Buckets per axis: enough to cover twice the extent, one on unused axes, at most axis_cap."""
+    cap = axis_cap(dim, count)
     shape = [1, 1, 1]
     for axis in range(dim):
         cells = int(math.ceil(2.0 * extent[axis] / cell_width)) + 1

@@ -60,6 +60,10 @@ def render(source, output=None, kind: str = "auto", quantity: str = "density", a
     A snapshot gives one PNG (default: beside it). A run folder gives a PNG per snapshot in a
     folder (default RUN/pictures, named like the snapshots), or a movie when `output` ends in
     .gif or .mp4, at `fps` frames a second. `pixels` is the maps' resolution along their longer side."""
+    if not (isinstance(pixels, int) and 16 <= pixels <= 8192):
+        raise ConfigError(f"--pixels {pixels}; allowed: an integer in 16 ... 8192")
+    if not 0 < fps <= 1000:
+        raise ConfigError(f"--fps {fps}; allowed: a number in (0, 1000]")
     source = Path(source)
     if source.is_dir():
         paths = RunFolder(source).snapshot_paths()

@@ -11,6 +11,7 @@ uninterrupted run bit for bit on the same device.
 import math
 import sys
 import time as wallclock
+from pathlib import Path
 
 import numpy as np
 import warp as wp
@@ -20,8 +21,9 @@ from .config import ConfigError, load_scene, section_keys
 from .diagnostics import COLUMNS, Diagnostics
 from .eos import EosSpec, compute_pressure
 from .integrate import Leapfrog
-from .io import load_snapshot, write_snapshot
+from .io import DESCRIPTIONS, RESTART_ARRAYS, load_snapshot, snapshot_image
 from .kernels import kernel_spec
+from .memory import check_fits
 from .neighbors import NeighbourGrid
 from .ordering import CellOrder
 from .physics.density import compute_density
@@ -61,13 +63,29 @@ class Simulation:
     Build with `Simulation.from_scene(path)` or `Simulation.from_snapshot(path)` (restart), then
     `run()`. `particles` holds the Warp arrays (code units); `state()` returns them as numpy.
     `config` is the resolved configuration in the scene's units, `code` the same in code units.
+    A run folder `out` is claimed before any work (warpsph.run_folder: locked for this run, refused
+    if it holds another run unless `overwrite`) and given up when run() ends; a restart into the
+    folder of its own snapshot continues that run there.
     """
 
-    def __init__(self, config: dict, device: str | None = None, out=None, snapshot=None):
+    def __init__(self, config: dict, device: str | None = None, out=None, snapshot=None, overwrite: bool = False):
         try:
-            self.device = runtime.check_device(device or config["run"]["device"])
+            self.device = runtime.check_device(device if device is not None else config["run"]["device"])
         except ValueError as e:
             raise ConfigError(str(e)) from None
+        self.out, self.continuing = None, False
+        if out is not None:
+            self.continuing = snapshot is not None and Path(out).resolve() == snapshot_folder(snapshot.path)
+            self.out = RunFolder(out)
+            self.out.claim(overwrite, self.continuing)
+        try:
+            self._set_up(config, snapshot)
+        except BaseException:
+            if self.out is not None:
+                self.out.release(discard=True)
+            raise
+
+    def _set_up(self, config: dict, snapshot) -> None:
         config = {**config, "run": {**config["run"], "device": self.device}}
         self.config = config
         self.units = Units.from_config(config)
@@ -75,9 +93,10 @@ class Simulation:
         run, sph, hcfg = code["run"], code["sph"], code["smoothing_length"]
         self.kernel = kernel_spec(sph["kernel"], sph["dimension"], sph["gaussian_cutoff"])
         self.eos = eos_from_config(code["eos"])
-        self.out = RunFolder(out) if out is not None else None
+        self.origin = None
 
         if snapshot is None:
+            check_fits(code, self.device)
             initial = build_initial(code)
             h = initial.get("smoothing_length", hcfg["h"])
             self.particles = Particles(initial["position"], initial["velocity"], initial["mass"], h,
@@ -85,6 +104,7 @@ class Simulation:
                                        initial.get("point_masses", 0))
             self.time, self.step_count, self.next_output = 0.0, 0, 0
             integ, grid_shape = {"dt_previous": 0.0, "sigma": hcfg["sigma"] or None}, None
+            grid_radius = None
         else:
             arrays = snapshot.restart
             self.particles = Particles(arrays["position"], arrays["velocity_half_step"], arrays["mass"],
@@ -96,9 +116,15 @@ class Simulation:
             self.time, self.step_count = integ["time_code"], snapshot.step
             self.next_output = integ["next_output_index"]
             grid_shape = tuple(integ["grid_shape"])
+            grid_radius = integ.get("grid_radius")
+            if self.out is not None and not self.continuing:
+                self.origin = RunFolder(snapshot_folder(snapshot.path)).origin_of_restart(snapshot.path)
         h_max = float(np.max(self.particles.smoothing_length.numpy()))
         self.grid = NeighbourGrid(self.particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
                                   self.particles.gas_count, run["cells_per_radius"])
+        if grid_radius is not None:  # the radius the interrupted run's next re-sort builds with
+            self.grid.radius = grid_radius
+        self._entry_radius = self.grid.radius
         self.smoothing = SmoothingLength(hcfg["rule"], hcfg["method"], sph["gaussian_cutoff"], self.particles,
                                          self.grid, integ)
         self.integrator = Leapfrog(self.particles, run["courant"], integ["dt_previous"], run["damping"], self.time,
@@ -126,17 +152,14 @@ class Simulation:
         return None
 
     @classmethod
-    def from_scene(cls, path, device=None, out=None) -> "Simulation":
-        return cls(load_scene(path), device, out)
+    def from_scene(cls, path, device=None, out=None, overwrite=False) -> "Simulation":
+        return cls(load_scene(path), device, out, overwrite=overwrite)
 
     @classmethod
-    def from_snapshot(cls, path, device=None, out=None) -> "Simulation":
+    def from_snapshot(cls, path, device=None, out=None, overwrite=False) -> "Simulation":
         """Continue the run that wrote snapshot `path` (into its own run folder unless `out`)."""
         snap = load_snapshot(path)
-        if out is None:
-            from pathlib import Path
-            out = Path(path).resolve().parent.parent
-        return cls(snap.config, device, out, snap)
+        return cls(snap.config, device, snapshot_folder(path) if out is None else out, snap, overwrite)
 
     # ---- one step ----------------------------------------------------------------------------
     def evaluate_forces(self) -> None:
@@ -207,21 +230,20 @@ class Simulation:
             "acceleration"] * moving
         return arrays
 
-    def write_snapshot(self, path) -> None:
-        from .io import DESCRIPTIONS, RESTART_ARRAYS
-
+    def snapshot_image(self) -> bytes:
+        """The present state as the bytes of a snapshot file (warpsph.io)."""
         arrays = self.state()
         keep = [*PER_PARTICLE, "velocity", "id", "fixed", "point_mass"]
         integrator = {"time_code": self.time, "dt_previous": self.integrator.dt_previous,
                       "next_output_index": self.next_output + 1, "grid_shape": list(self.grid.shape),
-                      **self.smoothing.constants()}
+                      "grid_radius": self._entry_radius, **self.smoothing.constants()}
         restart = None
         if self.units.system != "code":
             restart = {k: arrays[k] for k in RESTART_ARRAYS}
             arrays = {k: (v * self.units.factor(DESCRIPTIONS[k][1]) if DESCRIPTIONS[k][1] else v)
                       for k, v in arrays.items()}
-        write_snapshot(path, {k: arrays[k] for k in keep}, self.time * self.units.factor("time"), self.step_count,
-                       self.config, integrator, self.units, restart)
+        return snapshot_image({k: arrays[k] for k in keep}, self.time * self.units.factor("time"), self.step_count,
+                              self.config, integrator, self.units, restart)
 
     def log_row(self, diag: dict) -> list:
         """One diagnostics.csv row, in the scene's units."""
@@ -229,30 +251,36 @@ class Simulation:
         return [v * self.units.factor(q) if q else v for v, q in zip(values, LOG_QUANTITIES)]
 
     def run(self, progress: bool = False, figure: bool = True) -> dict:
-        """Run to end_time; return the last diagnostics. Writes into the run folder if there is one."""
-        if self.out is not None:
-            if self._restarted_at is None or not self.out.holds_run():
-                self.out.create(self.config)
-            self.out.start_log(LOG_COLUMNS, keep_before_step=self._restarted_at)
+        """Run to end_time (or max_steps: see `finished`); return the last diagnostics. Writes into
+        the run folder if there is one, and gives the folder up at the end."""
         self._bar = ProgressBar(self.code["run"]["end_time"], enabled=progress)
-        self._last_written = None
         try:
+            if self.out is not None:
+                if not self.continuing:
+                    self.out.create(self.config, self.origin)
+                self.out.start_log(LOG_COLUMNS, keep_before_step=self._restarted_at if self.continuing else None)
             self.evaluate_forces()
             diag = self.diagnostics.measure(self.integrator.clock)
             while self.record_state(diag):
                 diag = self.run_block() if self.graph is not None else self.eager_step()
+            if figure and self.out is not None:
+                from .analysis import make_figure
+                make_figure(self.out.path)
         finally:
             self._bar.close()
             if self.out is not None:
-                self.out.close_log()
-        if figure and self.out is not None:
-            from .analysis import make_figure
-            make_figure(self.out.path)
+                self.out.release()
         return diag
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run reached end_time (False after stopping at max_steps)."""
+        return self.time >= self.code["run"]["end_time"]
 
     def eager_step(self) -> dict:
         """One step launched from Python; the diagnostics of the new state."""
         self.advance(self.output_time(self.next_output))
+        self._entry_radius = self.grid.radius  # what a restart at this step must re-sort with
         self.evaluate_forces()
         self._stepped = True
         return self.diagnostics.measure(self.integrator.clock)
@@ -283,7 +311,7 @@ class Simulation:
         if self.smoothing.rule == "gravitational":
             self.smoothing.observe_gravitational_energy(self.gas_gravitational_energy(diag))
         if not all(math.isfinite(v) for v in diag.values()):
-            kept = f"; snapshots up to {self._last_written.name} are kept" if self._last_written else ""
+            kept = f"; {self.out.kept()}" if self.out is not None else ""
             t = self.time * self.units.factor("time")
             raise SimulationError(f"non-finite values at step {self.step_count} (t = {t:.6g}): "
                                   f"the run is unstable{kept}")
@@ -291,11 +319,15 @@ class Simulation:
             self.out.log(self.log_row(diag))
         if self.time == self.output_time(self.next_output):
             if self.out is not None:
-                self._last_written = self.out.snapshot_path(self.next_output)
-                self.write_snapshot(self._last_written)
+                self.out.write_snapshot(self.next_output, self.snapshot_image())
             self.next_output += 1
         self._bar.update(self.time, self.step_count, self.units.factor("time"))
         return not (self.time >= run["end_time"] or self.step_count >= run["max_steps"])
+
+
+def snapshot_folder(path) -> Path:
+    """The run folder that holds snapshot `path` (RUN/snapshots/snap_KKKKK.h5)."""
+    return Path(path).resolve().parent.parent
 
 
 class ProgressBar:

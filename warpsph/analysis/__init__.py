@@ -13,6 +13,8 @@ ANALYSES = {
     "tidal_encounter": "warpsph.analysis.tidal_capture",
 }
 
+WHOLE_RUN = ("tidal_encounter",)  # comparisons that need every snapshot from t = 0 (an orbit's passage)
+
 
 def _analysis(run_dir):
     config = load_scene(Path(run_dir) / "config.toml")
@@ -31,7 +33,7 @@ def conservation(run_dir) -> str:
     from ..run_folder import RunFolder, read_log
 
     log = read_log(run_dir)
-    first = load_snapshot(RunFolder(run_dir).snapshot_paths()[0]).particles
+    first = load_snapshot(RunFolder(run_dir).initial_snapshot()).particles
     parts = [log[k] for k in ("kinetic", "internal", "gravitational") if k in log]
     energy = np.max(np.abs(log["energy"] - log["energy"][0])) / max(np.max(np.abs(a)) for a in parts)
     momentum_scale = np.sqrt(2.0 * first["mass"].sum() * np.max(log["kinetic"]))
@@ -59,6 +61,15 @@ def compare(run_dir) -> str:
     module, config = _analysis(run_dir)
     if module is None:
         raise ConfigError(f"{run_dir}: builder {config['initial']['builder']!r} has no reference to compare with")
+    from ..run_folder import RunFolder
+
+    folder = RunFolder(run_dir)
+    if not folder.snapshot_paths():
+        raise ConfigError(f"{run_dir}: no snapshots to compare (the run wrote none yet)")
+    origin = folder.origin()
+    if origin is not None and config["initial"]["builder"] in WHOLE_RUN:
+        raise ConfigError(f"{run_dir}: a restart of {origin['restart_of']}; the {config['initial']['builder']} "
+                          f"comparison measures the whole run: compare the run it came from, or restart in place")
     return module.report(run_dir, config) + "\n" + conservation(run_dir)
 
 

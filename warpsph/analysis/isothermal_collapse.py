@@ -18,7 +18,7 @@ import numpy as np
 
 from ..io import load_snapshot
 from ..reference.lagrangian_collapse import run_collapse
-from ..run_folder import RunFolder, read_log
+from ..run_folder import RunFolder, read_log, save_figure
 from ..units import Units
 from .spherical_collapse import _gravitational_constant, particle_radii, reference_cloud
 
@@ -100,6 +100,6 @@ def figure(run_dir, config: dict) -> Path:
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(run_dir) / "isothermal_collapse.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path)
     plt.close(fig)
     return path

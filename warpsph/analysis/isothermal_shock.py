@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import ConfigError
 from ..io import load_snapshot
 from ..reference.isothermal_riemann import solve_isothermal_riemann
-from ..run_folder import RunFolder
+from ..run_folder import RunFolder, save_figure
 
 
 def exact_solution(config: dict):
@@ -90,7 +91,7 @@ def measure(run_dir, config: dict) -> dict:
     snaps = [load_snapshot(p) for p in RunFolder(run_dir).snapshot_paths()]
     snaps = [s for s in snaps if s.time > 0]
     if not snaps:
-        raise ValueError(f"{run_dir}: no snapshots after t = 0 to measure")
+        raise ConfigError(f"{run_dir}: no snapshots after t = 0 to measure")
     t_end = snaps[-1].time
     late = [s for s in snaps if s.time >= 0.5 * t_end]
     times = np.array([s.time for s in late])
@@ -163,6 +164,6 @@ def figure(run_dir, config: dict) -> Path:
     ax_rho.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     path = Path(run_dir) / "isothermal_shock.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path)
     plt.close(fig)
     return path

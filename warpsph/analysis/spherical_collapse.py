@@ -19,7 +19,7 @@ import numpy as np
 
 from ..io import load_snapshot
 from ..reference.shells import smoothed_shell_density
-from ..run_folder import RunFolder, read_log
+from ..run_folder import RunFolder, read_log, save_figure
 from ..scenes.spherical_cloud import cloud
 from ..units import G_SI, Units
 
@@ -56,8 +56,8 @@ def exact_free_fall(config: dict, t: float, h: float, n_shells: int = 4000):
 
 
 def measure_pressureless(run_dir, config: dict) -> dict:
-    paths = RunFolder(run_dir).snapshot_paths()
-    first, last = load_snapshot(paths[0]), load_snapshot(paths[-1])
+    folder = RunFolder(run_dir)
+    first, last = load_snapshot(folder.initial_snapshot()), load_snapshot(folder.snapshot_paths()[-1])
     ref = reference_cloud(config)
     r0, _, _, _ = particle_radii(first)
     r, v_r, rho, h = particle_radii(last)
@@ -132,6 +132,6 @@ def figure(run_dir, config: dict) -> Path:
                  f"{units.name('time')}")
     fig.tight_layout()
     path = Path(run_dir) / "pressureless_collapse.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path)
     plt.close(fig)
     return path

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..io import load_snapshot
 from ..reference.polytrope import Polytrope
-from ..run_folder import RunFolder, read_log
+from ..run_folder import RunFolder, read_log, save_figure
 from ..units import Units
 from ..reference.shells import smoothed_shell_density
 
@@ -392,6 +392,6 @@ def figure(run_dir, config: dict) -> Path:
         bx.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="lower left")
         path = Path(run_dir) / "tidal_capture.png"
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path)
     plt.close(fig)
     return path

@@ -1,0 +1,148 @@
+"""Run folders never mix runs: a folder is claimed (locked) before any work, --overwrite removes the
+old run's files first, the log is flushed row by row and continued by a restart without gaps or
+repeated steps, and a write that fails is one line, exit status 4, with earlier snapshots intact."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from warpsph.cli import main
+from warpsph.config import ConfigError
+from warpsph.io import load_snapshot
+from warpsph.run_folder import LOG_NAME, RunFolder, read_log
+from warpsph.simulation import Simulation
+
+from conftest import SCENES, scene
+
+SHORT = {"run.end_time": 4.0, "run.output_interval": 1.0}
+
+
+def short_scene(tmp_path, end_time: float):
+    path = tmp_path / f"shock_{end_time:g}.toml"
+    path.write_text((SCENES / "isothermal_shock.toml").read_text().replace("end_time = 20.0", f"end_time = {end_time}"))
+    return str(path)
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_overwrite_removes_the_old_runs_files_and_nothing_else(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", short_scene(tmp_path, 8.0), "--out", str(out), "--device", "cpu", "--quiet"]) == 0
+    assert len(RunFolder(out).snapshot_paths()) == 9
+    (out / "notes.txt").write_text("mine")
+    assert main(["run", short_scene(tmp_path, 3.0), "--out", str(out), "--device", "cpu", "--quiet",
+                 "--overwrite"]) == 0
+    names = [p.name for p in RunFolder(out).snapshot_paths()]
+    assert names == [f"snap_{k:05d}.h5" for k in range(4)]  # not the old run's snap_00004 ... 8
+    assert (out / "notes.txt").read_text() == "mine"
+    assert read_log(out)["time"][-1] == 3.0
+    assert "t = 3 " in capsys.readouterr().out
+
+
+def test_a_folder_in_use_is_refused(tmp_path):
+    config = scene("isothermal_shock", **SHORT)
+    first = Simulation(config, device="cpu", out=tmp_path / "run")
+    with pytest.raises(ConfigError, match="in use by another warpsph run"):
+        Simulation(config, device="cpu", out=tmp_path / "run")
+    first.run(figure=False)  # the first run gives the folder up when it ends
+    with pytest.raises(ConfigError, match="already holds a run"):
+        Simulation(config, device="cpu", out=tmp_path / "run")
+    Simulation(config, device="cpu", out=tmp_path / "run", overwrite=True).run(figure=False)
+
+
+def test_a_second_process_is_refused_while_the_folder_is_claimed(tmp_path):
+    out = tmp_path / "run"
+    RunFolder(out).claim()
+    code = "import sys; from warpsph.cli import main; sys.exit(main(sys.argv[1:]))"
+    result = subprocess.run([sys.executable, "-c", code, "run", short_scene(tmp_path, 2.0), "--out", str(out),
+                             "--device", "cpu", "--quiet"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert "in use by another warpsph run" in one_line(result.stderr)
+    assert sorted(os.listdir(out)) == [".lock"]
+
+
+def test_restart_into_a_folder_holding_another_run_is_refused(tmp_path):
+    config = scene("isothermal_shock", **SHORT)
+    Simulation(config, device="cpu", out=tmp_path / "a").run(figure=False)
+    Simulation(config, device="cpu", out=tmp_path / "b").run(figure=False)
+    with pytest.raises(ConfigError, match="already holds a run"):
+        Simulation.from_snapshot(RunFolder(tmp_path / "a").snapshot_path(2), device="cpu", out=tmp_path / "b")
+
+
+def test_a_non_empty_folder_without_a_run_is_refused(tmp_path, capsys):
+    (tmp_path / "thesis.tex").write_text("keep")
+    for overwrite in ([], ["--overwrite"]):
+        assert main(["run", short_scene(tmp_path, 2.0), "--out", str(tmp_path), "--device", "cpu", *overwrite]) == 2
+        assert "not empty and holds no run" in one_line(capsys.readouterr().err)
+    assert sorted(os.listdir(tmp_path)) == ["shock_2.toml", "thesis.tex"]
+
+
+def test_a_run_refused_before_any_work_leaves_no_folder(tmp_path):
+    config = scene("isothermal_shock", **{"initial.n_particles": 900_000_000})  # ~450 GiB: more than is free
+    with pytest.raises(ConfigError, match="GiB"):
+        Simulation(config, device="cpu", out=tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+class ReadsItsLog(Simulation):
+    """Checks, at every snapshot, that the log on disk already holds every row up to it."""
+
+    def record_state(self, diag):
+        going_on = super().record_state(diag)
+        with open(self.out.path / LOG_NAME) as f:
+            self.rows_on_disk.append((len(f.readlines()) - 1, self.step_count + 1))
+        return going_on
+
+
+def test_the_log_is_on_disk_row_by_row(tmp_path):
+    sim = ReadsItsLog(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path)
+    sim.rows_on_disk = []
+    sim.run(figure=False)
+    assert len(sim.rows_on_disk) == 9 and all(rows == steps for rows, steps in sim.rows_on_disk)
+
+
+def test_restart_after_a_crash_continues_the_log_without_gaps_or_repeats(tmp_path):
+    Simulation(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path).run(figure=False)
+    whole = (tmp_path / LOG_NAME).read_text()
+    lines = whole.splitlines(keepends=True)
+    (tmp_path / LOG_NAME).write_text("".join(lines[:6]) + lines[6][:20])  # a crash: the last row cut short
+    Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(2), device="cpu").run(figure=False)
+    assert (tmp_path / LOG_NAME).read_text() == whole
+    assert np.array_equal(read_log(tmp_path)["step"], np.arange(len(lines) - 1))
+
+
+LIMITED_FILES = """
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[1]), int(sys.argv[1])))
+from warpsph.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.mark.parametrize("limit,failing,kept", [
+    (30_000, "snapshots/snap_00000.h5", "no snapshots are kept"),
+    (50_000, "isothermal_shock.png", "snapshots snap_00000.h5 ... snap_00004.h5 are kept"),
+])
+def test_a_full_disk_is_one_line_exit_4_and_keeps_earlier_snapshots(tmp_path, limit, failing, kept):
+    """Files limited to `limit` bytes (RLIMIT_FSIZE: a write past it fails with EFBIG, as on a full
+    disk). The shock's snapshots are 40 kB and its figure 58 kB: at 30 kB the first snapshot
+    fails, at 50 kB the figure, after every snapshot was written."""
+    out = tmp_path / "run"
+    result = subprocess.run([sys.executable, "-c", LIMITED_FILES, str(limit), "run", short_scene(tmp_path, 4.0),
+                             "--out", str(out), "--device", "cpu", "--quiet"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 4, result.stderr
+    line = one_line(result.stderr)
+    assert f"{out / failing}: cannot write (File too large); {kept}" in line
+    assert not [p for p in out.rglob("*") if "partial" in p.name]
+    for path in RunFolder(out).snapshot_paths():
+        load_snapshot(path)
+    assert len(RunFolder(out).snapshot_paths()) == (0 if limit < 40_000 else 5)
