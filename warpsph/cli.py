@@ -57,7 +57,10 @@ def _run(args) -> int:
     from .analysis import ANALYSES, compare
 
     if sim.config["initial"]["builder"] in ANALYSES:
-        say(compare(sim.out.path))
+        try:
+            say(compare(sim.out.path))
+        except ConfigError as e:  # the run is done; only its comparison cannot be made
+            say(f"warpsph: no comparison: {e}", sys.stderr)
     return 0
 
 

@@ -205,6 +205,8 @@ def resolve(data: dict) -> dict:
     if not isinstance(initial, dict) or "builder" not in initial:
         raise ConfigError("[initial] builder is missing; it names the initial conditions (see warpsph/scenes)")
     builder = initial["builder"]
+    if not isinstance(builder, str):
+        raise ConfigError(f"[initial] builder = {builder!r} has the wrong type; allowed: a builder's name")
     keys = builder_keys(builder)
     out["initial"] = {"builder": builder, **resolve_section("initial", keys, {k: v for k, v in initial.items()
                                                                                if k != "builder"})}

@@ -33,10 +33,8 @@ import numpy as np
 
 from . import __version__
 from .config import ConfigError, to_toml
-from .snapshot_checks import PARTICLE_ARRAYS, RESTART_ARRAYS, check_layout, check_snapshot, read_arrays, snapshot_config
-
-FORMAT = "warpsph-snapshot"
-FORMAT_VERSION = 1
+from .snapshot_checks import (FORMAT, FORMAT_VERSION, PARTICLE_ARRAYS, RESTART_ARRAYS, check_layout, check_snapshot,
+                              read_arrays, snapshot_config)
 
 # name: (description, quantity of units.dimensions)
 DESCRIPTIONS = {
@@ -121,7 +119,8 @@ def load_snapshot(path) -> Snapshot:
             attrs = {k: _value(v) for k, v in f.attrs.items()}
             config = snapshot_config(attrs)
             particles = read_arrays(f["particles"], PARTICLE_ARRAYS, config, restart=False)
-            restart = particles if "restart" not in f else read_arrays(f["restart"], RESTART_ARRAYS, config,
+            has_restart = "restart" in f
+            restart = particles if not has_restart else read_arrays(f["restart"], RESTART_ARRAYS, config,
                                                                       restart=True)
             integrator = {k: _value(v) for k, v in f["integrator"].attrs.items()}
     except ConfigError as e:
@@ -131,7 +130,7 @@ def load_snapshot(path) -> Snapshot:
     snap = Snapshot(str(path), float(attrs["time"]), int(attrs["step"]), config, particles, integrator, attrs,
                     {name: restart[name] for name in RESTART_ARRAYS})
     try:
-        check_snapshot(snap)
+        check_snapshot(snap, has_restart)
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
     return snap

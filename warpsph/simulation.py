@@ -119,6 +119,9 @@ class Simulation:
             grid_radius = integ.get("grid_radius")
             if self.out is not None and not self.continuing:
                 self.origin = RunFolder(snapshot_folder(snapshot.path)).origin_of_restart(snapshot.path)
+        if hcfg["rule"] == "gravitational" and self.particles.gas_count < 2:
+            raise ConfigError("[smoothing_length] rule = 'gravitational' needs a gas of non-zero gravitational "
+                              "energy (h = h0 W0/W); allowed: at least 2 gas particles, or another rule")
         h_max = float(np.max(self.particles.smoothing_length.numpy()))
         self.grid = NeighbourGrid(self.particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
                                   self.particles.gas_count, run["cells_per_radius"])

@@ -20,6 +20,8 @@ import numpy as np
 from .config import MAX_CONFIG_CHARS, MAX_PARTICLES, ConfigError, from_toml, output_count, section_keys
 from .units import Units, config_to_code
 
+FORMAT = "warpsph-snapshot"
+FORMAT_VERSION = 1
 VECTORS = ("position", "velocity_half_step", "acceleration", "velocity")
 FLAGS = ("id", "fixed", "point_mass")
 PARTICLE_ARRAYS = ("position", "velocity_half_step", "acceleration", "mass", "smoothing_length", "density",
@@ -61,9 +63,11 @@ def snapshot_config(attrs: dict) -> dict:
     for key, value in expected.items():
         if attrs.get(key) != value:
             raise ConfigError(f"attribute {key} = {attrs.get(key)!r} does not match its configuration's {value!r}")
-    for key in ("time", "step"):
-        if not isinstance(attrs.get(key), (int, float)) or isinstance(attrs.get(key), bool):
-            raise ConfigError(f"attribute {key} is missing or not a number")
+    if attrs.get("format_version") != FORMAT_VERSION:
+        raise ConfigError(f"attribute format_version = {attrs.get('format_version')!r}; allowed: {FORMAT_VERSION}")
+    for key, kinds in (("time", (int, float)), ("step", (int,))):
+        if not isinstance(attrs.get(key), kinds) or isinstance(attrs.get(key), bool):
+            raise ConfigError(f"attribute {key} = {attrs.get(key)!r}; allowed: {'an integer' if key == 'step' else 'a number'}")
     return config
 
 
@@ -138,17 +142,22 @@ def _real(state: dict, key: str, low: float, high: float, optional: bool = False
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
         and low <= value <= high and (value > 0 or not positive)
     if not ok:
-        allowed = f"a finite number {'> 0' if positive else f'>= {low:g}'} and <= {high:g}"
+        allowed = "a finite number" + (" > 0" if positive else f" >= {low:g}" if low > -math.inf else "") + \
+            (f" and <= {high:g}" if high < math.inf else "")
         raise ConfigError(f"/integrator {key} = {value!r}; allowed: {allowed}{' or NaN (unused)' if optional else ''}")
     return float(value)
 
 
-def check_snapshot(snap) -> None:
-    """Check a snapshot's arrays and integrator state against its configuration (module docstring)."""
+def check_snapshot(snap, has_restart: bool) -> None:
+    """Check a snapshot's arrays and integrator state against its configuration (module docstring);
+    `has_restart`: whether the file has a /restart group (SI scenes must, code-unit ones must not)."""
     config, state = snap.config, snap.integrator
     dim = config["sph"]["dimension"]
     _check_particles(snap.particles, dim, "/particles")
-    if snap.restart is not snap.particles:
+    if has_restart == (config["units"]["system"] == "code"):
+        raise ConfigError("/restart must be there exactly when the scene is not in code units; it is "
+                          + ("there in a code-unit scene" if has_restart else "missing"))
+    if has_restart:
         if len(snap.restart["mass"]) != len(snap.particles["mass"]):
             raise ConfigError("/restart and /particles hold different numbers of particles")
         _check_particles(snap.restart, dim, "/restart")
@@ -184,9 +193,10 @@ def check_snapshot(snap) -> None:
         if _real(state, key, -math.inf, math.inf, optional=True) == 0.0:
             raise ConfigError(f"/integrator {key} = 0.0; allowed: a non-zero gravitational energy")
     rule = code["smoothing_length"]["rule"]
-    needed = {"global": "gamma", "per_particle": "sigma"}.get(rule)
-    if needed and state.get(needed) is None:
-        raise ConfigError(f"/integrator {needed} is missing; the {rule} h rule needs it")
+    needed = {"global": ("gamma",), "per_particle": ("sigma",), "gravitational": ("w_initial",)}.get(rule, ())
+    for key in needed:
+        if state.get(key) is None:
+            raise ConfigError(f"/integrator {key} is missing; the {rule} h rule needs it")
 
 
 def _grid_cap(dim: int, count: int) -> int:
