@@ -29,6 +29,23 @@ CASES = {
     "unknown device": (edited('precision = "float64"', 'precision = "float64"\ndevice = "tpu"'), "[run] device"),
     "unknown builder": (edited('builder = "isothermal_shock"', 'builder = "sedov"'), "builder = 'sedov'"),
     "not toml": ("[run\nend_time = 1", "not valid TOML"),
+    "name a path": (edited('name = "isothermal_shock"', 'name = "../x"'), "[scene] name = '../x'"),
+    "name absolute": (edited('name = "isothermal_shock"', 'name = "/tmp/x"'), "[scene] name = '/tmp/x'"),
+    "name hidden": (edited('name = "isothermal_shock"', 'name = ".x"'), "not starting with '.'"),
+    "long description": (edited('description = "', 'description = "' + "x" * 10_001), "at most 10000"),
+    "nested too deeply": (BASE + "\n[x]\na = " + "[" * 3002 + "]" * 3002 + "\n", "nested too deeply"),
+    "n beyond the cap": (edited("n_particles = 94", "n_particles = 100000000000000000000000000"),
+                         "an integer in 4 ... 1000000000"),
+    "n that cannot fit": (edited("n_particles = 94", "n_particles = 900000000"), "GiB on host"),
+    "huge length": (edited("x_max = 171.0", "x_max = 1e308"), "in code units"),
+    "tiny h": (edited("h = 3.0", "h = 1e-300"), "in code units"),
+    "infinite value": (edited("x_max = 171.0", "x_max = inf"), "is not finite"),
+    "too many outputs": (edited("output_interval = 1.0", "output_interval = 1e-300"), "at most 100000"),
+    "SI unit too small": (edited("[run]", '[units]\nsystem = "si"\nlength = 1e-300\n\n[run]'), "[units] length"),
+    "SI value beyond code range": (edited("h = 3.0", "h = 1e16").replace(
+        "[run]", '[units]\nsystem = "si"\nlength = 1e-15\n\n[run]'), "h = 1e+16 is 1e+31 in code units"),
+    "empty device": (edited('precision = "float64"', 'precision = "float64"\ndevice = ""'), "[run] device = ''"),
+    "builder not a string": (edited('builder = "isothermal_shock"', "builder = [1]"), "builder = [1]"),
 }
 
 
@@ -42,6 +59,95 @@ def test_bad_scene_is_one_line_exit_2_nothing_written(tmp_path, capsys, case):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and expected in err, err
     assert not out.exists()
+
+
+def test_scene_file_that_is_not_a_text_file_is_one_line(tmp_path, capsys):
+    """A directory, a non-UTF-8 file, /dev/zero (read with a bound, not for ever), a file over 1 MiB."""
+    (tmp_path / "latin1.toml").write_bytes(BASE.replace("Gingold", "G\xf6ngold").encode("latin-1"))
+    (tmp_path / "big.toml").write_text(BASE + "#" * (1 << 20))
+    cases = {str(tmp_path): "is a directory", str(tmp_path / "latin1.toml"): "not UTF-8",
+             "/dev/zero": "larger than 1048576 bytes", str(tmp_path / "big.toml"): "larger than 1048576 bytes"}
+    for path, expected in cases.items():
+        assert main(["run", path, "--out", str(tmp_path / "run"), "--device", "cpu"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and expected in err, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_empty_device_argument_is_refused(tmp_path, capsys):
+    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", str(tmp_path / "run"), "--device", ""]) == 2
+    assert "device '' is unknown" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("out,expected", [("file", "File exists"), ("file/run", "Not a directory"),
+                                          ("/proc/warpsph_run", "cannot use as a run folder")])
+def test_out_that_cannot_be_a_folder_is_one_line(tmp_path, capsys, out, expected):
+    (tmp_path / "file").write_text("x")
+    target = out if out.startswith("/") else str(tmp_path / out)
+    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", target, "--device", "cpu"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err, err
+    assert (tmp_path / "file").read_text() == "x"
+
+
+def test_max_steps_before_end_time_is_not_done(tmp_path, capsys):
+    path = tmp_path / "scene.toml"
+    path.write_text(edited('precision = "float64"', 'precision = "float64"\nmax_steps = 3'))
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--device", "cpu", "--quiet"]) == 5
+    captured = capsys.readouterr()
+    assert "done" not in captured.out
+    assert "stopped at run.max_steps = 3 steps, at t = 1.75 before the end time 20" in captured.err
+
+
+def test_description_round_trips_and_control_characters_stay_off_the_terminal(tmp_path, capsys):
+    """A description with a newline, quotes, a backslash and an ESC sequence is written back to
+    config.toml and each snapshot as it was (tomli-w), and nothing the program prints carries
+    the ESC."""
+    from warpsph.config import load_scene
+    from warpsph.io import load_snapshot
+
+    text = r'a\nb \"c\" \\d \u001b[2J'  # TOML escapes
+    path = tmp_path / "scene.toml"
+    path.write_text(edited('description = "Gingold & Monaghan (1982) Sec. 5a: isothermal shock, 94 particles"',
+                           f'description = "{text}"').replace("end_time = 20.0", "end_time = 2.0"))
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--device", "cpu", "--quiet"]) == 0
+    description = load_scene(path)["scene"]["description"]
+    assert description == 'a\nb "c" \\d \x1b[2J'
+    assert load_scene(out / "config.toml")["scene"]["description"] == description
+    assert load_snapshot(out / "snapshots" / "snap_00002.h5").config["scene"]["description"] == description
+    assert main(["run", "--restart", str(out / "snapshots" / "snap_00001.h5"), "--device", "cpu", "--quiet"]) == 0
+    assert main(["run", "--restart", str(tmp_path / "\x1b[31mnope.h5"), "--device", "cpu"]) == 2
+    captured = capsys.readouterr()
+    assert "\x1b" not in captured.out + captured.err and "\\x1b[31mnope.h5" in captured.err
+
+
+def test_render_arguments_are_checked(tmp_path, capsys):
+    assert main(["render", str(tmp_path), "--fps", "-1"]) == 2
+    assert "--fps -1.0; allowed" in capsys.readouterr().err
+    assert main(["render", str(tmp_path), "--pixels", "100000"]) == 2
+    assert "--pixels 100000; allowed" in capsys.readouterr().err
+
+
+def test_compare_of_a_run_without_snapshots_is_one_line(tmp_path, capsys):
+    (tmp_path / "config.toml").write_text((SCENES / "isothermal_shock.toml").read_text())
+    assert main(["compare", str(tmp_path)]) == 2
+    assert "no snapshots to compare" in capsys.readouterr().err
+
+
+def test_compare_into_a_closed_pipe_exits_quietly(tmp_path):
+    import subprocess
+    import sys
+
+    config = scene("isothermal_shock", **{"run.end_time": 2.0})
+    Simulation(config, device="cpu", out=tmp_path).run(figure=False)
+    code = "import sys; from warpsph.cli import main; sys.exit(main(sys.argv[1:]))"
+    reader = subprocess.Popen([sys.executable, "-c", code, "compare", str(tmp_path)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE)
+    reader.stdout.close()  # `| head -0`: the reader is gone before anything is written
+    assert reader.wait(timeout=120) == 141
+    assert reader.stderr.read() == b""
 
 
 def test_unavailable_device_is_refused(tmp_path, capsys):
