@@ -1,9 +1,9 @@
 """Whether a run's particles fit in memory, estimated before anything is allocated.
 
 Per particle the device holds 18 scalars of the run's precision (position, half-step velocity,
-acceleration and smoothed velocity as vec3, mass, h, density, pressure, sound speed, potential),
-8 bytes of flags and ids, 24 bytes of neighbour-grid keys and orders, and with the tree 380 bytes
-of nodes and scratch (README). The host holds about twice that at the peaks (the builder's float64
+acceleration and smoothed velocity as vec3, mass, h, density, pressure, sound speed, potential)
+and 63 bytes of flags, ids, neighbour-grid keys, orders and scratch (135 bytes in all in float32,
+as measured at millions of particles: README), and with the tree 380 bytes more (README). The host holds about twice that at the peaks (the builder's float64
 arrays; a snapshot's numpy copies and its file image), and on the CPU device both share one
 memory. A run estimated to need more than is available is refused with a ConfigError; an estimate
 cannot be exact, so this catches the N that cannot fit, not the one that only just does.
@@ -14,6 +14,7 @@ import os
 from .config import ConfigError
 
 TREE_BYTES = 380
+OTHER_BYTES = 63
 HOST_FACTOR = 2
 
 
@@ -28,7 +29,7 @@ def bytes_per_particle(code: dict) -> int:
     scalar = 8 if code["run"]["precision"] == "float64" else 4
     gravity = code["gravity"]
     tree = TREE_BYTES if gravity["enabled"] and gravity["method"] == "tree" else 0
-    return 18 * scalar + 8 + 24 + tree
+    return 18 * scalar + OTHER_BYTES + tree
 
 
 def available_host_memory() -> int | None:
