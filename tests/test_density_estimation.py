@@ -87,18 +87,24 @@ def test_settled_gaussian_estimate_of_the_gumbel_density_within_one_percent(h):
 
 def test_large_h_error_follows_the_kernel_bias():
     """Fig. 2: for h above the optimum the error is the bias |D_s - D| (form (2.19)); form (2.23)
-    settles to rho_s = D_s + (D_s - D) to leading order in h^2, twice the bias."""
+    settles to rho_s = D_s + (D_s - D) to leading order in h^2, twice the bias. Measured: 0.977 of
+    the bias (h = 0.8), 0.918 of twice it (h = 0.45: the next order in h^2 takes 8%); allowed
+    0.05 and 0.12 from 1, margins of ~0.03 and ~0.04 for a change of the kernel of 1e-3 of its
+    peak, where a window of 0.2 let an error 20% off the bias pass."""
     bias = R.kernel_bias(R.gumbel, "gaussian", 0.8)[0]
-    assert gumbel_error(50, 0.8) / bias == pytest.approx(1.0, abs=0.2)
+    assert gumbel_error(50, 0.8) / bias == pytest.approx(1.0, abs=0.05)
     bias = R.kernel_bias(R.gumbel, "gaussian", 0.45)[0]
-    assert gumbel_error(50, 0.45, form="symmetric") / (2 * bias) == pytest.approx(1.0, abs=0.2)
+    assert gumbel_error(50, 0.45, form="symmetric") / (2 * bias) == pytest.approx(1.0, abs=0.12)
 
 
 def test_polynomial_kernel_clusters_at_intervals_of_h_and_the_gaussian_does_not():
-    """Sec. 3: with (3.9), h = 1, the particles gather in clusters about h apart."""
+    """Sec. 3: with (3.9), h = 1, the particles gather in clusters about h apart: measured 6.25
+    particles a cluster, 0.889 h apart; allowed >= 3 and 0.89 h +- 0.06 (a margin for a kernel
+    change of 1e-3 of its peak; 1.0 +- 0.2 let a spacing 20% off pass). The Gaussian's clusters
+    (measured size 1.0, no clustering) stay below 1.2."""
     poly, _ = gumbel_settle(50, 1.0, kernel="polynomial", steps=3000)
     size, interval = clusters(poly.positions, 1.0)
-    assert size >= 3.0 and interval == pytest.approx(1.0, abs=0.2)
+    assert size >= 3.0 and interval == pytest.approx(0.89, abs=0.06)
     for h in (0.2, 0.45):
         gauss, _ = gumbel_settle(50, h)
         assert clusters(gauss.positions, h)[0] < 1.2
@@ -110,7 +116,9 @@ def test_table_I_h_per_particle():
     settled run is one draw: the sparse tails settle into one of several states, and runs from
     starts moved by 1e-3 differ by up to 30x (docs/density/table.md). So the paper's mean errors
     are compared through the median of five starts per sigma (the quantiles, and four jittered):
-    their average over sigma within a factor of two of the paper's average."""
+    their average over sigma is 1.60 times the paper's average (measured); allowed 1.1 ... 2.1,
+    a margin of 30% because each settled state is one draw of a chaotic settling (a factor-two
+    window, 0.5 ... 2, let an estimate four times worse than another pass)."""
     rng = np.random.default_rng(0)
     medians, everything = [], []
     for sigma, (h_min, _) in PAPER_TABLE_I.items():
@@ -127,7 +135,7 @@ def test_table_I_h_per_particle():
         everything += runs
     assert max(everything) < 1e-2
     paper = np.mean([m for _, m in PAPER_TABLE_I.values()]) * 1e-3
-    assert 0.5 < np.mean(medians) / paper < 2.0, (np.array(medians) * 1e3, paper * 1e3)
+    assert 1.1 < np.mean(medians) / paper < 2.1, (np.array(medians) * 1e3, paper * 1e3)
 
 
 def test_settle_with_n_2_on_a_heavy_tailed_density():

@@ -12,6 +12,7 @@ from warpsph.reference.free_fall import (
     gaussian_enclosed_mass,
     solve_cycloid_phase,
 )
+from warpsph.reference.shells import smoothed_shell_density
 
 G_SI = 6.674e-11
 PAPER_RHO_C, PAPER_A, PAPER_M, PAPER_T = 4.39e-15, 4.6e14, 1.989e30, 9.38e11  # Sec. 5b, SI
@@ -117,7 +118,7 @@ def test_paper_cloud_sec_5b():
     assert cloud.R == pytest.approx(7.351e14, rel=1e-3)
     assert cloud.t_ff == pytest.approx(free_fall_time(PAPER_RHO_C, G_SI), rel=1e-14)
     assert cloud.t_ff == pytest.approx(1.0026e12, rel=1e-4)
-    assert 0.88 < PAPER_T / cloud.t_ff < 0.98  # the paper: 0.93; here 0.9356
+    assert PAPER_T / cloud.t_ff == pytest.approx(0.93555, rel=1e-4)  # the paper: 0.93
     r, rho, _ = cloud.profiles(PAPER_T, np.linspace(0.0, cloud.R, 4001))
     central_ratio = rho[0] / PAPER_RHO_C
     # The exact central density rises by 1/cos^6(eta) = 51.9, not the paper's "~20": with
@@ -128,8 +129,12 @@ def test_paper_cloud_sec_5b():
     eta = solve_cycloid_phase(0.5 * math.pi * PAPER_T / cloud.t_ff)
     assert central_ratio == pytest.approx(math.cos(eta) ** -6, rel=1e-10)
     assert 50.0 < central_ratio < 54.0
+    # The exact profile at PAPER_T smoothed by the code's shell smoothing (warpsph.reference.shells,
+    # what `compare` sets beside the SPH centre): 18.602 on 4000 shells, where the direct
+    # quadrature of exp(-r^2/h^2) over the moved shells gives 18.602 too (3e-7 apart); allowed
+    # 1e-3, the shells' discretisation being the only error.
     h = 4.8e13
-    r0 = np.linspace(0.0, cloud.R, 4001)
-    kernel = np.exp(-((r / h) ** 2)) / (h * math.sqrt(math.pi)) ** 3
-    smoothed_ratio = np.trapezoid(kernel * 4.0 * np.pi * r0**2 * cloud.rho0(r0), r0) / PAPER_RHO_C
-    assert 15.0 < smoothed_ratio < 25.0
+    edges = np.linspace(0.0, cloud.R, 4001)
+    moved, _, _ = cloud.profiles(PAPER_T, 0.5 * (edges[1:] + edges[:-1]))
+    centre = smoothed_shell_density(np.array([0.0]), moved, np.diff(cloud.enclosed_mass(edges)), h)[0]
+    assert centre / PAPER_RHO_C == pytest.approx(18.602, rel=1e-3)

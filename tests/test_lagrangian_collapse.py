@@ -42,7 +42,9 @@ def test_pressureless_uniform_sphere_follows_the_cycloid(spacing):
     cos2 = math.cos(solve_cycloid_phase(0.5 * math.pi * 0.9)) ** 2  # r / r0 of every shell
     r0, r = run.r[0], run.r[-1]
     inner = (r0 > 0.0) & (r0 <= 0.5)
-    assert np.max(np.abs(r[inner] / (r0[inner] * cos2) - 1.0)) < 5e-3  # measured 6e-5 (time step)
+    # measured 6.4e-5 (the time step's error; the 1D code has no SPH kernel); allowed 2e-4, a
+    # margin of 3 for rounding across platforms, far below a first-order slip of the shells
+    assert np.max(np.abs(r[inner] / (r0[inner] * cos2) - 1.0)) < 2e-4
     assert np.max(run.viscous_heat) < 1e-12 * abs(run.gravitational[0])  # not a shock: no heat
 
 

@@ -34,9 +34,10 @@ def test_gaussian_particle_projects_to_its_exact_2d_gaussian(cutoff):
     inside = s2 < cutoff ** 2
     exact = np.where(inside, m * kernel.norm * math.sqrt(math.pi) / h ** 2 * np.exp(-s2)
                      * erf(np.sqrt(np.where(inside, cutoff ** 2 - s2, 0.0))), 0.0)
-    if cutoff == 6.0:
-        np.testing.assert_allclose(exact, m / (math.pi * h * h) * np.exp(-s2), rtol=1e-12, atol=1e-14)
     assert np.abs(image - exact).max() < 2e-6 * exact.max()
+    if cutoff == 6.0:  # the map itself against the plain 2D Gaussian (erf(6) = 1 - 2e-17)
+        gaussian = m / (math.pi * h * h) * np.exp(-s2)
+        assert np.abs(image - gaussian).max() < 2e-6 * gaussian.max()
 
 
 @pytest.mark.parametrize("name", ["cubic_spline", "wendland_c2", "polynomial"])

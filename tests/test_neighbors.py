@@ -47,6 +47,19 @@ def brute(points, radius):
     return inside.sum(1), (inside * (j * j + 1)[None, :]).sum(1)
 
 
+def expected_visits(points, grid, radius):
+    """Candidates a query of `radius` must visit: the points whose bucket, along every axis, is one
+    of the min(2s + 1, n) buckets round the query's own (wrapped on a table of n), s = ceil(radius/w)."""
+    inv_width = grid.cells_per_radius / grid.radius
+    cells = np.floor(points * inv_width).astype(np.int64)
+    s = int(np.ceil(radius * inv_width))
+    visited = np.ones((len(points), len(points)), bool)
+    for axis, n in enumerate(grid.shape):
+        if 2 * s + 1 < n:
+            visited &= np.mod(cells[None, :, axis] - cells[:, None, axis] + s, n) <= 2 * s
+    return visited.sum(axis=1)
+
+
 @pytest.mark.parametrize("dim", [1, 2, 3])
 @pytest.mark.parametrize("cells_per_radius", [1, 2, 3])
 @pytest.mark.parametrize("shape", [None, "small"])
@@ -67,7 +80,7 @@ def test_cell_list_finds_each_neighbour_once(dim, cells_per_radius, shape):
         expected_count, expected_sum = brute(points, radius)
         np.testing.assert_array_equal(count, expected_count)
         np.testing.assert_array_equal(index_sum, expected_sum)
-        assert np.all(visits <= n)
+        np.testing.assert_array_equal(visits, expected_visits(points, grid, radius))  # each candidate once
 
 
 def test_grid_covers_only_its_first_points():

@@ -34,10 +34,27 @@ def picture(path) -> np.ndarray:
     return image
 
 
+def map_box(image) -> np.ndarray:
+    """The map of a matplotlib picture: the rows and columns left of the colour bar (x < 610 of
+    800) that are mostly not white (axes' text covers few pixels of a row)."""
+    left = image[:, :610].astype(int)
+    filled = left.sum(axis=2) < 600
+    rows, cols = np.where(filled.mean(axis=1) > 0.5)[0], np.where(filled.mean(axis=0) > 0.5)[0]
+    return left[rows.min():rows.max() + 1, cols.min():cols.max() + 1].sum(axis=2)
+
+
 def test_snapshot_maps(collapse, tmp_path):
+    """The column density of the collapsing cloud: brightest (inferno's top) at the centre of the
+    map, where the cloud's centre is (measured 0.46 and 0.43 of the map's height and width from its
+    corner; allowed 0.35 ... 0.65), and black in the corners, which no particle's kernel reaches
+    (measured 0 of 765)."""
     snap = collapse / "snapshots" / "snap_00001.h5"
     assert main(["render", str(snap), "-o", str(tmp_path / "projection.png"), "--device", "cpu"]) == 0
-    picture(tmp_path / "projection.png")
+    brightness = map_box(picture(tmp_path / "projection.png"))
+    row, col = np.unravel_index(np.argmax(brightness), brightness.shape)
+    assert 0.35 < row / brightness.shape[0] < 0.65 and 0.35 < col / brightness.shape[1] < 0.65
+    assert brightness.max() > 500 and max(brightness[0, 0], brightness[0, -1], brightness[-1, 0],
+                                          brightness[-1, -1]) < 30
     assert main(["render", str(snap), "--kind", "slice", "--axis", "x", "--quantity", "speed", "--pixels", "64",
                  "--device", "cpu"]) == 0
     picture(snap.with_suffix(".png"))

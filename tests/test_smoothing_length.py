@@ -63,5 +63,34 @@ def test_global_h_update_A5_follows_a_homologous_expansion():
         sim.integrator.drift()
     h = sim.particles.smoothing_length.numpy()
     assert np.all(h == h[0])
-    # The update uses dh/dt at the start of each drift: first order, error ~ H^2 dt t / 2 ~ 2e-3.
-    assert h[0] == pytest.approx(0.3 * (1 + H), rel=5e-3)
+    # Each update multiplies h by 1 + dt H/(1 + H t_n) = (1 + H t_(n+1))/(1 + H t_n), the rate of
+    # (A5) at the start of the drift, so the product telescopes to 1 + H t: exact to rounding
+    # (measured 4e-16), whatever the step. Allowed 1e-12: a wrong sum in the rate fails.
+    assert h[0] == pytest.approx(0.3 * (1 + H), rel=1e-12)
+
+
+def a5_against_4_1(steps: int) -> float:
+    """(A5) over t = 1 of a flow that is not homologous (a shear v_x = 0.8 y and v_z = 0.24 z^2),
+    against the h that solves (4.1) at the final positions: the relative difference."""
+    from warpsph.physics.smoothing_length import SmoothingLength
+
+    sim = blob("global", method="update")
+    x0 = sim.particles.position.numpy()
+    v = np.zeros_like(x0)
+    v[:, 0], v[:, 2] = 0.8 * x0[:, 1], 0.24 * x0[:, 2] ** 2
+    sim.particles.velocity_half_step.assign(v)
+    for _ in range(steps):
+        sim.integrator.set_step(1.0 / steps)
+        sim.smoothing.advance(sim.integrator.clock)
+        sim.integrator.drift()
+    h = float(sim.particles.smoothing_length.numpy()[0])
+    solved = SmoothingLength("global", "newton", Q, sim.particles, sim.grid, {"gamma": sim.smoothing.gamma}).solve()
+    return h / solved - 1.0
+
+
+def test_global_h_update_A5_tracks_4_1_to_first_order():
+    """Measured: 4.80e-5 with 25 steps, 2.44e-5 with 50 (h itself moves by 1.2e-3): first order,
+    a ratio of 1.97. Allowed: the ratio in 1.8 ... 2.2 and 5e-5 at 50 steps (twice the measured)."""
+    coarse, fine = a5_against_4_1(25), a5_against_4_1(50)
+    assert abs(fine) < 5e-5
+    assert 1.8 < coarse / fine < 2.2

@@ -85,8 +85,12 @@ def test_encounter_conserves_energy_and_angular_momentum(relaxed, tmp_path):
     """delta0 = 8 from r0 = 40, 2 x 105.6 time units. Angular momentum: to rounding (the pair forces
     are central). Total energy: within 1% of the star's binding energy; the drift comes from the h
     rule's missing dh/dr terms (the paper's (A3), grad_h_terms = false) as the star oscillates after
-    periastron (0.46% measured; with grad_h_terms = true it is 0.02%). The orbit left behind: the
-    star is captured, 1/a within 30% of the normal-mode theory (N = 80: +19%) and e within 0.02."""
+    periastron (0.37% measured; with grad_h_terms = true it is 0.02%): allowed 0.75%, twice it.
+    The orbit left behind: the star is captured, with 1/a 15.4% above the normal-mode theory at
+    N = 80 (measured; the theory's star is the exact polytrope, the SPH star is smoothed by h ~ R/4)
+    and e 0.005 below it. Allowed: 1/a +10% ... +21% of the theory, a margin of about a third of
+    the offset, for a change of the kernel of 1e-3 of its peak, which shifts the star's structure
+    by about that much (a 30% window let a broken tidal coupling pass), and e within 0.012."""
     folder, _ = relaxed
     config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "initial.periastron": 8.0})
     end = 2 * time_to_periastron(8.0, 40.0, 2.0)
@@ -97,11 +101,11 @@ def test_encounter_conserves_energy_and_angular_momentum(relaxed, tmp_path):
     L = log["angular_z"]
     assert np.max(np.abs(L - L[0])) < 1e-12 * abs(L[0])
     assert L[0] == pytest.approx(math.sqrt(8.0), rel=1e-3)          # mu sqrt(2 G M q), mu = 1/2, plus the star's spin ~ 0
-    assert m["energy_drift"] < 0.01 * m["binding"]
+    assert m["energy_drift"] < 0.0075 * m["binding"]
     assert abs(m["initial_orbit"]["energy"]) < 1e-12                 # placed on the parabola
     assert m["mean"]["energy"] < 0                                     # captured
-    assert abs(m["mean"]["inverse_a"] / m["theory"]["inverse_a"] - 1) < 0.3
-    assert abs(m["mean"]["e"] - m["theory"]["e"]) < 0.02
+    assert 0.10 < m["mean"]["inverse_a"] / m["theory"]["inverse_a"] - 1 < 0.21
+    assert abs(m["mean"]["e"] - m["theory"]["e"]) < 0.012
     first = load_snapshot(RunFolder(tmp_path).snapshot_paths()[0]).particles
     assert first["point_mass"][-1] == 1 and first["point_mass"][:-1].sum() == 0
     momentum = (first["mass"][:, None] * first["velocity"]).sum(0)
