@@ -52,6 +52,8 @@ def test_a_folder_in_use_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="in use by another warpsph run"):
         Simulation(config, device="cpu", out=tmp_path / "run")
     first.run(figure=False)  # the first run gives the folder up when it ends
+    with pytest.raises(ConfigError, match="gave its folder up"):
+        first.run(figure=False)
     with pytest.raises(ConfigError, match="already holds a run"):
         Simulation(config, device="cpu", out=tmp_path / "run")
     Simulation(config, device="cpu", out=tmp_path / "run", overwrite=True).run(figure=False)

@@ -35,7 +35,7 @@ def run_one(n: int, device: str, out: Path, direct_limit: int) -> dict:
     config["run"]["sort_interval"] = 10
     config["run"]["output_interval"] = config["run"]["end_time"]
     folder = out / f"n{n}"
-    sim = Simulation(config, device=device, out=folder)
+    sim = Simulation(config, device=device, out=folder, overwrite=True)  # a re-measurement replaces its run
     start = time.perf_counter()
     sim.run(figure=False)
     wall = time.perf_counter() - start

@@ -10,7 +10,8 @@ Layout of one snapshot file (every dataset carries `description` and `units` att
                       point_mass (N,) int32 (1 = a point mass: gravity only, listed last)
     /config/<section> attrs: the resolved configuration, one attribute per key
     /integrator       attrs, in code units: time_code, dt_previous, next_output_index, grid_shape,
-                      and the h rule's constants (NaN if unused)
+                      grid_radius (the radius the neighbour grid was last built with, which a
+                      re-sort at the restart step uses), and the h rule's constants (NaN if unused)
     /restart/         (SI scenes only) position, velocity_half_step, smoothing_length, mass in
                       code units, exactly as the run held them
 
@@ -21,7 +22,8 @@ range, and the integrator state against its configuration.
 /particles is in the scene's units (`units` attributes say which). In a code-unit scene it keeps
 the run's precision and is itself the restart state; in an SI scene it is float64 SI and
 /restart keeps the code-unit arrays, so a restart continues bit for bit either way. A file is
-written to a temporary name and renamed into place: a crash never leaves half a snapshot.
+built in memory and written to a temporary name, then renamed into place (warpsph.files): a crash
+or a full disk never leaves half a snapshot.
 """
 
 import io

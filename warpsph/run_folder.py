@@ -40,6 +40,11 @@ class RunFolder:
         self._created = False
         self._log = None
 
+    @property
+    def claimed(self) -> bool:
+        """Whether this object holds the folder's lock."""
+        return self._lock is not None
+
     def holds_run(self) -> bool:
         return (self.path / "config.toml").exists()
 

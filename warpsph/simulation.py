@@ -255,7 +255,11 @@ class Simulation:
 
     def run(self, progress: bool = False, figure: bool = True) -> dict:
         """Run to end_time (or max_steps: see `finished`); return the last diagnostics. Writes into
-        the run folder if there is one, and gives the folder up at the end."""
+        the run folder if there is one, and gives the folder up at the end (so a Simulation with a
+        run folder runs once)."""
+        if self.out is not None and not self.out.claimed:
+            raise ConfigError(f"{self.out.path}: this Simulation's run ended and gave its folder up; "
+                              f"allowed: a new Simulation (from_snapshot to continue)")
         self._bar = ProgressBar(self.code["run"]["end_time"], enabled=progress)
         try:
             if self.out is not None:

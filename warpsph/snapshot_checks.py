@@ -67,7 +67,8 @@ def snapshot_config(attrs: dict) -> dict:
         raise ConfigError(f"attribute format_version = {attrs.get('format_version')!r}; allowed: {FORMAT_VERSION}")
     for key, kinds in (("time", (int, float)), ("step", (int,))):
         if not isinstance(attrs.get(key), kinds) or isinstance(attrs.get(key), bool):
-            raise ConfigError(f"attribute {key} = {attrs.get(key)!r}; allowed: {'an integer' if key == 'step' else 'a number'}")
+            allowed = "an integer" if key == "step" else "a number"
+            raise ConfigError(f"attribute {key} = {attrs.get(key)!r}; allowed: {allowed}")
     return config
 
 
@@ -151,6 +152,8 @@ def _real(state: dict, key: str, low: float, high: float, optional: bool = False
 def check_snapshot(snap, has_restart: bool) -> None:
     """Check a snapshot's arrays and integrator state against its configuration (module docstring);
     `has_restart`: whether the file has a /restart group (SI scenes must, code-unit ones must not)."""
+    from .neighbors import axis_cap  # (imports Warp: not needed to read a snapshot's arrays)
+
     config, state = snap.config, snap.integrator
     dim = config["sph"]["dimension"]
     _check_particles(snap.particles, dim, "/particles")
@@ -168,8 +171,7 @@ def check_snapshot(snap, has_restart: bool) -> None:
     code = config_to_code(config, section_keys(config))
     run = code["run"]
     time_code = _real(state, "time_code", 0.0, run["end_time"])
-    step = _integer(state, "step", 0, run["max_steps"]) if "step" in state else snap.step
-    if not 0 <= snap.step <= run["max_steps"] or step != snap.step:
+    if not 0 <= snap.step <= run["max_steps"]:
         raise ConfigError(f"attribute step = {snap.step}; allowed: an integer in 0 ... {run['max_steps']}")
     index = _integer(state, "next_output_index", 1, output_count(code))
     expected = min((index - 1) * run["output_interval"], run["end_time"])
@@ -181,7 +183,7 @@ def check_snapshot(snap, has_restart: bool) -> None:
         raise ConfigError(f"attribute time = {snap.time!r} does not match the integrator's time {time_si!r}")
     _real(state, "dt_previous", 0.0, run["end_time"])
     shape = state.get("grid_shape")
-    cap = _grid_cap(dim, len(snap.particles["mass"]))
+    cap = axis_cap(dim, len(snap.particles["mass"]))
     if not (isinstance(shape, list) and len(shape) == 3 and all(isinstance(n, int) for n in shape)
             and all(1 <= n <= cap for n in shape[:dim]) and all(n == 1 for n in shape[dim:])):
         raise ConfigError(f"/integrator grid_shape = {shape!r}; allowed: {dim} integers in 1 ... {cap}, then "
@@ -197,9 +199,3 @@ def check_snapshot(snap, has_restart: bool) -> None:
     for key in needed:
         if state.get(key) is None:
             raise ConfigError(f"/integrator {key} is missing; the {rule} h rule needs it")
-
-
-def _grid_cap(dim: int, count: int) -> int:
-    from .neighbors import axis_cap
-
-    return axis_cap(dim, count)
