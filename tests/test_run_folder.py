@@ -148,3 +148,16 @@ def test_a_full_disk_is_one_line_exit_4_and_keeps_earlier_snapshots(tmp_path, li
     for path in RunFolder(out).snapshot_paths():
         load_snapshot(path)
     assert len(RunFolder(out).snapshot_paths()) == (0 if limit < 40_000 else 5)
+
+
+def test_restart_in_place_onto_a_log_with_a_gap_is_refused(tmp_path):
+    """Rows lost before the snapshot's step (the log damaged, not merely cut after it): the restart
+    would leave a gap, so it is refused and the log left as it was."""
+    Simulation(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path).run(figure=False)
+    lines = (tmp_path / LOG_NAME).read_text().splitlines(keepends=True)
+    damaged = "".join(lines[:3] + lines[4:])  # step 2's row gone
+    (tmp_path / LOG_NAME).write_text(damaged)
+    with pytest.raises(ConfigError, match="only up to 1; continuing it would leave a gap"):
+        Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(3), device="cpu").run(figure=False)
+    assert (tmp_path / LOG_NAME).read_text() == damaged
+    assert not [p for p in tmp_path.iterdir() if "partial" in p.name or p.name == ".lock"]

@@ -174,16 +174,25 @@ class RunFolder:
 
     def start_log(self, columns: list[str], keep_before_step: int | None = None) -> None:
         """Open the log; on a restart keep the rows of steps before `keep_before_step` (in order,
-        complete rows only: a row cut short by a crash ends what is kept) and drop the rest."""
+        complete rows only: a row cut short by a crash ends what is kept) and drop the rest. A log
+        that lacks any of the rows up to that step is left as it is and the restart refused
+        (ConfigError): continuing it would leave a gap."""
         log = self.path / LOG_NAME
         tmp = temporary_name(log)
 
         def rewrite():
+            last = None
             with open(tmp, "w", newline="") as f:
                 writer = csv.writer(f)
                 writer.writerow(columns)
                 if keep_before_step is not None and log.exists():
-                    writer.writerows(_rows_before(log, len(columns), keep_before_step))
+                    for row in _rows_before(log, len(columns), keep_before_step):
+                        writer.writerow(row)
+                        last = int(row[0])
+            if keep_before_step and last != keep_before_step - 1:
+                raise ConfigError(f"{log}: holds the steps before {keep_before_step} only up to "
+                                  f"{'none' if last is None else last}; continuing it would leave a gap: "
+                                  f"allowed: a restart into a new folder (--out)")
             os.replace(tmp, log)
             fsync_directory(self.path)
             return open(log, "a", newline="")
