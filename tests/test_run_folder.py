@@ -161,3 +161,44 @@ def test_restart_in_place_onto_a_log_with_a_gap_is_refused(tmp_path):
         Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(3), device="cpu").run(figure=False)
     assert (tmp_path / LOG_NAME).read_text() == damaged
     assert not [p for p in tmp_path.iterdir() if "partial" in p.name or p.name == ".lock"]
+
+
+KILLED_AFTER_SNAPSHOT_3 = """
+import os, signal, sys
+sys.path.insert(0, sys.argv[1])
+from conftest import scene
+from warpsph.simulation import Simulation
+
+
+class Killed(Simulation):
+    def record_state(self, diag):
+        going_on = super().record_state(diag)
+        if self.next_output == 4:  # snapshot 3 written: die as kill -9 would, nothing flushed or closed
+            os.kill(os.getpid(), signal.SIGKILL)
+        return going_on
+
+
+Killed(scene("isothermal_shock", **{"run.end_time": 6.0, "run.output_interval": 1.0}), device="cpu",
+       out=sys.argv[2]).run(figure=False)
+"""
+
+
+def test_after_kill_9_the_log_holds_every_row_and_a_restart_continues_it_bit_for_bit(tmp_path):
+    """A run killed by SIGKILL right after snapshot 3: the log on disk holds every row up to it,
+    the lock it held does not block the restart, and the restart in place from snapshot 3 leaves
+    the log and the last snapshot byte for byte those of an uninterrupted run."""
+    out = tmp_path / "killed"
+    tests = str(SCENES.parent / "tests")
+    result = subprocess.run([sys.executable, "-c", KILLED_AFTER_SNAPSHOT_3, tests, str(out)], capture_output=True,
+                            timeout=120)
+    assert result.returncode == -9
+    snap3 = load_snapshot(RunFolder(out).snapshot_path(3))
+    assert np.array_equal(read_log(out)["step"], np.arange(snap3.step + 1))
+    whole = tmp_path / "whole"
+    Simulation(scene("isothermal_shock", **{"run.end_time": 6.0, "run.output_interval": 1.0}), device="cpu",
+               out=whole).run(figure=False)
+    assert main(["run", "--restart", str(RunFolder(out).snapshot_path(3)), "--device", "cpu", "--quiet"]) == 0
+    assert (out / LOG_NAME).read_bytes() == (whole / LOG_NAME).read_bytes()
+    last = load_snapshot(RunFolder(out).snapshot_path(6)), load_snapshot(RunFolder(whole).snapshot_path(6))
+    for name, values in last[0].particles.items():
+        assert np.array_equal(values, last[1].particles[name]), name
