@@ -87,7 +87,8 @@ SECTIONS = {
         Key("device", str, "auto", "auto, cpu, cuda or cuda:N",
             lambda v: v in ("auto", "cpu", "cuda") or (v.startswith("cuda:") and v[5:].isdigit())),
         choice("precision", ("float64", "float32"), "float64"),
-        Key("courant", float, 0.25, "a number in (0, 1]", lambda v: 0 < v <= 1, doc="lambda of (A12)"),
+        Key("courant", float, 0.25, "a number in [1e-4, 1]", lambda v: 1e-4 <= v <= 1,
+            doc="lambda of (A12) (below 1e-4 a run takes 10^4 times the steps it needs)"),
         integer("max_steps", 1, 10_000_000, high=MAX_STEPS),
         integer("sort_interval", 0, 10, high=1_000_000,
                 doc="re-sort the gas into neighbour-grid order every this many steps (0: never)"),
@@ -138,7 +139,8 @@ SECTIONS = {
         choice("type", tuple(EOS_IDS)),
         positive("sound_speed", 1.0, doc="isothermal", unit="velocity"),
         positive("K", 1.0, doc="polytropic: P = K rho^gamma", unit="polytropic_constant"),
-        Key("gamma", float, 5.0 / 3.0, "a number > 1", lambda v: v > 1 and math.isfinite(v), doc="polytropic"),
+        Key("gamma", float, 5.0 / 3.0, "a number in (1, 10]", lambda v: 1 < v <= 10,
+            doc="polytropic (rho^gamma of a density of 1e30 code units stays finite up to 10)"),
     ],
 }
 
