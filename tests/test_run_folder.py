@@ -66,7 +66,7 @@ def test_a_second_process_is_refused_while_the_folder_is_claimed(tmp_path):
     result = subprocess.run([sys.executable, "-c", code, "run", short_scene(tmp_path, 2.0), "--out", str(out),
                              "--device", "cpu", "--quiet"], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
-    assert "in use by another warpsph run" in one_line(result.stderr)
+    assert f"in use by another warpsph run (pid {os.getpid()})" in one_line(result.stderr)
     assert sorted(os.listdir(out)) == [".lock"]
 
 

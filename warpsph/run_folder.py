@@ -68,7 +68,11 @@ class RunFolder:
             if not overwrite:
                 self.release()
                 raise ConfigError(f"{self.path} already holds a run; choose another --out or pass --overwrite")
-            self.clear()
+            try:
+                self.clear()
+            except ConfigError:
+                self.release()
+                raise
             return
         others = [p.name for p in self.path.iterdir() if p.name != LOCK_NAME and not
                   (p == self.snapshots and p.is_dir() and not any(p.iterdir()))]
@@ -85,18 +89,20 @@ class RunFolder:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
+                holder = os.read(fd, 32).decode(errors="replace").strip()
                 os.close(fd)
-                raise ConfigError(f"{self.path}: in use by another warpsph run; wait for it or choose another "
-                                  f"--out") from None
+                pid = f" (pid {holder})" if holder.isdigit() else ""
+                raise ConfigError(f"{self.path}: in use by another warpsph run{pid}; wait for it or choose "
+                                  f"another --out") from None
             try:  # the file may have been removed by its last holder between open and lock: retry
                 if os.fstat(fd).st_ino == os.stat(lock).st_ino:
                     break
             except FileNotFoundError:
                 pass
             os.close(fd)
+        self._lock = fd
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
-        self._lock = fd
 
     def release(self, discard: bool = False) -> None:
         """Give the folder up; `discard`: also remove the folder if this claim created it and it
