@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from warpsph.cli import main
-from warpsph.config import ConfigError
+from warpsph.config import ConfigError, load_scene
 from warpsph.io import load_snapshot
 from warpsph.run_folder import LOG_NAME, RunFolder, read_log
 from warpsph.simulation import Simulation
@@ -202,3 +202,23 @@ def test_after_kill_9_the_log_holds_every_row_and_a_restart_continues_it_bit_for
     last = load_snapshot(RunFolder(out).snapshot_path(6)), load_snapshot(RunFolder(whole).snapshot_path(6))
     for name, values in last[0].particles.items():
         assert np.array_equal(values, last[1].particles[name]), name
+
+
+def test_two_runs_started_together_into_one_folder_do_not_mix(tmp_path):
+    """Two processes, a 2-unit and an 8-unit shock, into one --out at once: one runs, the other is
+    refused in one line (the folder in use, or already holding the first's run), and the folder
+    holds one run: its configuration's end time is its last snapshot's time."""
+    out = tmp_path / "run"
+    code = "import sys; from warpsph.cli import main; sys.exit(main(sys.argv[1:]))"
+    runs = [subprocess.Popen([sys.executable, "-c", code, "run", short_scene(tmp_path, t), "--out", str(out),
+                              "--device", "cpu", "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True) for t in (2.0, 8.0)]
+    results = [(p.wait(timeout=120), p.stderr.read()) for p in runs]
+    assert sorted(rc for rc, _ in results) == [0, 2], results
+    refusal = one_line(next(err for rc, err in results if rc == 2))
+    assert "in use by another warpsph run" in refusal or "already holds a run" in refusal
+    end_time = load_snapshot(RunFolder(out).snapshot_paths()[-1]).config["run"]["end_time"]
+    assert load_snapshot(RunFolder(out).snapshot_paths()[-1]).time == end_time
+    assert read_log(out)["time"][-1] == end_time
+    assert load_scene(out / "config.toml")["run"]["end_time"] == end_time
+    assert len(RunFolder(out).snapshot_paths()) == int(end_time) + 1
