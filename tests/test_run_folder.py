@@ -222,3 +222,16 @@ def test_two_runs_started_together_into_one_folder_do_not_mix(tmp_path):
     assert read_log(out)["time"][-1] == end_time
     assert load_scene(out / "config.toml")["run"]["end_time"] == end_time
     assert len(RunFolder(out).snapshot_paths()) == int(end_time) + 1
+
+
+def test_restart_of_a_stray_snapshot_in_place_is_refused_untouched(tmp_path, capsys):
+    """A snapshot outside RUN/snapshots/: its 'run folder' (two levels up) holds no run, so the
+    restart in place is refused, and nothing (not even a lock) is written there."""
+    Simulation(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path / "run").run(figure=False)
+    stray = tmp_path / "a" / "b" / "snap.h5"
+    stray.parent.mkdir(parents=True)
+    stray.write_bytes(RunFolder(tmp_path / "run").snapshot_path(1).read_bytes())
+    assert main(["run", "--restart", str(stray), "--device", "cpu"]) == 2
+    assert "holds no run (no config.toml) to continue" in one_line(capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "run"]
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["b"]

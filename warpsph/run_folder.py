@@ -51,7 +51,9 @@ class RunFolder:
     # ---- claiming --------------------------------------------------------------------------
     def claim(self, overwrite: bool = False, continuing: bool = False) -> None:
         """Take the folder for one run (see the module's docstring); `continuing`: a restart into
-        the folder of its own snapshot. Anything else is a ConfigError, with nothing written."""
+        the folder of its own snapshot. Anything else is a ConfigError, with nothing written (a
+        folder that cannot be one is refused before its lock is taken, and again after)."""
+        self._refuse_foreign(continuing)
         self._created = not self.path.exists()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
@@ -59,10 +61,12 @@ class RunFolder:
         except OSError as e:
             self.release(discard=True)
             raise ConfigError(f"{self.path}: cannot use as a run folder ({e.strerror or e})") from None
+        try:
+            self._refuse_foreign(continuing)
+        except ConfigError:
+            self.release(discard=True)
+            raise
         if continuing:
-            if not self.holds_run():
-                self.release(discard=True)
-                raise ConfigError(f"{self.path}: holds no run (no config.toml) to continue")
             return
         if self.holds_run():
             if not overwrite:
@@ -73,11 +77,18 @@ class RunFolder:
             except ConfigError:
                 self.release()
                 raise
+
+    def _refuse_foreign(self, continuing: bool) -> None:
+        """ConfigError for an existing folder that holds no run where one is needed (a restart in
+        place) or that holds other things (anything but the lock and an empty snapshots/)."""
+        if not self.path.is_dir() or self.holds_run():
             return
+        if continuing:
+            raise ConfigError(f"{self.path}: holds no run (no config.toml) to continue; allowed: a snapshot in "
+                              f"RUN/snapshots/ of a run folder, or --out NEW")
         others = [p.name for p in self.path.iterdir() if p.name != LOCK_NAME and not
                   (p == self.snapshots and p.is_dir() and not any(p.iterdir()))]
         if others:
-            self.release()
             raise ConfigError(f"{self.path}: not empty and holds no run (no config.toml; it has {others[0]!r}); "
                               f"allowed: a new or empty folder, or a run folder")
 
