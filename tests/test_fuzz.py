@@ -105,3 +105,14 @@ def test_fuzzed_snapshot_attribute_is_refused_or_restarts(snapshot, tmp_path, wh
         Simulation.from_snapshot(path, device="cpu", out=out).run(figure=False)
     except (ConfigError, SimulationError) as e:
         assert "\n" not in str(e)
+
+
+@FUZZ
+@given(description=st.text(max_size=200))
+def test_any_description_round_trips_through_the_written_configuration(description):
+    """tomli-w writes every string back as it was (the hand-written quoting it replaced did not:
+    a newline made config.toml invalid)."""
+    from warpsph.config import from_toml, to_toml
+
+    config = scene("isothermal_shock", **{"scene.description": description})
+    assert from_toml(to_toml(config)) == config
