@@ -69,6 +69,14 @@ def virtual_dataset(f, tmp):
     f["particles"].create_virtual_dataset("fixed", layout)
 
 
+def declared_huge(f, tmp):
+    """Every array declared for 5e8 particles, none written: HDF5 fills them on reading."""
+    for name in list(f["particles"]):
+        shape, dtype = f["particles"][name].shape, f["particles"][name].dtype
+        del f["particles"][name]
+        f["particles"].create_dataset(name, shape=(500_000_000, *shape[1:]), dtype=dtype, chunks=True)
+
+
 def edited_config(old, new):
     def edit(f, tmp):
         assert old in f.attrs["config_toml"]
@@ -106,6 +114,7 @@ SHOCK = {  # edit -> what the one-line error says
     "external link": (external_link, "/particles/fixed is a ExternalLink"),
     "soft link": (soft_link, "/particles/fixed is a SoftLink"),
     "virtual dataset": (virtual_dataset, "/particles/fixed is stored outside the file"),
+    "arrays of fill values": (declared_huge, "GiB free; allowed: a snapshot that fits in memory"),
 }
 CLOUD = {
     "SI without code arrays": (lambda f, tmp: f.__delitem__("restart"), "/restart must be there"),

@@ -18,6 +18,7 @@ import h5py
 import numpy as np
 
 from .config import MAX_CONFIG_CHARS, MAX_PARTICLES, ConfigError, from_toml, output_count, section_keys
+from .memory import available_host_memory
 from .units import Units, config_to_code
 
 FORMAT = "warpsph-snapshot"
@@ -73,7 +74,8 @@ def snapshot_config(attrs: dict) -> dict:
 
 
 def read_arrays(group, names, config: dict, restart: bool) -> dict:
-    """The arrays `names` of `group`, their dtypes and shapes checked before they are read."""
+    """The arrays `names` of `group`, their dtypes and shapes checked before they are read, and
+    their size against the free memory (a small file can declare huge arrays of fill values)."""
     present = set(group)
     if present != set(names):
         missing, extra = sorted(set(names) - present), sorted(present - set(names))
@@ -83,7 +85,6 @@ def read_arrays(group, names, config: dict, restart: bool) -> dict:
     if not restart and config["units"]["system"] != "code":
         floats = _FLOATS["float64"]
     count = None
-    out = {}
     for name in names:
         data = group[name]
         dtype = np.dtype(np.int32) if name in FLAGS else floats
@@ -99,8 +100,12 @@ def read_arrays(group, names, config: dict, restart: bool) -> dict:
                 raise ConfigError(f"{data.name} holds {n} particles; allowed: 1 ... {MAX_PARTICLES}")
         elif n != count:
             raise ConfigError(f"{data.name} holds {n} particles where {group.name}/{names[0]} holds {count}")
-        out[name] = data[()]
-    return out
+    size = sum(group[name].nbytes for name in names)
+    free = available_host_memory()
+    if free is not None and size > free // 2:
+        raise ConfigError(f"{group.name} holds {count} particles, {size / 2**30:.3g} GiB, more than half the "
+                          f"{free / 2**30:.3g} GiB free; allowed: a snapshot that fits in memory")
+    return {name: group[name][()] for name in names}
 
 
 def _check_particles(arrays: dict, dim: int, where: str) -> None:
