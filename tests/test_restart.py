@@ -6,6 +6,7 @@ every step, so every restart lands on one)."""
 import numpy as np
 import pytest
 
+from warpsph.cli import main
 from warpsph.io import load_snapshot
 from warpsph.run_folder import LOG_NAME, RunFolder, read_log
 from warpsph.simulation import Simulation
@@ -68,12 +69,16 @@ def test_restart_from_every_snapshot_is_bit_for_bit(tmp_path, case):
     assert_restarts_repeat(tmp_path / "whole", tmp_path)
 
 
-def test_tidal_encounter_restart_is_bit_for_bit(tmp_path):
+def test_tidal_encounter_restart_is_bit_for_bit(tmp_path, capsys):
+    """The encounter restarts bit for bit from every snapshot; its comparison, which follows the
+    orbit through every snapshot from t = 0, is refused in a restarted folder, in one line saying why."""
     Simulation(scene("polytrope_relax", **STAR), device="cpu", out=tmp_path / "star").run(figure=False)
     config = scene("tidal_capture", **{"initial.star_snapshot": str(tmp_path / "star"), "run.end_time": 4.0,
                                        "run.output_interval": 1.0, "run.sort_interval": 1})
     Simulation(config, device="cpu", out=tmp_path / "whole").run(figure=False)
     assert_restarts_repeat(tmp_path / "whole", tmp_path)
+    assert main(["compare", str(tmp_path / "from_1")]) == 2
+    assert "the tidal_encounter comparison measures the whole run" in capsys.readouterr().err
 
 
 def test_restart_in_place_keeps_the_log_whole(tmp_path):
