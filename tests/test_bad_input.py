@@ -50,7 +50,8 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_bad_scene_is_one_line_exit_2_nothing_written(tmp_path, capsys, case):
+def test_bad_scene_is_one_line_exit_2_nothing_written(tmp_path, capsys, monkeypatch, case):
+    monkeypatch.setattr("warpsph.memory.available_host_memory", lambda: 8 << 30)  # 8 GiB free, on any host
     text, expected = CASES[case]
     path = tmp_path / "scene.toml"
     path.write_text(text)

@@ -86,8 +86,9 @@ def test_a_non_empty_folder_without_a_run_is_refused(tmp_path, capsys):
     assert sorted(os.listdir(tmp_path)) == ["shock_2.toml", "thesis.tex"]
 
 
-def test_a_run_refused_before_any_work_leaves_no_folder(tmp_path):
-    config = scene("isothermal_shock", **{"initial.n_particles": 900_000_000})  # ~450 GiB: more than is free
+def test_a_run_refused_before_any_work_leaves_no_folder(tmp_path, monkeypatch):
+    monkeypatch.setattr("warpsph.memory.available_host_memory", lambda: 8 << 30)  # 8 GiB free, on any host
+    config = scene("isothermal_shock", **{"initial.n_particles": 900_000_000})  # needs ~550 GiB
     with pytest.raises(ConfigError, match="GiB"):
         Simulation(config, device="cpu", out=tmp_path / "run")
     assert not (tmp_path / "run").exists()

@@ -132,7 +132,8 @@ def hostile(runs, tmp_path, run, edit):
 
 
 @pytest.mark.parametrize("run,case", [("shock", c) for c in SHOCK] + [("cloud", c) for c in CLOUD])
-def test_hostile_snapshot_is_refused(runs, tmp_path, run, case):
+def test_hostile_snapshot_is_refused(runs, tmp_path, monkeypatch, run, case):
+    monkeypatch.setattr("warpsph.snapshot_checks.available_host_memory", lambda: 8 << 30)  # on any host
     edit, expected = {**SHOCK, **CLOUD}[case]
     path = hostile(runs, tmp_path, run, edit)
     with pytest.raises(ConfigError) as error:
