@@ -80,7 +80,8 @@ ATTRIBUTES = [("integrator", k) for k in ("time_code", "dt_previous", "next_outp
 ATTRIBUTE_VALUES = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True), st.integers(min_value=-(2**62), max_value=2**62),
     st.sampled_from([0, 1, 2, 3, -1, 1.0, 2.0, 0.5]),
-    st.text(st.characters(blacklist_characters="\x00"), max_size=10),  # HDF5 strings hold no NUL
+    st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"), max_size=10),  # HDF5
+    # strings are UTF-8 without NUL
     st.lists(st.integers(min_value=-(2**40), max_value=2**40), min_size=0, max_size=4))
 
 

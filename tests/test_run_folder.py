@@ -70,6 +70,17 @@ def test_a_second_process_is_refused_while_the_folder_is_claimed(tmp_path):
     assert sorted(os.listdir(out)) == [".lock"]
 
 
+def test_a_folder_whose_run_is_writing_its_first_files_is_in_use(tmp_path):
+    """The second claim comes while the first run has its lock and a temporary config file but no
+    config.toml yet: it is told the folder is in use, not that the folder holds no run."""
+    first = RunFolder(tmp_path / "run")
+    first.claim()
+    (tmp_path / "run" / ".config.toml.partial").write_text("[scene]\n")
+    with pytest.raises(ConfigError, match="in use by another warpsph run"):
+        RunFolder(tmp_path / "run").claim()
+    first.release()
+
+
 def test_restart_into_a_folder_holding_another_run_is_refused(tmp_path):
     config = scene("isothermal_shock", **SHORT)
     Simulation(config, device="cpu", out=tmp_path / "a").run(figure=False)

@@ -52,8 +52,10 @@ class RunFolder:
     def claim(self, overwrite: bool = False, continuing: bool = False) -> None:
         """Take the folder for one run (see the module's docstring); `continuing`: a restart into
         the folder of its own snapshot. Anything else is a ConfigError, with nothing written (a
-        folder that cannot be one is refused before its lock is taken, and again after)."""
-        self._refuse_foreign(continuing)
+        folder that cannot be one is refused before its lock is taken, unless a lock file is
+        there, as while a run writes its first files; and always again once the lock is held)."""
+        if not (self.path / LOCK_NAME).exists():
+            self._refuse_foreign(continuing)
         self._created = not self.path.exists()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
