@@ -45,6 +45,7 @@ CASES = {
     "SI value beyond code range": (edited("h = 3.0", "h = 1e16").replace(
         "[run]", '[units]\nsystem = "si"\nlength = 1e-15\n\n[run]'), "h = 1e+16 is 1e+31 in code units"),
     "empty device": (edited('precision = "float64"', 'precision = "float64"\ndevice = ""'), "[run] device = ''"),
+    "tiny Gaussian cut": (edited("gaussian_cutoff = 3.0", "gaussian_cutoff = 1e-30"), "allowed: a number in [1, 10]"),
     "builder not a string": (edited('builder = "isothermal_shock"', "builder = [1]"), "builder = [1]"),
 }
 

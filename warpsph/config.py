@@ -103,7 +103,9 @@ SECTIONS = {
     "sph": [
         Key("dimension", int, REQUIRED, "1, 2 or 3", lambda v: v in (1, 2, 3)),
         choice("kernel", tuple(KERNEL_IDS), "gaussian"),
-        positive("gaussian_cutoff", 3.0, doc="Gaussian cut-off radius in units of h", high=10.0),
+        Key("gaussian_cutoff", float, 3.0, "a number in [1, 10]", lambda v: 1 <= v <= 10,
+            doc="Gaussian cut-off radius in units of h (below 1 the cut kernel keeps under half its mass in "
+                "3D; beyond 10 exp(-q^2) is below 1e-43)"),
         choice("pressure_force", tuple(FORM_IDS), "symmetric",
                doc="direct (2.19), sqrt (2.21), symmetric (2.23)"),
         Key("lax_alpha", float, 1.0, "a number in [0, 1]", lambda v: 0 <= v <= 1, doc="(A10); 1 = no damping"),
