@@ -42,7 +42,7 @@ def run_one(scene: str, n: int, device: str, out: Path, direct_limit: int) -> di
     if pressureless:  # the isothermal comparison reads the snapshot nearest 1 t_ff too
         config["run"]["output_interval"] = config["run"]["end_time"]
     folder = out / f"n{n}"
-    sim = Simulation(config, device=device, out=folder)
+    sim = Simulation(config, device=device, out=folder, overwrite=True)  # a re-measurement replaces its run
     start = time.perf_counter()
     sim.run(figure=False)
     wall = time.perf_counter() - start

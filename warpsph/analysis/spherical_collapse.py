@@ -20,7 +20,7 @@ import numpy as np
 
 from ..io import load_snapshot
 from ..reference.shells import smoothed_shell_density
-from ..run_folder import RunFolder, read_log
+from ..run_folder import RunFolder, read_log, save_figure
 from ..scenes.spherical_cloud import cloud
 from ..units import G_SI, Units
 
@@ -67,8 +67,8 @@ BAND_BINS = 6
 
 
 def measure_pressureless(run_dir, config: dict) -> dict:
-    paths = RunFolder(run_dir).snapshot_paths()
-    first, last = load_snapshot(paths[0]), load_snapshot(paths[-1])
+    folder = RunFolder(run_dir)
+    first, last = load_snapshot(folder.initial_snapshot()), load_snapshot(folder.snapshot_paths()[-1])
     ref = reference_cloud(config)
     r0, _, _, _ = particle_radii(first)
     r, v_r, rho, h = particle_radii(last)
@@ -92,7 +92,7 @@ def measure_pressureless(run_dir, config: dict) -> dict:
         "central_density_ratio_exact": float(grid_rho[0] / ref.rho_c),
         "central_density_ratio_smoothed": float(smoothed[np.argmax(rho)] / ref.rho_c),  # at that particle, its h
         "energy_drift": float(np.max(np.abs(energy - energy[0])) / np.max(np.abs(log["gravitational"]))),
-        "h": float(np.median(h)), "band": (BAND[0] * a, BAND[1] * a), "band_worst": max(band),
+        "h": float(np.median(h)), "band": (BAND[0] * a, BAND[1] * a), "band_worst": max(band) if band else float("nan"),
     }
 
 
@@ -151,6 +151,6 @@ def figure(run_dir, config: dict) -> Path:
                  f"{units.name('time')}")
     fig.tight_layout()
     path = Path(run_dir) / "pressureless_collapse.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path)
     plt.close(fig)
     return path
