@@ -237,9 +237,12 @@ def tidal_80(ctx: Context) -> dict:
     subprocess.run(command, check=True, cwd=ROOT)
     results = json.loads((out / "N80" / "results.json").read_text())
     ratios = {int(e["delta0"]): e["sph_inverse_a"] / e["theory_inverse_a"] for e in results["encounters"]}
+    close = [abs(ratios[d] - 1) for d in sorted(ratios) if d <= 8]
     return {"tidal_80.inverse_a_over_theory": Figure(
         [ratios[d] for d in sorted(ratios)],
-        lambda v: f"1/a over theory at delta0 = 12 is {v[-1]:.2f}")}
+        lambda v: f"1/a over theory at delta0 = 12 is {v[-1]:.2f}"),
+        "tidal_80.inverse_a_close": Figure(
+            close, lambda v: f"within {100 * min(v):.0f}-{100 * max(v):.0f}% of the normal-mode theory for delta0 = 4-8")}
 
 
 @measurement("density", expensive=True)
