@@ -191,6 +191,24 @@ def pressureless_collapse_paper(ctx: Context) -> dict:
     return _pressureless_collapse("scenes/pressureless_collapse_paper.toml", ctx)
 
 
+@measurement("pressureless_convergence", expensive=True)
+def pressureless_convergence(ctx: Context) -> dict:
+    """The default dust collapse at N = 500, 2000 and 8000 (tools/collapse_convergence.py; ~3 min on a CPU):
+    the worst radial bin's density error and the radius error of the second quarter of the mass."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    import collapse_convergence
+
+    rows = [collapse_convergence.run_one("pressureless_collapse", n, ctx.device, ctx.scratch / "convergence", 20000)
+            for n in (500, 2000, 8000)]
+    return {
+        "pressureless_convergence.band_worst": Figure(
+            [r["band_worst"] for r in rows], lambda v: "worst radial bin " + ", ".join(f"{100 * x:.1f}%" for x in v)),
+        "pressureless_convergence.radius_second_quarter": Figure(
+            [r["errors"]["radius"][1] for r in rows],
+            lambda v: "radius in the second quarter of the mass " + ", ".join(f"{100 * x:.2f}%" for x in v)),
+    }
+
+
 def _isothermal_collapse(scene: str, ctx: Context) -> dict:
     from warpsph.analysis.isothermal_collapse import measure
     from warpsph.config import load_scene
