@@ -11,6 +11,8 @@ from warpsph.config import resolve
 from warpsph.kernels import evaluate, kernel_spec
 from warpsph.simulation import Simulation
 
+from conftest import device, scene, tolerance
+
 ETA = 1.2
 
 
@@ -18,7 +20,7 @@ def cloud(gravity=False, end_time=1.0, courant=0.25, n=200, eos="polytropic"):
     """A 3D random cloud: polytropic gas expanding into vacuum, or isothermal and self-gravitating."""
     return resolve({
         "scene": {"name": "cloud"},
-        "run": {"end_time": end_time, "output_interval": end_time, "device": "cpu", "courant": courant},
+        "run": {"end_time": end_time, "output_interval": end_time, "device": device(), "courant": courant},
         "sph": {"dimension": 3, "kernel": "gaussian", "pressure_force": "symmetric"},
         "smoothing_length": {"rule": "adaptive", "h": 0.3, "eta": ETA},
         "gravity": {"enabled": gravity, "softening": "kernel"},
@@ -31,7 +33,7 @@ def cloud(gravity=False, end_time=1.0, courant=0.25, n=200, eos="polytropic"):
 def brute_force_density(x, m, h, spec):
     """rho_i = sum_j m_j W(|x_i - x_j|, h_i), every pair, W from kernels.evaluate."""
     r = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
-    return np.array([np.sum(m * evaluate(spec, r[i], h[i])[0]) for i in range(len(m))])
+    return np.array([np.sum(m * evaluate(spec, r[i], h[i], device=device())[0]) for i in range(len(m))])
 
 
 def test_solve_ties_h_to_density_and_omega_to_its_derivative():
@@ -62,7 +64,7 @@ def test_solve_converges_in_float32():
         sim.advance(1.0)
     p = sim.particles
     m, h, rho = (a.numpy().astype(float) for a in (p.mass, p.smoothing_length, p.density))
-    np.testing.assert_allclose(h, ETA * (m / rho) ** (1.0 / 3.0), rtol=2e-6)
+    np.testing.assert_allclose(h, ETA * (m / rho) ** (1.0 / 3.0), rtol=tolerance("float32", 2e-6, fast_math=True))
 
 
 def test_kernel_softening_is_the_potential_of_the_kernel():
@@ -75,7 +77,7 @@ def test_kernel_softening_is_the_potential_of_the_kernel():
     h = 0.7
     spec = kernel_spec("gaussian", 3)
     s = np.linspace(0.0, spec.q_max * h, 300_001)
-    rho = evaluate(spec, s, h)[0]
+    rho = evaluate(spec, s, h, device=device())[0]
     shell = 4.0 * np.pi * s ** 2 * rho
     mass_inside = np.concatenate([[0.0], np.cumsum(0.5 * (shell[1:] + shell[:-1]) * np.diff(s))])
     outer = 4.0 * np.pi * s * rho
@@ -90,7 +92,7 @@ def test_kernel_softening_is_the_potential_of_the_kernel():
         x[1:, 0] = radii + eps
         m = np.zeros(len(x))
         m[0] = 1.0
-        p = Particles(x, None, m, np.full(len(x), h), device="cpu")
+        p = Particles(x, None, m, np.full(len(x), h), device=device())
         acc = p.acceleration
         phi = p.pressure  # any scalar array of the right size
         compute_gravity(p, acc, 1.0, "kernel", accumulate=False, potential=phi, kernel=spec)
@@ -136,11 +138,10 @@ def test_relaxed_polytrope_stays_in_equilibrium():
     the damping of Appendix b to t = 60 (~8 dynamical times), then free to t = 100: its mean and
     rms radii stay within 0.2% (measured: 0.04%, 0.05%), its kinetic energy below 1e-3 of |W|
     (measured 6e-5), and its energy to 1e-6 of |W| (measured 7e-9)."""
-    from conftest import scene
 
     config = scene("polytrope_relax", **{"initial.n_particles": 300, "smoothing_length.rule": "adaptive",
                                          "gravity.softening": "kernel"})
-    sim = Simulation(config, device="cpu")
+    sim = Simulation(config, device=device())
 
     def radii():
         x, m = sim.particles.position.numpy(), sim.particles.mass.numpy()

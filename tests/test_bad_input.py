@@ -3,11 +3,12 @@ A run that goes non-finite stops naming the step and keeps its earlier snapshots
 
 import numpy as np
 import pytest
+import warp as wp
 
 from warpsph.cli import main
 from warpsph.simulation import Simulation, SimulationError
 
-from conftest import SCENES, scene
+from conftest import SCENES, device, scene
 
 BASE = (SCENES / "isothermal_shock.toml").read_text()
 
@@ -57,7 +58,7 @@ def test_bad_scene_is_one_line_exit_2_nothing_written(tmp_path, capsys, monkeypa
     path = tmp_path / "scene.toml"
     path.write_text(text)
     out = tmp_path / "run"
-    assert main(["run", str(path), "--out", str(out), "--device", "cpu"]) == 2
+    assert main(["run", str(path), "--out", str(out), "--device", device()]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and expected in err, err
     assert not out.exists()
@@ -70,7 +71,7 @@ def test_scene_file_that_is_not_a_text_file_is_one_line(tmp_path, capsys):
     cases = {str(tmp_path): "is a directory", str(tmp_path / "latin1.toml"): "not UTF-8",
              "/dev/zero": "larger than 1048576 bytes", str(tmp_path / "big.toml"): "larger than 1048576 bytes"}
     for path, expected in cases.items():
-        assert main(["run", path, "--out", str(tmp_path / "run"), "--device", "cpu"]) == 2
+        assert main(["run", path, "--out", str(tmp_path / "run"), "--device", device()]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and expected in err, err
     assert not (tmp_path / "run").exists()
@@ -87,7 +88,7 @@ def test_empty_device_argument_is_refused(tmp_path, capsys):
 def test_out_that_cannot_be_a_folder_is_one_line(tmp_path, capsys, out, expected):
     (tmp_path / "file").write_text("x")
     target = out if out.startswith("/") else str(tmp_path / out)
-    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", target, "--device", "cpu"]) == 2
+    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", target, "--device", device()]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and expected in err, err
     assert (tmp_path / "file").read_text() == "x"
@@ -96,7 +97,7 @@ def test_out_that_cannot_be_a_folder_is_one_line(tmp_path, capsys, out, expected
 def test_max_steps_before_end_time_is_not_done(tmp_path, capsys):
     path = tmp_path / "scene.toml"
     path.write_text(edited('precision = "float64"', 'precision = "float64"\nmax_steps = 3'))
-    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--device", "cpu", "--quiet"]) == 5
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--device", device(), "--quiet"]) == 5
     captured = capsys.readouterr()
     assert "done" not in captured.out
     assert "stopped at run.max_steps = 3 steps, at t = 1.75 before the end time 20" in captured.err
@@ -114,13 +115,13 @@ def test_description_round_trips_and_control_characters_stay_off_the_terminal(tm
     path.write_text(edited('description = "Gingold & Monaghan (1982) Sec. 5a: isothermal shock, 94 particles"',
                            f'description = "{text}"').replace("end_time = 20.0", "end_time = 2.0"))
     out = tmp_path / "run"
-    assert main(["run", str(path), "--out", str(out), "--device", "cpu", "--quiet"]) == 0
+    assert main(["run", str(path), "--out", str(out), "--device", device(), "--quiet"]) == 0
     description = load_scene(path)["scene"]["description"]
     assert description == 'a\nb "c" \\d \x1b[2J'
     assert load_scene(out / "config.toml")["scene"]["description"] == description
     assert load_snapshot(out / "snapshots" / "snap_00002.h5").config["scene"]["description"] == description
-    assert main(["run", "--restart", str(out / "snapshots" / "snap_00001.h5"), "--device", "cpu", "--quiet"]) == 0
-    assert main(["run", "--restart", str(tmp_path / "\x1b[31mnope.h5"), "--device", "cpu"]) == 2
+    assert main(["run", "--restart", str(out / "snapshots" / "snap_00001.h5"), "--device", device(), "--quiet"]) == 0
+    assert main(["run", "--restart", str(tmp_path / "\x1b[31mnope.h5"), "--device", device()]) == 2
     captured = capsys.readouterr()
     assert "\x1b" not in captured.out + captured.err and "\\x1b[31mnope.h5" in captured.err
 
@@ -143,7 +144,7 @@ def test_compare_into_a_closed_pipe_exits_quietly(tmp_path):
     import sys
 
     config = scene("isothermal_shock", **{"run.end_time": 2.0})
-    Simulation(config, device="cpu", out=tmp_path).run(figure=False)
+    Simulation(config, device=device(), out=tmp_path).run(figure=False)
     code = "import sys; from warpsph.cli import main; sys.exit(main(sys.argv[1:]))"
     reader = subprocess.Popen([sys.executable, "-c", code, "compare", str(tmp_path)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE)
@@ -154,19 +155,21 @@ def test_compare_into_a_closed_pipe_exits_quietly(tmp_path):
 
 def test_unavailable_device_is_refused(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", str(out), "--device", "cuda:7"]) == 2
-    assert "cuda:7" in capsys.readouterr().err
+    absent = f"cuda:{wp.get_cuda_device_count()}"  # one past the last CUDA device here
+    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", str(out), "--device", absent]) == 2
+    assert absent in capsys.readouterr().err
     assert not out.exists()
 
 
 def test_existing_run_is_not_overwritten(tmp_path, capsys):
     (tmp_path / "config.toml").write_text("keep me")
-    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", str(tmp_path), "--device", "cpu"]) == 2
+    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", str(tmp_path), "--device", device()]) == 2
     assert (tmp_path / "config.toml").read_text() == "keep me"
 
 
 class BlowsUpAtStep(Simulation):
-    """A run whose positions turn to NaN after step 5, as an unstable run's would."""
+    """A run whose positions turn to NaN after step 5, as an unstable run's would (steps launched
+    from Python: `advance` is theirs)."""
 
     def advance(self, t_target):
         super().advance(t_target)
@@ -177,8 +180,8 @@ class BlowsUpAtStep(Simulation):
 
 
 def test_non_finite_run_stops_and_keeps_snapshots(tmp_path):
-    config = scene("isothermal_shock", **{"run.output_interval": 0.5})
-    sim = BlowsUpAtStep(config, device="cpu", out=tmp_path)
+    config = scene("isothermal_shock", **{"run.output_interval": 0.5, "run.graph": "off"})  # launched on CUDA too
+    sim = BlowsUpAtStep(config, device=device(), out=tmp_path)
     with pytest.raises(SimulationError, match="step 5"):
         sim.run(figure=False)
     kept = sorted(p.name for p in (tmp_path / "snapshots").iterdir())
@@ -200,7 +203,7 @@ class BlowsUpInABlock(Simulation):
 
 def test_non_finite_replayed_step_names_its_step(tmp_path):
     config = scene("isothermal_shock", **{"run.output_interval": 4.0, "run.graph": "on"})
-    sim = BlowsUpInABlock(config, device="cpu", out=tmp_path)
+    sim = BlowsUpInABlock(config, device=device(), out=tmp_path)
     with pytest.raises(SimulationError, match="step ([0-9]+)") as error:
         sim.run(figure=False)
     assert f"step {sim.poisoned_after + 1} " in str(error.value)

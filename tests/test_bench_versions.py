@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import device
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
 
@@ -18,7 +20,7 @@ def test_a_ref_is_exported_and_timed_from_its_copy(tmp_path, monkeypatch, capsys
     monkeypatch.setattr(bench_versions, "VERSIONS", tmp_path)
     assert bench_versions.main(["export", "HEAD"]) == 0
     assert (tmp_path / "HEAD" / "tools" / "bench.py").exists()
-    assert bench_versions.main(["run", "HEAD", "--", "--device", "cpu", "--sizes", "1024", "--order", "cell",
+    assert bench_versions.main(["run", "HEAD", "--", "--device", device(), "--sizes", "1024", "--order", "cell",
                                 "--repeats", "1", "--warmup", "0"]) == 0
     out = capsys.readouterr().out
     assert "1. HEAD: N = 1,024 float32 cell cells/radius 2: density+force" in out

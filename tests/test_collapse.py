@@ -8,12 +8,12 @@ from warpsph.config import resolve
 from warpsph.run_folder import read_log
 from warpsph.simulation import Simulation
 
-from conftest import scene
+from conftest import device, scene
 
 
 def small_collapse(tmp_path, name, n, h, **changes):
     config = scene(name, **{"initial.n_particles": n, "smoothing_length.h": h, **changes})
-    Simulation(config, device="cpu", out=tmp_path).run(figure=False)
+    Simulation(config, device=device(), out=tmp_path).run(figure=False)
     return config
 
 
@@ -81,7 +81,7 @@ def test_default_isothermal_collapse_keeps_energy(tmp_path):
                                             ("adaptive", "kernel")])
 def test_momentum_and_angular_momentum_with_gravity(rule, softening):
     sim = Simulation(resolve({
-        "run": {"end_time": 1.0, "device": "cpu"},
+        "run": {"end_time": 1.0, "device": device()},
         "sph": {"dimension": 3},
         "smoothing_length": {"rule": rule, "h": 0.3},
         "gravity": {"enabled": True, "softening": softening},
@@ -111,7 +111,7 @@ def test_relaxed_placement_settles_on_the_smoothed_profile():
 
     config = scene("pressureless_collapse_paper", **{"initial.n_particles": 400, "initial.placement": "relaxed",
                                                "smoothing_length.h": 1.2e14})
-    sim = Simulation(config, device="cpu")
+    sim = Simulation(config, device=device())
     sim.evaluate_forces()
     initial = sim.code["initial"]
     profile = cloud(initial)

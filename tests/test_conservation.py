@@ -6,12 +6,14 @@ import pytest
 from warpsph.config import resolve
 from warpsph.simulation import Simulation
 
+from conftest import device
+
 
 def blob_config(form="symmetric", rule="fixed", end_time=2.0, courant=0.25, eos="isothermal", cutoff=3.0):
     """A 3D random cloud of isothermal gas expanding into vacuum (no boundaries, no fixed particles)."""
     return resolve({
         "scene": {"name": "blob"},
-        "run": {"end_time": end_time, "output_interval": end_time, "device": "cpu", "courant": courant},
+        "run": {"end_time": end_time, "output_interval": end_time, "device": device(), "courant": courant},
         "sph": {"dimension": 3, "kernel": "gaussian", "pressure_force": form, "gaussian_cutoff": cutoff},
         "smoothing_length": {"rule": rule, "h": 0.35},
         "eos": {"type": eos, "sound_speed": 1.0, "K": 1.0, "gamma": 5.0 / 3.0},
@@ -80,7 +82,7 @@ def test_smoothed_velocity_is_made_only_for_lax_damping(shock_config):
     plain.evaluate_forces()
     plain.advance(np.inf)
     assert plain.particles.smoothed_velocity is None
-    damped = Simulation(shock_config, device="cpu")
+    damped = Simulation(shock_config, device=device())
     assert damped.code["sph"]["lax_alpha"] < 1.0
     damped.evaluate_forces()
     damped.advance(np.inf)

@@ -8,11 +8,13 @@ from warpsph.neighbors import NeighbourGrid
 from warpsph.physics.density import compute_density
 from warpsph.state import Particles
 
+from conftest import device
+
 
 def brute_force_density(x, m, h, spec):
     """rho_i = sum_j m_j W(|x_i - x_j|, h_j), every pair, kernel values from kernels.evaluate."""
     r = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
-    w = np.stack([evaluate(spec, r[:, j], h[j])[0] for j in range(len(m))], axis=1)
+    w = np.stack([evaluate(spec, r[:, j], h[j], device=device())[0] for j in range(len(m))], axis=1)
     return (w * m[None, :]).sum(axis=1)
 
 
@@ -27,7 +29,7 @@ def test_grid_density_equals_brute_force(dim, kernel, variable_h):
     m = rng.uniform(0.5, 1.5, n)
     h = rng.uniform(0.3, 0.7, n) if variable_h else np.full(n, 0.5)
     spec = kernel_spec(kernel, dim)
-    p = Particles(x, None, m, h, device="cpu")
+    p = Particles(x, None, m, h, device=device())
     grid = NeighbourGrid(p.position, dim, spec.q_max * h.max())
     grid.build(spec.q_max * h.max())
     compute_density(p, grid, spec, h.max())
@@ -38,7 +40,7 @@ def test_grid_shape_follows_dimension():
     """1D data gets an (nx, 1, 1) grid, 2D an (nx, ny, 1) grid."""
     x = np.zeros((10, 3))
     x[:, 0] = np.linspace(0, 100, 10)
-    p = Particles(x, None, np.ones(10), np.ones(10), device="cpu")
+    p = Particles(x, None, np.ones(10), np.ones(10), device=device())
     assert NeighbourGrid(p.position, 1, 3.0).shape[1:] == (1, 1)
     assert NeighbourGrid(p.position, 2, 3.0).shape[2] == 1
 
@@ -67,7 +69,7 @@ def test_point_masses_take_no_part_in_the_sph_sums():
     m[-1] = 1.0
     h = np.full(n, 0.4)
     spec = kernel_spec("gaussian", dim)
-    p = Particles(x, None, m, h, device="cpu", point_masses=1)
+    p = Particles(x, None, m, h, device=device(), point_masses=1)
     grid = NeighbourGrid(p.position, dim, spec.q_max * 0.4, count=p.gas_count)
     grid.build(spec.q_max * 0.4)
     compute_density(p, grid, spec, 0.4)
@@ -120,7 +122,7 @@ def test_pressure_forms_equal_brute_force(form):
     m = rng.uniform(0.5, 1.5, n) / n
     h = rng.uniform(0.35, 0.6, n)
     spec = kernel_spec("gaussian", 3)
-    p = Particles(x, None, m, h, device="cpu")
+    p = Particles(x, None, m, h, device=device())
     grid = NeighbourGrid(p.position, 3, spec.q_max * h.max())
     grid.build(spec.q_max * h.max())
     compute_density(p, grid, spec, h.max())

@@ -10,6 +10,8 @@ from warpsph.kernels import evaluate, kernel_spec
 from warpsph.reference import densities as R
 from warpsph.settle import clusters, kernel_estimate, settle
 
+from conftest import device
+
 GUMBEL_SPAN = (-5.0, 15.0)
 XI = R.error_points()[:, None]
 PAPER_TABLE_I = {4: (0.13, 2.3), 6: (0.19, 1.3), 8: (0.26, 2.2), 10: (0.33, 1.1), 15: (0.51, 1.1), 20: (0.67, 3.2)}
@@ -18,7 +20,7 @@ PAPER_TABLE_I = {4: (0.13, 2.3), 6: (0.19, 1.3), 8: (0.26, 2.2), 10: (0.33, 1.1)
 def gumbel_settle(count, h, kernel="gaussian", form="direct", target=None, h_rule=None, steps=20000, jitter=0.0):
     start = R.quantiles(R.gumbel, count, *GUMBEL_SPAN)[:, None] + jitter
     target = R.smoothed(R.gumbel, kernel, h) if target is None else target
-    s = settle(start, 1.0 / count, h, target, form=form, kernel=kernel, h_rule=h_rule, steps=steps)
+    s = settle(start, 1.0 / count, h, target, form=form, kernel=kernel, h_rule=h_rule, steps=steps, device=device())
     return s, kernel_estimate(XI, s.positions, 1.0 / count, s.smoothing_length, kernel)
 
 
@@ -30,7 +32,7 @@ def pressure_like_term(x, h, n, form):
     """settle with no steps and a flat target (D_s = 1, grad D_s = 0, so rho_ref = 1): its force
     is the pressure-like term -[grad rho/rho^n]_i alone."""
     flat = lambda p: (np.ones(len(p)), np.zeros_like(p))  # noqa: E731
-    return settle(x, 1.0 / len(x), h, flat, n=n, form=form, steps=0)
+    return settle(x, 1.0 / len(x), h, flat, n=n, form=form, steps=0, device=device())
 
 
 @pytest.mark.parametrize("n", [1, 2])
@@ -40,7 +42,7 @@ def test_direct_form_is_the_gradient_of_the_estimate_of_P(n):
     x = np.sort(np.random.default_rng(3).normal(size=(40, 1)), axis=0)
     s = pressure_like_term(x, 0.3, n, "direct")
     u = x - x.T  # u[i, j] = x_i - x_j
-    grad = evaluate(kernel_spec("gaussian", 1), np.abs(u).ravel(), 0.3)[1].reshape(u.shape) * u
+    grad = evaluate(kernel_spec("gaussian", 1), np.abs(u).ravel(), 0.3, device=device())[1].reshape(u.shape) * u
     pj = np.log(s.density) if n == 2 else s.density
     expected = -(grad @ (pj / s.density / len(x))) / s.density
     np.testing.assert_allclose(s.force[:, 0], expected, rtol=1e-10, atol=1e-12)
@@ -151,7 +153,7 @@ def test_settle_with_n_2_on_a_heavy_tailed_density():
 
     count, h = 100, 0.2
     start = R.quantiles(density, count, -60.0, 60.0)[:, None]
-    s = settle(start, 1.0 / count, h, R.smoothed(density, "gaussian", h), n=2)
+    s = settle(start, 1.0 / count, h, R.smoothed(density, "gaussian", h), n=2, device=device())
     assert s.converged
     core = np.abs(s.positions[:, 0]) < 1.0
     assert np.max(np.abs(s.density[core] / s.target[core] - 1.0)) < 0.15
@@ -163,7 +165,7 @@ def test_settle_in_3d_onto_a_gaussian_cloud():
     q = R.quantiles(R.gaussian_mixture([1.0 / math.sqrt(math.pi)], [1.0]), 7, -6.0, 6.0)
     start = np.stack(np.meshgrid(q, q, q), axis=-1).reshape(-1, 3)
     h = 0.5
-    s = settle(start, 1.0 / len(start), h, R.gaussian_mixture([math.pi ** -1.5], [1.0], h))
+    s = settle(start, 1.0 / len(start), h, R.gaussian_mixture([math.pi ** -1.5], [1.0], h), device=device())
     assert s.converged and s.positions.shape == (343, 3)
     core = np.linalg.norm(s.positions, axis=1) < 1.0
     assert np.max(np.abs(s.density[core] / s.target[core] - 1.0)) < 0.07

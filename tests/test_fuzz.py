@@ -19,7 +19,7 @@ from warpsph.simulation import Simulation, SimulationError
 
 import tomli_w
 
-from conftest import SCENES, scene
+from conftest import SCENES, device, scene
 
 FUZZ = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
@@ -62,7 +62,7 @@ def test_fuzzed_scene_value_is_refused_or_runs(tmp_path, name, data, value):
     if particle_count(config) > 2000:
         return
     try:
-        Simulation(config, device="cpu", out=tmp_path / "run", overwrite=True).run(figure=False)
+        Simulation(config, device=device(), out=tmp_path / "run", overwrite=True).run(figure=False)
     except (ConfigError, SimulationError) as e:
         assert "\n" not in str(e)
 
@@ -70,7 +70,7 @@ def test_fuzzed_scene_value_is_refused_or_runs(tmp_path, name, data, value):
 @pytest.fixture(scope="module")
 def snapshot(tmp_path_factory):
     out = tmp_path_factory.mktemp("fuzz_run")
-    Simulation(scene("isothermal_shock", **{"run.end_time": 3.0}), device="cpu", out=out).run(figure=False)
+    Simulation(scene("isothermal_shock", **{"run.end_time": 3.0}), device=device(), out=out).run(figure=False)
     return out / "snapshots" / "snap_00001.h5"
 
 
@@ -103,7 +103,7 @@ def test_fuzzed_snapshot_attribute_is_refused_or_restarts(snapshot, tmp_path, wh
     if out.exists():
         shutil.rmtree(out)
     try:
-        Simulation.from_snapshot(path, device="cpu", out=out).run(figure=False)
+        Simulation.from_snapshot(path, device=device(), out=out).run(figure=False)
     except (ConfigError, SimulationError) as e:
         assert "\n" not in str(e)
 

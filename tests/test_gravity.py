@@ -11,6 +11,8 @@ from warpsph.physics.gravity import (TILE, compute_gravity, enclosed_mass_fracti
                                      gravitational_energy)
 from warpsph.state import Particles
 
+from conftest import device, tolerance
+
 TWO_OVER_SQRT_PI = 2.0 / math.sqrt(math.pi)
 
 
@@ -24,17 +26,17 @@ def _special_functions(x: wp.array(dtype=Any), erf: wp.array(dtype=Any), frac: w
 
 
 def special_functions(x, dtype):
-    xs = wp.array(np.asarray(x), dtype=dtype, device="cpu")
+    xs = wp.array(np.asarray(x), dtype=dtype, device=device())
     out = [wp.zeros_like(xs) for _ in range(3)]
-    wp.launch(_special_functions, dim=len(xs), inputs=[xs, *out], device="cpu")
+    wp.launch(_special_functions, dim=len(xs), inputs=[xs, *out], device=device())
     return [a.numpy().astype(np.float64) for a in out]
 
 
 def run_gravity(x, m, h, softening="per_particle", h_single=None, precision="float64", G=1.0, include_self=True):
     """Accelerations, potentials and energy from compute_gravity on the CPU."""
-    p = Particles(x, None, m, h, precision=precision, device="cpu")
-    acc = wp.zeros(p.count, dtype=p.vector, device="cpu")
-    phi = wp.zeros(p.count, dtype=p.scalar, device="cpu")
+    p = Particles(x, None, m, h, precision=precision, device=device())
+    acc = wp.zeros(p.count, dtype=p.vector, device=device())
+    phi = wp.zeros(p.count, dtype=p.scalar, device=device())
     compute_gravity(p, acc, G, softening, h_single, accumulate=False, potential=phi, include_self=include_self)
     return acc.numpy().astype(np.float64), phi.numpy().astype(np.float64), gravitational_energy(p, phi)
 
@@ -78,13 +80,14 @@ def random_cloud(n, seed=1):
 # --- erf and the series ------------------------------------------------------------------------
 
 def test_erf_matches_math_erf():
-    """wp.erf (libm on the CPU) against math.erf: to an ulp in float64, to ~2 ulps in float32."""
+    """wp.erf (libm on the CPU) against math.erf: to an ulp in float64, to ~2 ulps in float32
+    (CUDA's erf: within 2 ulp, conftest.tolerance)."""
     x = np.concatenate([np.linspace(-6.0, 6.0, 1200), np.geomspace(1e-12, 1.0, 50)])
     ref = np.array([math.erf(v) for v in x])
-    assert np.max(np.abs(special_functions(x, wp.float64)[0] - ref) / np.abs(ref)) < 2.3e-16
+    assert np.max(np.abs(special_functions(x, wp.float64)[0] - ref) / np.abs(ref)) < tolerance("float64", 2.3e-16)
     x32 = x.astype(np.float32).astype(np.float64)
     ref32 = np.array([math.erf(v) for v in x32])
-    assert np.max(np.abs(special_functions(x32, wp.float32)[0] - ref32) / np.abs(ref32)) < 2.4e-7
+    assert np.max(np.abs(special_functions(x32, wp.float32)[0] - ref32) / np.abs(ref32)) < tolerance("float32", 2.4e-7)
 
 
 def test_series_and_direct_forms_against_mpmath():
@@ -102,11 +105,11 @@ def test_series_and_direct_forms_against_mpmath():
         frac_ref.append(float((mpmath.erf(xm) - 2 / mpmath.sqrt(mpmath.pi) * xm * mpmath.exp(-xm * xm)) / xm**3))
         eox_ref.append(float(mpmath.erf(xm) / xm))
     _, frac, eox = special_functions(x, wp.float64)
-    np.testing.assert_allclose(frac, frac_ref, rtol=2e-15)
-    np.testing.assert_allclose(eox, eox_ref, rtol=2e-15)
+    np.testing.assert_allclose(frac, frac_ref, rtol=tolerance("float64", 2e-15))
+    np.testing.assert_allclose(eox, eox_ref, rtol=tolerance("float64", 2e-15))
     _, frac32, eox32 = special_functions(x, wp.float32)
-    np.testing.assert_allclose(frac32, frac_ref, rtol=2e-6)
-    np.testing.assert_allclose(eox32, eox_ref, rtol=1e-6)
+    np.testing.assert_allclose(frac32, frac_ref, rtol=tolerance("float32", 2e-6))
+    np.testing.assert_allclose(eox32, eox_ref, rtol=tolerance("float32", 1e-6))
 
 
 def test_coincident_pair_exerts_no_force_and_has_the_limit_energy():
@@ -118,7 +121,7 @@ def test_coincident_pair_exerts_no_force_and_has_the_limit_energy():
     # each particle: its own cloud (g_kk) plus the other one (g_kj)
     g_self = 1.0 / (math.sqrt(2.0) * np.array([0.3, 0.4]))
     expected = -2.0 * TWO_OVER_SQRT_PI * (np.array([1.0, 3.0]) * g_self + np.array([3.0, 1.0]) * g)
-    np.testing.assert_allclose(phi, expected, rtol=1e-15)
+    np.testing.assert_allclose(phi, expected, rtol=tolerance("float64", 1e-15))
 
 
 # --- the tiled sum -----------------------------------------------------------------------------
@@ -139,9 +142,9 @@ def test_tiled_sum_equals_numpy_sum(softening):
 
 def test_accumulate_adds_to_the_given_array():
     x, m, h = random_cloud(70)
-    p = Particles(x, None, m, h, device="cpu")
+    p = Particles(x, None, m, h, device=device())
     base = np.arange(210.0).reshape(70, 3)
-    acc = wp.array(base, dtype=p.vector, device="cpu")
+    acc = wp.array(base, dtype=p.vector, device=device())
     compute_gravity(p, acc, 1.0)  # accumulate=True is the default
     np.testing.assert_allclose(acc.numpy() - base, numpy_gravity(x, m, h)[0], rtol=1e-12, atol=1e-10)
 
@@ -152,7 +155,7 @@ def test_sources_cut_into_slices_give_the_numpy_sums(slices):
     added in slice order, both written and accumulated (1000 slices: capped at one tile each)."""
     n = 5 * int(TILE) + 11
     x, m, h = random_cloud(n)
-    p = Particles(x, None, m, h, device="cpu")
+    p = Particles(x, None, m, h, device=device())
     acc_ref, phi_ref, _ = numpy_gravity(x, m, h, "per_particle", 0.3, G=1.0)
     acc, phi = wp.zeros_like(p.acceleration), wp.zeros_like(p.mass)
     compute_gravity(p, acc, 1.0, "per_particle", accumulate=False, potential=phi, slices=slices)

@@ -5,7 +5,7 @@ import pytest
 from warpsph.analysis.isothermal_shock import measure
 from warpsph.simulation import Simulation
 
-from conftest import scene
+from conftest import device, scene
 
 
 @pytest.fixture(scope="module")
@@ -14,7 +14,7 @@ def runs(tmp_path_factory):
     for name in ("isothermal_shock", "isothermal_shock_140"):
         folder = tmp_path_factory.mktemp(name)
         config = scene(name)
-        Simulation(config, device="cpu", out=folder).run(figure=False)
+        Simulation(config, device=device(), out=folder).run(figure=False)
         out[name] = measure(folder, config)
     return out
 
@@ -43,9 +43,9 @@ def test_shock_speed_and_intermediate_state_against_the_exact_solution(runs, nam
 
 def test_float32_agrees_with_float64(tmp_path):
     config = scene("isothermal_shock", **{"run.precision": "float32", "run.end_time": 5.0})
-    sim32 = Simulation(config, device="cpu")
+    sim32 = Simulation(config, device=device())
     sim32.run(figure=False)
-    sim64 = Simulation(scene("isothermal_shock", **{"run.end_time": 5.0}), device="cpu")
+    sim64 = Simulation(scene("isothermal_shock", **{"run.end_time": 5.0}), device=device())
     sim64.run(figure=False)
     import numpy as np
 

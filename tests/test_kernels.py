@@ -7,6 +7,8 @@ import pytest
 
 from warpsph.kernels import KERNEL_IDS, evaluate, kernel_spec
 
+from conftest import device
+
 SURFACE = {1: 2.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}
 CASES = [(name, dim) for name in KERNEL_IDS for dim in (1, 2, 3)]
 
@@ -16,7 +18,7 @@ def test_kernel_integrates_to_one(name, dim):
     h = 1.7
     spec = kernel_spec(name, dim)
     r = np.linspace(0.0, 1.2 * spec.q_max * h, 400_001)
-    w, _ = evaluate(spec, r, h)
+    w, _ = evaluate(spec, r, h, device=device())
     # Radial integral of W over d-dimensional space by the trapezoid rule; the truncated
     # Gaussians jump by ~1e-4 W(0) at the cut, which costs at most ~1e-8 here.
     total = np.trapezoid(w * SURFACE[dim] * r ** (dim - 1), r)
@@ -33,9 +35,9 @@ def test_gradient_matches_finite_differences(name, dim):
     q = q[np.abs(q - 1.0) > 0.05]
     r = q * h
     eps = 1e-6 * h
-    w_plus, _ = evaluate(spec, r + eps, h)
-    w_minus, _ = evaluate(spec, r - eps, h)
-    _, factor = evaluate(spec, r, h)
+    w_plus, _ = evaluate(spec, r + eps, h, device=device())
+    w_minus, _ = evaluate(spec, r - eps, h, device=device())
+    _, factor = evaluate(spec, r, h, device=device())
     dw_dr = (w_plus - w_minus) / (2 * eps)
     # grad W = F r_vec, so dW/dr = F r.
     np.testing.assert_allclose(factor * r, dw_dr, rtol=1e-6, atol=1e-9 * np.abs(dw_dr).max())
@@ -57,7 +59,7 @@ def test_gaussian_matches_the_paper_formula():
     fine = np.linspace(0.0, 3.0, 2_000_001)
     norm = 1.0 / (2.0 * np.trapezoid(tapered_gaussian(fine), fine))
     r = np.linspace(0, 8.9, 50)
-    w, _ = evaluate(kernel_spec("gaussian", 1), r, h)
+    w, _ = evaluate(kernel_spec("gaussian", 1), r, h, device=device())
     np.testing.assert_allclose(w, norm * tapered_gaussian(r / h) / h, rtol=1e-11, atol=1e-16)
     # Against (3.8) itself, untruncated: the taper is at most 1.3 e_c = 1.6e-4 of the peak (q near
     # 2.9) and the cut's normalisation adds 5e-5 at most; measured 1.58e-4 of the peak.
@@ -72,14 +74,14 @@ def test_gaussians_are_continuous_at_their_cut(name, dim):
     cut would leave W ~ e_c = 1.2e-4 of the peak there)."""
     h = 1.0
     spec = kernel_spec(name, dim)
-    peak = abs(evaluate(spec, np.array([0.0]), h)[0][0])
-    w, factor = evaluate(spec, spec.q_max - np.array([1e-2, 1e-3]), h)
+    peak = abs(evaluate(spec, np.array([0.0]), h, device=device())[0][0])
+    w, factor = evaluate(spec, spec.q_max - np.array([1e-2, 1e-3]), h, device=device())
     slope = factor * (spec.q_max - np.array([1e-2, 1e-3]))
     # Measured: W(q_c - 1e-3)/W(0) = 2.2e-9 (Gaussian, 1D); a plain cut leaves 1.2e-4 there.
     assert abs(w[1]) / peak < 1e-7
     assert 90.0 < w[0] / w[1] < 110.0  # W ~ eps^2
     assert 9.0 < slope[0] / slope[1] < 11.0  # dW/dr ~ eps
-    beyond, _ = evaluate(spec, np.array([spec.q_max + 1e-9]), h)
+    beyond, _ = evaluate(spec, np.array([spec.q_max + 1e-9]), h, device=device())
     assert beyond[0] == 0.0
 
 

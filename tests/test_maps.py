@@ -1,4 +1,4 @@
-"""Maps by kernel interpolation (maps.py) against analytic fields, on the CPU."""
+"""Maps by kernel interpolation (maps.py) against analytic fields."""
 
 import math
 from types import SimpleNamespace
@@ -8,6 +8,8 @@ import pytest
 
 from warpsph.kernels import evaluate, kernel_spec
 from warpsph.maps import View, interpolate, map_label
+
+from conftest import device
 
 erf = np.vectorize(math.erf)
 
@@ -29,7 +31,7 @@ def test_gaussian_particle_projects_to_its_exact_2d_gaussian(cutoff):
     kernel = kernel_spec("gaussian", 3, cutoff)
     m, h, x = 2.5, 0.3, np.array([0.2, -0.1, 0.4])
     view = View.along((1.0, 2.0, 2.0), (0.1, 0.0, 0.3), (2.4, 1.8), (60, 45))
-    image = interpolate(view, x[None], [h], [m], kernel, column=True, device="cpu")[0]
+    image = interpolate(view, x[None], [h], [m], kernel, column=True, device=device())[0]
     d = x - view.centres()[0]
     s2 = (np.sum(d * d, axis=2) - (d @ view.axes[2]) ** 2) / h ** 2
     inside = s2 < cutoff ** 2
@@ -56,10 +58,10 @@ def test_compact_kernel_columns_are_line_integrals_of_w(name):
     kernel = kernel_spec(name, 3)
     h = 0.4
     view = View.along("z", (0.0, 0.0, 0.0), (2 * kernel.q_max * h, 0.0), (41, 1))
-    image = interpolate(view, np.zeros((1, 3)), [h], [1.0], kernel, column=True, device="cpu")[0, 0]
+    image = interpolate(view, np.zeros((1, 3)), [h], [1.0], kernel, column=True, device=device())[0, 0]
     radius = np.abs(view.centres()[0, 0, :, 0])
     z = np.linspace(-kernel.q_max * h, kernel.q_max * h, 20001)
-    w, _ = evaluate(kernel, np.sqrt(radius[:, None] ** 2 + z[None, :] ** 2).ravel(), h)
+    w, _ = evaluate(kernel, np.sqrt(radius[:, None] ** 2 + z[None, :] ** 2).ravel(), h, device=device())
     expected = np.trapezoid(w.reshape(len(radius), -1), z, axis=1)
     assert np.abs(image - expected).max() < 2e-6 * expected.max()
 
@@ -74,7 +76,7 @@ def test_uniform_box_projects_to_density_times_depth(name, h):
     view = View.along("z", (12.0, 12.0, 5.0), (8.0, 8.0), (16, 16))
     kernel = kernel_spec(name, 3)
     image = interpolate(view, points, np.full(len(points), h), np.full(len(points), rho), kernel, column=True,
-                        device="cpu")[0]
+                        device=device())[0]
     np.testing.assert_allclose(image, rho * 10.0, rtol=1e-4)
 
 
@@ -90,7 +92,7 @@ def test_slices_reproduce_a_linear_field(dim):
     centre = (10.0, 10.0, 10.0) if dim == 3 else (12.0, 12.0, 0.0)
     view = View.along(axis, centre, (5.0, 4.0), (20, 16))
     kernel = kernel_spec("gaussian", dim, 4.0)
-    image = interpolate(view, points, np.full(len(points), 1.3), field, kernel, device="cpu")[0]
+    image = interpolate(view, points, np.full(len(points), 1.3), field, kernel, device=device())[0]
     np.testing.assert_allclose(image, 3.0 + view.centres()[0] @ b, rtol=1e-5)
 
 

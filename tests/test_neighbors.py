@@ -8,6 +8,8 @@ import warp as wp
 
 from warpsph.neighbors import NeighbourGrid, cell_query, query_span
 
+from conftest import device
+
 
 @wp.kernel
 def neighbour_stats_kernel(cells: Any, x: wp.array(dtype=wp.vec3d), radius: wp.float64,
@@ -35,8 +37,8 @@ def neighbour_stats_kernel(cells: Any, x: wp.array(dtype=wp.vec3d), radius: wp.f
 
 def stats(grid, x, radius):
     n = len(x)
-    out = [wp.zeros(n, dtype=t, device="cpu") for t in (wp.int32, wp.int64, wp.int32)]
-    wp.launch(neighbour_stats_kernel, dim=n, device="cpu", inputs=[grid.cells, x, wp.float64(radius), *out])
+    out = [wp.zeros(n, dtype=t, device=device()) for t in (wp.int32, wp.int64, wp.int32)]
+    wp.launch(neighbour_stats_kernel, dim=n, device=device(), inputs=[grid.cells, x, wp.float64(radius), *out])
     return [a.numpy() for a in out]
 
 
@@ -71,7 +73,7 @@ def test_cell_list_finds_each_neighbour_once(dim, cells_per_radius, shape):
     points = np.zeros((n, 3))
     points[:, :dim] = rng.uniform(-3.0, 5.0, (n, dim))
     points[:20, :dim] += 40.0  # a far clump: colliding buckets in a small table
-    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    x = wp.array(points, dtype=wp.vec3d, device=device())
     table = None if shape is None else tuple([4, 5, 6][a] if a < dim else 1 for a in range(3))
     grid = NeighbourGrid(x, dim, 1.0, shape=table, cells_per_radius=cells_per_radius)
     grid.build(1.0)
@@ -87,7 +89,7 @@ def test_grid_covers_only_its_first_points():
     """count = 200 of 210: the last ten (point masses) are never candidates."""
     rng = np.random.default_rng(3)
     points = rng.uniform(0.0, 2.0, (210, 3))
-    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    x = wp.array(points, dtype=wp.vec3d, device=device())
     grid = NeighbourGrid(x, 3, 0.5, count=200)
     grid.build(0.5)
     count, _, _ = stats(grid, x, 0.5)
@@ -99,7 +101,7 @@ def test_smaller_cells_visit_fewer_candidates():
     """Cells of r/2 visit a (5/2)^3 r^3 box on average, not 3^3 r^3: fewer candidates."""
     rng = np.random.default_rng(5)
     points = rng.uniform(0.0, 12.0, (4000, 3))
-    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    x = wp.array(points, dtype=wp.vec3d, device=device())
     visited = []
     for cells_per_radius in (1, 2):
         grid = NeighbourGrid(x, 3, 1.0, cells_per_radius=cells_per_radius)
@@ -109,7 +111,7 @@ def test_smaller_cells_visit_fewer_candidates():
 
 
 def test_bad_cells_per_radius_is_refused():
-    x = wp.zeros(4, dtype=wp.vec3d, device="cpu")
+    x = wp.zeros(4, dtype=wp.vec3d, device=device())
     with pytest.raises(ValueError, match="cells_per_radius 0"):
         NeighbourGrid(x, 3, 1.0, cells_per_radius=0)
 
@@ -119,7 +121,7 @@ def test_work_order_takes_each_point_once_brick_by_brick():
     (the bucket of each point worked out here in numpy from the grid's shape and cell width)."""
     rng = np.random.default_rng(8)
     points = rng.uniform(-1.0, 9.0, (3000, 3))
-    x = wp.array(points, dtype=wp.vec3d, device="cpu")
+    x = wp.array(points, dtype=wp.vec3d, device=device())
     grid = NeighbourGrid(x, 3, 1.0, count=2990)
     grid.build(1.0)
     work = grid.cells.work.numpy()[:2990]

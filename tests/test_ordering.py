@@ -5,12 +5,14 @@ import numpy as np
 from warpsph.config import resolve
 from warpsph.simulation import Simulation
 
+from conftest import device
+
 
 def test_sorted_run_matches_unsorted_run_by_id():
     results = []
     for interval in (0, 4):
         sim = Simulation(resolve({
-            "run": {"end_time": 0.5, "device": "cpu", "sort_interval": interval},
+            "run": {"end_time": 0.5, "device": device(), "sort_interval": interval},
             "sph": {"dimension": 3},
             "smoothing_length": {"rule": "fixed", "h": 0.3},
             "gravity": {"enabled": True},

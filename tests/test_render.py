@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import scene
+from conftest import device, scene
 from PIL import Image
 
 from warpsph import Simulation, load_snapshot
@@ -15,7 +15,7 @@ def collapse(tmp_path_factory):
     """The pressureless collapse (SI units, 3D) with 300 particles, to its first output time."""
     config = scene("pressureless_collapse", **{"initial.n_particles": 300, "run.end_time": 9.38e10})
     out = tmp_path_factory.mktemp("collapse")
-    Simulation(config, device="cpu", out=out).run(figure=False)
+    Simulation(config, device=device(), out=out).run(figure=False)
     return out
 
 
@@ -23,7 +23,7 @@ def collapse(tmp_path_factory):
 def shock(tmp_path_factory):
     """The isothermal shock (1D, code units) to t = 2."""
     out = tmp_path_factory.mktemp("shock")
-    Simulation(scene("isothermal_shock", **{"run.end_time": 2.0}), device="cpu", out=out).run(figure=False)
+    Simulation(scene("isothermal_shock", **{"run.end_time": 2.0}), device=device(), out=out).run(figure=False)
     return out
 
 
@@ -49,27 +49,27 @@ def test_snapshot_maps(collapse, tmp_path):
     corner; allowed 0.35 ... 0.65), and black in the corners, which no particle's kernel reaches
     (measured 0 of 765)."""
     snap = collapse / "snapshots" / "snap_00001.h5"
-    assert main(["render", str(snap), "-o", str(tmp_path / "projection.png"), "--device", "cpu"]) == 0
+    assert main(["render", str(snap), "-o", str(tmp_path / "projection.png"), "--device", device()]) == 0
     brightness = map_box(picture(tmp_path / "projection.png"))
     row, col = np.unravel_index(np.argmax(brightness), brightness.shape)
     assert 0.35 < row / brightness.shape[0] < 0.65 and 0.35 < col / brightness.shape[1] < 0.65
     assert brightness.max() > 500 and max(brightness[0, 0], brightness[0, -1], brightness[-1, 0],
                                           brightness[-1, -1]) < 30
     assert main(["render", str(snap), "--kind", "slice", "--axis", "x", "--quantity", "speed", "--pixels", "64",
-                 "--device", "cpu"]) == 0
+                 "--device", device()]) == 0
     picture(snap.with_suffix(".png"))
 
 
 def test_run_folder_gives_a_png_per_snapshot_and_movies(collapse, tmp_path):
-    assert main(["render", str(collapse), "--kind", "slice", "--pixels", "64", "--device", "cpu"]) == 0
+    assert main(["render", str(collapse), "--kind", "slice", "--pixels", "64", "--device", device()]) == 0
     assert sorted(p.name for p in (collapse / "pictures").iterdir()) == ["snap_00000.png", "snap_00001.png"]
     gif = tmp_path / "run.gif"
-    assert main(["render", str(collapse), "-o", str(gif), "--pixels", "64", "--device", "cpu"]) == 0
+    assert main(["render", str(collapse), "-o", str(gif), "--pixels", "64", "--device", device()]) == 0
     assert Image.open(gif).n_frames == 2
     imageio = pytest.importorskip("imageio.v3")
     pytest.importorskip("imageio_ffmpeg")
     mp4 = tmp_path / "run.mp4"
-    assert main(["render", str(collapse), "-o", str(mp4), "--pixels", "64", "--device", "cpu"]) == 0
+    assert main(["render", str(collapse), "-o", str(mp4), "--pixels", "64", "--device", device()]) == 0
     assert imageio.imread(mp4, index=None).shape == (2, FRAME[1], FRAME[0], 3)
 
 
@@ -78,7 +78,7 @@ def test_1d_profile_with_the_exact_solution(shock, tmp_path):
     x = np.linspace(0.0, 120.0, 7)
     exact = reference_profile(snap, x)
     assert set(exact) == {"density", "speed", "pressure"} and np.all((exact["density"] >= 1) & (exact["density"] <= 2))
-    assert main(["render", snap.path, "-o", str(tmp_path / "profile.png"), "--device", "cpu"]) == 0
+    assert main(["render", snap.path, "-o", str(tmp_path / "profile.png"), "--device", device()]) == 0
     picture(tmp_path / "profile.png")
 
 
@@ -98,5 +98,5 @@ def test_bad_choices_are_one_line_errors(shock, tmp_path, capsys, args, message)
 def test_pyvista_renders(collapse, tmp_path, kind):
     png = tmp_path / f"{kind}.png"
     assert main(["render", str(collapse / "snapshots" / "snap_00001.h5"), "-o", str(png), "--kind", kind,
-                 "--device", "cpu"]) == 0
+                 "--device", device()]) == 0
     picture(png)

@@ -11,7 +11,7 @@ from warpsph.io import load_snapshot
 from warpsph.run_folder import LOG_NAME, RunFolder, read_log
 from warpsph.simulation import Simulation
 
-from conftest import scene
+from conftest import device, scene
 
 SHOCK = {"run.end_time": 5.0, "run.output_interval": 1.0}
 CLOUD = {"initial.n_particles": 100, "smoothing_length.h": 1.8e14, "run.end_time": 4e11,
@@ -45,15 +45,16 @@ def assert_same_snapshot(a, b):
             assert np.array_equal(values, getattr(b, group)[name]), (group, name)
 
 
-def assert_restarts_repeat(whole_dir, tmp_path):
-    """Restart from every snapshot but the last into a new folder; compare what follows."""
+def assert_restarts_repeat(whole_dir, tmp_path, on=None):
+    """Restart from every snapshot but the last into a new folder, on device `on` (default: the
+    session's); compare what follows."""
     whole = RunFolder(whole_dir)
     paths = whole.snapshot_paths()
     assert len(paths) >= 4
     log = read_log(whole_dir)
     for k, path in enumerate(paths[:-1]):
         resumed = tmp_path / f"from_{k}"
-        Simulation.from_snapshot(path, device="cpu", out=resumed).run(figure=False)
+        Simulation.from_snapshot(path, device=on or device(), out=resumed).run(figure=False)
         later = [p.name for p in paths[k + 1:]]
         assert [p.name for p in RunFolder(resumed).snapshot_paths()] == later
         for name in later:
@@ -68,17 +69,17 @@ def assert_restarts_repeat(whole_dir, tmp_path):
 @pytest.mark.parametrize("case", CASES)
 def test_restart_from_every_snapshot_is_bit_for_bit(tmp_path, case):
     name, changes = CASES[case]
-    Simulation(scene(name, **changes), device="cpu", out=tmp_path / "whole").run(figure=False)
+    Simulation(scene(name, **changes), device=device(), out=tmp_path / "whole").run(figure=False)
     assert_restarts_repeat(tmp_path / "whole", tmp_path)
 
 
 def test_tidal_encounter_restart_is_bit_for_bit(tmp_path, capsys):
     """The encounter restarts bit for bit from every snapshot; its comparison, which follows the
     orbit through every snapshot from t = 0, is refused in a restarted folder, in one line saying why."""
-    Simulation(scene("polytrope_relax", **STAR), device="cpu", out=tmp_path / "star").run(figure=False)
+    Simulation(scene("polytrope_relax", **STAR), device=device(), out=tmp_path / "star").run(figure=False)
     config = scene("tidal_capture", **{"initial.star_snapshot": str(tmp_path / "star"), "run.end_time": 4.0,
                                        "run.output_interval": 1.0, "run.sort_interval": 1})
-    Simulation(config, device="cpu", out=tmp_path / "whole").run(figure=False)
+    Simulation(config, device=device(), out=tmp_path / "whole").run(figure=False)
     assert_restarts_repeat(tmp_path / "whole", tmp_path)
     assert main(["compare", str(tmp_path / "from_1")]) == 2
     assert "the tidal_encounter comparison measures the whole run" in capsys.readouterr().err
@@ -86,7 +87,7 @@ def test_tidal_encounter_restart_is_bit_for_bit(tmp_path, capsys):
 
 def test_restart_in_place_keeps_the_log_whole(tmp_path):
     config = scene("isothermal_shock", **{"run.end_time": 4.0, "run.output_interval": 1.0})
-    Simulation(config, device="cpu", out=tmp_path).run(figure=False)
+    Simulation(config, device=device(), out=tmp_path).run(figure=False)
     before = (tmp_path / LOG_NAME).read_bytes()
-    Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(2), device="cpu").run(figure=False)
+    Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(2), device=device()).run(figure=False)
     assert (tmp_path / LOG_NAME).read_bytes() == before

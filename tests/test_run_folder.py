@@ -15,7 +15,7 @@ from warpsph.io import load_snapshot
 from warpsph.run_folder import LOG_NAME, RunFolder, read_log
 from warpsph.simulation import Simulation
 
-from conftest import SCENES, scene
+from conftest import SCENES, device, scene
 
 SHORT = {"run.end_time": 4.0, "run.output_interval": 1.0}
 
@@ -34,10 +34,10 @@ def one_line(err: str) -> str:
 
 def test_overwrite_removes_the_old_runs_files_and_nothing_else(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", short_scene(tmp_path, 8.0), "--out", str(out), "--device", "cpu", "--quiet"]) == 0
+    assert main(["run", short_scene(tmp_path, 8.0), "--out", str(out), "--device", device(), "--quiet"]) == 0
     assert len(RunFolder(out).snapshot_paths()) == 9
     (out / "notes.txt").write_text("mine")
-    assert main(["run", short_scene(tmp_path, 3.0), "--out", str(out), "--device", "cpu", "--quiet",
+    assert main(["run", short_scene(tmp_path, 3.0), "--out", str(out), "--device", device(), "--quiet",
                  "--overwrite"]) == 0
     names = [p.name for p in RunFolder(out).snapshot_paths()]
     assert names == [f"snap_{k:05d}.h5" for k in range(4)]  # not the old run's snap_00004 ... 8
@@ -48,15 +48,15 @@ def test_overwrite_removes_the_old_runs_files_and_nothing_else(tmp_path, capsys)
 
 def test_a_folder_in_use_is_refused(tmp_path):
     config = scene("isothermal_shock", **SHORT)
-    first = Simulation(config, device="cpu", out=tmp_path / "run")
+    first = Simulation(config, device=device(), out=tmp_path / "run")
     with pytest.raises(ConfigError, match="in use by another warpsph run"):
-        Simulation(config, device="cpu", out=tmp_path / "run")
+        Simulation(config, device=device(), out=tmp_path / "run")
     first.run(figure=False)  # the first run gives the folder up when it ends
     with pytest.raises(ConfigError, match="gave its folder up"):
         first.run(figure=False)
     with pytest.raises(ConfigError, match="already holds a run"):
-        Simulation(config, device="cpu", out=tmp_path / "run")
-    Simulation(config, device="cpu", out=tmp_path / "run", overwrite=True).run(figure=False)
+        Simulation(config, device=device(), out=tmp_path / "run")
+    Simulation(config, device=device(), out=tmp_path / "run", overwrite=True).run(figure=False)
 
 
 def test_a_second_process_is_refused_while_the_folder_is_claimed(tmp_path):
@@ -64,7 +64,7 @@ def test_a_second_process_is_refused_while_the_folder_is_claimed(tmp_path):
     RunFolder(out).claim()
     code = "import sys; from warpsph.cli import main; sys.exit(main(sys.argv[1:]))"
     result = subprocess.run([sys.executable, "-c", code, "run", short_scene(tmp_path, 2.0), "--out", str(out),
-                             "--device", "cpu", "--quiet"], capture_output=True, text=True, timeout=120)
+                             "--device", device(), "--quiet"], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     assert f"in use by another warpsph run (pid {os.getpid()})" in one_line(result.stderr)
     assert sorted(os.listdir(out)) == [".lock"]
@@ -83,16 +83,16 @@ def test_a_folder_whose_run_is_writing_its_first_files_is_in_use(tmp_path):
 
 def test_restart_into_a_folder_holding_another_run_is_refused(tmp_path):
     config = scene("isothermal_shock", **SHORT)
-    Simulation(config, device="cpu", out=tmp_path / "a").run(figure=False)
-    Simulation(config, device="cpu", out=tmp_path / "b").run(figure=False)
+    Simulation(config, device=device(), out=tmp_path / "a").run(figure=False)
+    Simulation(config, device=device(), out=tmp_path / "b").run(figure=False)
     with pytest.raises(ConfigError, match="already holds a run"):
-        Simulation.from_snapshot(RunFolder(tmp_path / "a").snapshot_path(2), device="cpu", out=tmp_path / "b")
+        Simulation.from_snapshot(RunFolder(tmp_path / "a").snapshot_path(2), device=device(), out=tmp_path / "b")
 
 
 def test_a_non_empty_folder_without_a_run_is_refused(tmp_path, capsys):
     (tmp_path / "thesis.tex").write_text("keep")
     for overwrite in ([], ["--overwrite"]):
-        assert main(["run", short_scene(tmp_path, 2.0), "--out", str(tmp_path), "--device", "cpu", *overwrite]) == 2
+        assert main(["run", short_scene(tmp_path, 2.0), "--out", str(tmp_path), "--device", device(), *overwrite]) == 2
         assert "not empty and holds no run" in one_line(capsys.readouterr().err)
     assert sorted(os.listdir(tmp_path)) == ["shock_2.toml", "thesis.tex"]
 
@@ -101,7 +101,7 @@ def test_a_run_refused_before_any_work_leaves_no_folder(tmp_path, monkeypatch):
     monkeypatch.setattr("warpsph.memory.available_host_memory", lambda: 8 << 30)  # 8 GiB free, on any host
     config = scene("isothermal_shock", **{"initial.n_particles": 900_000_000})  # needs ~550 GiB
     with pytest.raises(ConfigError, match="GiB"):
-        Simulation(config, device="cpu", out=tmp_path / "run")
+        Simulation(config, device=device(), out=tmp_path / "run")
     assert not (tmp_path / "run").exists()
 
 
@@ -116,18 +116,18 @@ class ReadsItsLog(Simulation):
 
 
 def test_the_log_is_on_disk_row_by_row(tmp_path):
-    sim = ReadsItsLog(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path)
+    sim = ReadsItsLog(scene("isothermal_shock", **SHORT), device=device(), out=tmp_path)
     sim.rows_on_disk = []
     sim.run(figure=False)
     assert len(sim.rows_on_disk) == 9 and all(rows == steps for rows, steps in sim.rows_on_disk)
 
 
 def test_restart_after_a_crash_continues_the_log_without_gaps_or_repeats(tmp_path):
-    Simulation(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path).run(figure=False)
+    Simulation(scene("isothermal_shock", **SHORT), device=device(), out=tmp_path).run(figure=False)
     whole = (tmp_path / LOG_NAME).read_text()
     lines = whole.splitlines(keepends=True)
     (tmp_path / LOG_NAME).write_text("".join(lines[:6]) + lines[6][:20])  # a crash: the last row cut short
-    Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(2), device="cpu").run(figure=False)
+    Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(2), device=device()).run(figure=False)
     assert (tmp_path / LOG_NAME).read_text() == whole
     assert np.array_equal(read_log(tmp_path)["step"], np.arange(len(lines) - 1))
 
@@ -153,9 +153,10 @@ def test_a_full_disk_is_one_line_exit_4_and_keeps_earlier_snapshots(tmp_path, li
     there already (a fresh machine would otherwise fail on them, not on the run's own files)."""
     out = tmp_path / "run"
     subprocess.run([sys.executable, "-c", LIMITED_FILES, str(1 << 40), "run", short_scene(tmp_path, 4.0), "--out",
-                    str(tmp_path / "warm"), "--device", "cpu", "--quiet"], capture_output=True, timeout=120, check=True)
+                    str(tmp_path / "warm"), "--device", device(), "--quiet"], capture_output=True, timeout=120,
+                   check=True)
     result = subprocess.run([sys.executable, "-c", LIMITED_FILES, str(limit), "run", short_scene(tmp_path, 4.0),
-                             "--out", str(out), "--device", "cpu", "--quiet"],
+                             "--out", str(out), "--device", device(), "--quiet"],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 4, result.stderr
     line = one_line(result.stderr)
@@ -169,12 +170,12 @@ def test_a_full_disk_is_one_line_exit_4_and_keeps_earlier_snapshots(tmp_path, li
 def test_restart_in_place_onto_a_log_with_a_gap_is_refused(tmp_path):
     """Rows lost before the snapshot's step (the log damaged, not merely cut after it): the restart
     would leave a gap, so it is refused and the log left as it was."""
-    Simulation(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path).run(figure=False)
+    Simulation(scene("isothermal_shock", **SHORT), device=device(), out=tmp_path).run(figure=False)
     lines = (tmp_path / LOG_NAME).read_text().splitlines(keepends=True)
     damaged = "".join(lines[:3] + lines[4:])  # step 2's row gone
     (tmp_path / LOG_NAME).write_text(damaged)
     with pytest.raises(ConfigError, match="only up to 1; continuing it would leave a gap"):
-        Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(3), device="cpu").run(figure=False)
+        Simulation.from_snapshot(RunFolder(tmp_path).snapshot_path(3), device=device()).run(figure=False)
     assert (tmp_path / LOG_NAME).read_text() == damaged
     assert not [p for p in tmp_path.iterdir() if "partial" in p.name or p.name == ".lock"]
 
@@ -194,7 +195,7 @@ class Killed(Simulation):
         return going_on
 
 
-Killed(scene("isothermal_shock", **{"run.end_time": 6.0, "run.output_interval": 1.0}), device="cpu",
+Killed(scene("isothermal_shock", **{"run.end_time": 6.0, "run.output_interval": 1.0}), device=sys.argv[3],
        out=sys.argv[2]).run(figure=False)
 """
 
@@ -205,15 +206,15 @@ def test_after_kill_9_the_log_holds_every_row_and_a_restart_continues_it_bit_for
     the log and the last snapshot byte for byte those of an uninterrupted run."""
     out = tmp_path / "killed"
     tests = str(SCENES.parent / "tests")
-    result = subprocess.run([sys.executable, "-c", KILLED_AFTER_SNAPSHOT_3, tests, str(out)], capture_output=True,
+    result = subprocess.run([sys.executable, "-c", KILLED_AFTER_SNAPSHOT_3, tests, str(out), device()], capture_output=True,
                             timeout=120)
     assert result.returncode == -9
     snap3 = load_snapshot(RunFolder(out).snapshot_path(3))
     assert np.array_equal(read_log(out)["step"], np.arange(snap3.step + 1))
     whole = tmp_path / "whole"
-    Simulation(scene("isothermal_shock", **{"run.end_time": 6.0, "run.output_interval": 1.0}), device="cpu",
+    Simulation(scene("isothermal_shock", **{"run.end_time": 6.0, "run.output_interval": 1.0}), device=device(),
                out=whole).run(figure=False)
-    assert main(["run", "--restart", str(RunFolder(out).snapshot_path(3)), "--device", "cpu", "--quiet"]) == 0
+    assert main(["run", "--restart", str(RunFolder(out).snapshot_path(3)), "--device", device(), "--quiet"]) == 0
     assert (out / LOG_NAME).read_bytes() == (whole / LOG_NAME).read_bytes()
     last = load_snapshot(RunFolder(out).snapshot_path(6)), load_snapshot(RunFolder(whole).snapshot_path(6))
     for name, values in last[0].particles.items():
@@ -227,7 +228,7 @@ def test_two_runs_started_together_into_one_folder_do_not_mix(tmp_path):
     out = tmp_path / "run"
     code = "import sys; from warpsph.cli import main; sys.exit(main(sys.argv[1:]))"
     runs = [subprocess.Popen([sys.executable, "-c", code, "run", short_scene(tmp_path, t), "--out", str(out),
-                              "--device", "cpu", "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              "--device", device(), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                              text=True) for t in (2.0, 8.0)]
     results = [(p.wait(timeout=120), p.stderr.read()) for p in runs]
     assert sorted(rc for rc, _ in results) == [0, 2], results
@@ -243,11 +244,11 @@ def test_two_runs_started_together_into_one_folder_do_not_mix(tmp_path):
 def test_restart_of_a_stray_snapshot_in_place_is_refused_untouched(tmp_path, capsys):
     """A snapshot outside RUN/snapshots/: its 'run folder' (two levels up) holds no run, so the
     restart in place is refused, and nothing (not even a lock) is written there."""
-    Simulation(scene("isothermal_shock", **SHORT), device="cpu", out=tmp_path / "run").run(figure=False)
+    Simulation(scene("isothermal_shock", **SHORT), device=device(), out=tmp_path / "run").run(figure=False)
     stray = tmp_path / "a" / "b" / "snap.h5"
     stray.parent.mkdir(parents=True)
     stray.write_bytes(RunFolder(tmp_path / "run").snapshot_path(1).read_bytes())
-    assert main(["run", "--restart", str(stray), "--device", "cpu"]) == 2
+    assert main(["run", "--restart", str(stray), "--device", device()]) == 2
     assert "holds no run (no config.toml) to continue" in one_line(capsys.readouterr().err)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "run"]
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["b"]

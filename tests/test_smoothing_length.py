@@ -6,6 +6,8 @@ import pytest
 from warpsph.config import resolve
 from warpsph.simulation import Simulation
 
+from conftest import device
+
 Q = 3.0
 
 
@@ -21,7 +23,7 @@ def shifted_gaussian_sums(x, h_rows):
 
 def blob(rule, method="newton", sigma=0.0, velocity=0.0, n=120):
     return Simulation(resolve({
-        "run": {"end_time": 1.0, "device": "cpu"},
+        "run": {"end_time": 1.0, "device": device()},
         "sph": {"dimension": 3},
         "smoothing_length": {"rule": rule, "h": 0.3, "method": method, "sigma": sigma},
         "eos": {"type": "pressureless"},

@@ -13,16 +13,17 @@ from warpsph.io import load_snapshot
 from warpsph.run_folder import RunFolder
 from warpsph.simulation import Simulation
 
-from conftest import scene
+from conftest import device, scene
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """A short code-unit run (the shock) and a short SI run (the dust collapse)."""
     base = tmp_path_factory.mktemp("runs")
-    Simulation(scene("isothermal_shock", **{"run.end_time": 3.0}), device="cpu", out=base / "shock").run(figure=False)
+    shock = scene("isothermal_shock", **{"run.end_time": 3.0})
+    Simulation(shock, device=device(), out=base / "shock").run(figure=False)
     cloud = {"initial.n_particles": 60, "run.end_time": 2e11, "run.output_interval": 1e11}
-    Simulation(scene("pressureless_collapse_paper", **cloud), device="cpu", out=base / "cloud").run(figure=False)
+    Simulation(scene("pressureless_collapse_paper", **cloud), device=device(), out=base / "cloud").run(figure=False)
     return base
 
 
@@ -143,7 +144,7 @@ def test_hostile_snapshot_is_refused(runs, tmp_path, monkeypatch, run, case):
 
 def test_hostile_restart_is_one_line_exit_2_nothing_written(runs, tmp_path, capsys):
     path = hostile(runs, tmp_path, "shock", SHOCK["external link"][0])
-    assert main(["run", "--restart", str(path), "--out", str(tmp_path / "new"), "--device", "cpu"]) == 2
+    assert main(["run", "--restart", str(path), "--out", str(tmp_path / "new"), "--device", device()]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert not (tmp_path / "new").exists()
 
@@ -161,7 +162,7 @@ def test_restart_in_a_new_folder_is_compared_with_the_original_initial_state(run
     refuses in one line."""
     source = RunFolder(runs / "cloud").snapshot_path(1)
     new = tmp_path / "new"
-    Simulation.from_snapshot(source, device="cpu", out=new).run(figure=False)
+    Simulation.from_snapshot(source, device=device(), out=new).run(figure=False)
     origin = RunFolder(new).origin()
     assert origin == {"restart_of": str(source.resolve()),
                       "initial_snapshot": str(RunFolder(runs / "cloud").snapshot_path(0).resolve())}
@@ -172,7 +173,7 @@ def test_restart_in_a_new_folder_is_compared_with_the_original_initial_state(run
     copy = tmp_path / "copy"
     shutil.copytree(runs / "cloud", copy)
     again = tmp_path / "again"
-    Simulation.from_snapshot(RunFolder(copy).snapshot_path(1), device="cpu", out=again).run(figure=False)
+    Simulation.from_snapshot(RunFolder(copy).snapshot_path(1), device=device(), out=again).run(figure=False)
     shutil.rmtree(copy)
     assert main(["compare", str(again)]) == 2
     assert "whose initial snapshot" in capsys.readouterr().err

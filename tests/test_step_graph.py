@@ -1,5 +1,6 @@
-"""The captured step (warpsph.step_graph) against the step launched from Python, on the CPU device
-(Warp replays a capture there too): the same kernels in the same order, so the same bits."""
+"""The captured step (warpsph.step_graph) against the step launched from Python, on the session's
+device (a CUDA graph on a GPU; Warp replays a capture on the CPU too): the same kernels in the
+same order, so the same bits."""
 
 import copy
 import sys
@@ -12,12 +13,14 @@ from warpsph.config import ConfigError
 from warpsph.io import load_snapshot
 from warpsph.simulation import Simulation
 
+from conftest import device
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
 from graph_check import cloud_config  # noqa: E402  (the cloud of every way a block of replays ends)
 
 
 def run(config, folder):
-    sim = Simulation(copy.deepcopy(config), device="cpu", out=folder)
+    sim = Simulation(copy.deepcopy(config), device=device(), out=folder)
     sim.run(figure=False)
     return sim
 
@@ -29,13 +32,18 @@ def test_replayed_step_repeats_the_launched_one_bit_for_bit(case, shock_config, 
     replayed = run(configs[case]("on"), tmp_path / "on")
     assert replayed.graph.graph is not None and launched.graph is None  # captured and replayed
     assert replayed.step_count == launched.step_count > 30
-    log = (tmp_path / "on" / "diagnostics.csv").read_text()
-    assert log == (tmp_path / "off" / "diagnostics.csv").read_text()
-    assert len(log.splitlines()) == launched.step_count + 2  # header and steps 0 ... n
-    snapshots = sorted((tmp_path / "off" / "snapshots").iterdir())
-    assert [s.name for s in snapshots] == sorted(s.name for s in (tmp_path / "on" / "snapshots").iterdir())
+    assert_same_run(tmp_path / "off", tmp_path / "on", launched.step_count)
+
+
+def assert_same_run(first, second, steps):
+    """Two run folders of `steps` steps hold the same log and the same snapshots, bit for bit."""
+    log = (second / "diagnostics.csv").read_text()
+    assert log == (first / "diagnostics.csv").read_text()
+    assert len(log.splitlines()) == steps + 2  # header and steps 0 ... n
+    snapshots = sorted((first / "snapshots").iterdir())
+    assert [s.name for s in snapshots] == sorted(s.name for s in (second / "snapshots").iterdir())
     for path in snapshots:
-        a, b = load_snapshot(path), load_snapshot(tmp_path / "on" / "snapshots" / path.name)
+        a, b = load_snapshot(path), load_snapshot(second / "snapshots" / path.name)
         assert a.time == b.time
         for key in a.particles:
             np.testing.assert_array_equal(a.particles[key], b.particles[key])
@@ -45,4 +53,4 @@ def test_graph_on_refuses_a_step_that_reads_back(shock_config):
     config = {**shock_config, "run": {**shock_config["run"], "graph": "on"},
               "smoothing_length": {**shock_config["smoothing_length"], "rule": "global"}}
     with pytest.raises(ConfigError, match=r"\[run\] graph = 'on' cannot be used: smoothing_length.rule 'global'"):
-        Simulation(config, device="cpu")
+        Simulation(config, device=device())

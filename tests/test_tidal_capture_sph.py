@@ -19,14 +19,14 @@ from warpsph.scenes import build_initial
 from warpsph.scenes.tidal_encounter import parabolic_orbit, time_to_periastron
 from warpsph.simulation import Simulation
 
-from conftest import scene
+from conftest import device, scene
 
 
 @pytest.fixture(scope="module")
 def relaxed(tmp_path_factory):
     out = tmp_path_factory.mktemp("polytrope_relax")
     config = scene("polytrope_relax")
-    Simulation(config, device="cpu", out=out).run(figure=False)
+    Simulation(config, device=device(), out=out).run(figure=False)
     return out, config
 
 
@@ -57,7 +57,7 @@ def test_relaxed_polytrope_stays_in_equilibrium(relaxed, tmp_path):
     last = RunFolder(folder).snapshot_paths()[-1]
     snap = load_snapshot(last)
     free = {**snap.config, "run": {**snap.config["run"], "damping": 0.0, "end_time": snap.time + 100.0}}
-    Simulation(free, device="cpu", out=tmp_path, snapshot=snap).run(figure=False)
+    Simulation(free, device=device(), out=tmp_path, snapshot=snap).run(figure=False)
     log = read_log(tmp_path)
     start = log["time"] >= snap.time
     assert np.max(log["kinetic"][start]) < 1e-4 * m["binding"]
@@ -95,7 +95,7 @@ def test_encounter_conserves_energy_and_angular_momentum(relaxed, tmp_path):
     config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "initial.periastron": 8.0})
     end = 2 * time_to_periastron(8.0, 40.0, 2.0)
     config["run"].update(end_time=end, output_interval=end / 40)
-    Simulation(config, device="cpu", out=tmp_path).run(figure=False)
+    Simulation(config, device=device(), out=tmp_path).run(figure=False)
     log = read_log(tmp_path)
     m = measure_encounter(tmp_path, config)
     L = log["angular_z"]
@@ -120,7 +120,7 @@ def logged_and_gas_energy(sim):
     sim.evaluate_forces()
     diag = sim.diagnostics.measure(sim.integrator.clock)
     p, n = sim.particles, sim.particles.gas_count
-    gas = Particles(p.position.numpy()[:n], None, p.mass.numpy()[:n], p.smoothing_length.numpy()[:n], device="cpu")
+    gas = Particles(p.position.numpy()[:n], None, p.mass.numpy()[:n], p.smoothing_length.numpy()[:n], device=device())
     phi = wp.zeros_like(gas.mass)
     compute_gravity(gas, wp.zeros_like(gas.acceleration), 1.0, sim.config["gravity"]["softening"], h=sim.smoothing.h_max,
                     accumulate=False, potential=phi, include_self=False)
@@ -134,7 +134,7 @@ def test_gas_gravitational_energy_leaves_the_point_mass_out(relaxed):
     folder, _ = relaxed
     config = scene("tidal_capture", **{"initial.star_snapshot": str(folder), "initial.periastron": 4.0,
                                        "initial.initial_separation": 6.0})
-    sim = Simulation(config, device="cpu")
+    sim = Simulation(config, device=device())
     diag, w_gas = logged_and_gas_energy(sim)
     assert abs(diag["gravitational"] / w_gas - 1) > 0.1  # the point mass's share is not small this close
     assert sim.gas_gravitational_energy(diag) == pytest.approx(w_gas, rel=1e-12)
@@ -155,7 +155,7 @@ def test_gas_gravitational_energy_with_two_point_masses(monkeypatch):
 
     monkeypatch.setattr(simulation, "build_initial", star_and_two_points)
     config = scene("polytrope_relax")
-    sim = Simulation(config, device="cpu")
+    sim = Simulation(config, device=device())
     assert sim.particles.count - sim.particles.gas_count == 2
     diag, w_gas = logged_and_gas_energy(sim)
     w_pp = -0.5 * 0.3 / np.linalg.norm([5.5, -0.5, -0.4])  # far apart: softening negligible
@@ -169,7 +169,7 @@ def test_grad_h_encounter_energy_falls_with_the_step(tmp_path):
     binding energy). This needs the point mass's pairs in dW/dh (it is softened by the gas's h):
     without them the drift stays at 2-3e-3 whatever the step."""
     relax = scene("polytrope_relax", **{"smoothing_length.grad_h_terms": True})
-    Simulation(relax, device="cpu", out=tmp_path / "relax").run(figure=False)
+    Simulation(relax, device=device(), out=tmp_path / "relax").run(figure=False)
     drift = {}
     for courant in (0.25, 0.1):
         config = scene("tidal_capture", **{"initial.star_snapshot": str(tmp_path / "relax"),
@@ -178,7 +178,7 @@ def test_grad_h_encounter_energy_falls_with_the_step(tmp_path):
         end = 2 * time_to_periastron(6.0, 40.0, 2.0)
         config["run"].update(end_time=end, output_interval=end / 20)
         out = tmp_path / f"courant{courant}"
-        Simulation(config, device="cpu", out=out).run(figure=False)
+        Simulation(config, device=device(), out=out).run(figure=False)
         m = measure_encounter(out, config)
         drift[courant] = m["energy_drift"] / m["binding"]
     assert drift[0.1] < 0.5 * drift[0.25], drift

@@ -5,6 +5,8 @@ import json
 import sys
 from pathlib import Path
 
+from conftest import device
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
 
 import tidal_sweep  # noqa: E402
@@ -15,7 +17,7 @@ def rows(out: Path) -> dict:
 
 
 def test_a_split_sweep_keeps_matching_rows_and_drops_others(tmp_path):
-    common = ["--n", "80", "--out", str(tmp_path), "--relax-time", "20"]
+    common = ["--n", "80", "--out", str(tmp_path), "--relax-time", "20", "--device", device()]
     assert tidal_sweep.main([*common, "--periastra", "12"]) == 0
     first = rows(tmp_path)[12]
     assert tidal_sweep.main([*common, "--periastra", "10"]) == 0
@@ -26,7 +28,8 @@ def test_a_split_sweep_keeps_matching_rows_and_drops_others(tmp_path):
     assert tidal_sweep.main([*common, "--periastra", "10", "--snapshots", "20"]) == 0
     assert sorted(rows(tmp_path)) == [10]
     # Another relaxation: nothing earlier is kept.
-    assert tidal_sweep.main(["--n", "80", "--out", str(tmp_path), "--relax-time", "30", "--periastra", "12"]) == 0
+    assert tidal_sweep.main(["--n", "80", "--out", str(tmp_path), "--relax-time", "30", "--periastra", "12",
+                             "--device", device()]) == 0
     assert sorted(rows(tmp_path)) == [12]
 
 
@@ -34,7 +37,7 @@ def test_encounters_run_side_by_side_give_the_rows_of_a_sequential_sweep(tmp_pat
     """--jobs 2: the encounters in two worker processes; each row (wall time and the count that
     shared the machine aside) is the one the same encounter gives when the sweep runs them one
     after another. The table says that they shared it."""
-    common = ["--n", "80", "--relax-time", "20", "--periastra", "10,12"]
+    common = ["--n", "80", "--relax-time", "20", "--periastra", "10,12", "--device", device()]
     assert tidal_sweep.main([*common, "--out", str(tmp_path / "one")]) == 0
     assert tidal_sweep.main([*common, "--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
     one, two = rows(tmp_path / "one"), rows(tmp_path / "two")
@@ -47,5 +50,5 @@ def test_encounters_run_side_by_side_give_the_rows_of_a_sequential_sweep(tmp_pat
 
 
 def test_bad_jobs_count_is_one_line(tmp_path, capsys):
-    assert tidal_sweep.main(["--n", "80", "--out", str(tmp_path), "--jobs", "0"]) == 2
+    assert tidal_sweep.main(["--n", "80", "--out", str(tmp_path), "--jobs", "0", "--device", device()]) == 2
     assert capsys.readouterr().err.strip() == "tidal_sweep: error: --jobs 0: allowed: 1 or more"

@@ -1,4 +1,4 @@
-"""The Barnes-Hut tree against the direct sum on the same particles (CPU device)."""
+"""The Barnes-Hut tree against the direct sum on the same particles (on the session's device)."""
 
 import numpy as np
 import pytest
@@ -12,11 +12,13 @@ from warpsph.kernels import kernel_spec
 from warpsph.simulation import Simulation
 from warpsph.state import Particles
 
+from conftest import device
+
 
 def cloud(n, seed=1, h=0.05):
     rng = np.random.default_rng(seed)
     x = rng.normal(size=(n, 3)) * np.array([1.0, 0.7, 0.5])
-    return Particles(x, None, rng.uniform(0.5, 1.5, n) / n, rng.uniform(0.5, 1.5, n) * h, device="cpu")
+    return Particles(x, None, rng.uniform(0.5, 1.5, n) / n, rng.uniform(0.5, 1.5, n) * h, device=device())
 
 
 KERNEL = kernel_spec("gaussian", 3)  # for softening = "kernel"
@@ -62,7 +64,7 @@ def test_tree_with_coincident_particles_and_tiny_sets():
     as one node, to the quadrupole's accuracy ~(s/d)^3 ~ 1e-3)."""
     x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.3, 0.2, -0.1], [5.0, 5.0, 5.0]])
     for n in (1, 2, 5):
-        p = Particles(x[:n], None, np.ones(n), np.full(n, 0.1), device="cpu")
+        p = Particles(x[:n], None, np.ones(n), np.full(n, 0.1), device=device())
         a_ref, _ = field(p, "single")
         a, _ = field(p, "single", 0.5)
         np.testing.assert_allclose(a, a_ref, rtol=1e-12 if n <= 2 else 1e-3, atol=1e-14)
@@ -132,7 +134,7 @@ def test_two_distant_clusters_meet_each_other_as_one_node():
     rng = np.random.default_rng(5)
     x = np.concatenate([rng.uniform(0.0, 0.01, (40, 3)), rng.uniform(0.0, 0.01, (40, 3)) + [100.0, 0.0, 0.0]])
     m = np.concatenate([np.full(40, 1e-15), np.full(40, 1.0)])
-    p = Particles(x, None, m, np.full(80, 1e-3), device="cpu")
+    p = Particles(x, None, m, np.full(80, 1e-3), device=device())
     a_ref, _ = field(p, "single")
     tree = GravityTree(p, 0.5)
     tree.build()
@@ -164,7 +166,7 @@ def test_a_simulation_with_the_tree_follows_the_direct_sum():
 
     runs = {}
     for method in ("direct", "tree"):
-        sim = Simulation(config(method), device="cpu")
+        sim = Simulation(config(method), device=device())
         sim.evaluate_forces()
         first = sim.particles.acceleration.numpy().copy()
         last = sim.run(figure=False)
