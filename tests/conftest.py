@@ -57,9 +57,10 @@ def on_cuda() -> bool:
 #   float32 exp) are within 2 ulp where the CPU's libm is within 1: a result moves by an ulp or
 #   two, so 2x.
 # - float32 kernels of a module that sets fast_math (the density and force passes,
-#   warpsph/physics/density.py; CUDA float32 only): division and square root within 2 ulp instead
-#   of IEEE's 0.5, exp within 2 + 1.16|x| ulp (12 at the Gaussian's cut, q^2 = 9) instead of 1:
-#   4x for the arithmetic, 2x more for its errors feeding the h solves and sums, so 8x.
+#   warpsph/physics/density.py, and the gravity tree; CUDA float32 only): division and square
+#   root within 2 ulp instead of IEEE's 0.5, exp within 2 + 1.16|x| ulp (12 at the Gaussian's
+#   cut, q^2 = 9) instead of 1: 4x for the arithmetic, 2x more for its errors feeding the h
+#   solves and sums, so 8x.
 CUDA_FACTOR = 2.0
 FAST_MATH_FACTOR = 8.0
 

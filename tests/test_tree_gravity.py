@@ -12,7 +12,7 @@ from warpsph.kernels import kernel_spec
 from warpsph.simulation import Simulation
 from warpsph.state import Particles
 
-from conftest import device
+from conftest import device, tolerance
 
 
 def cloud(n, seed=1, h=0.05):
@@ -129,8 +129,9 @@ def test_two_distant_clusters_meet_each_other_as_one_node():
     one walk group, which opens its own node down to its 40 particles and takes the other cluster
     whole, as one node: 41 interactions a particle. Cluster A's particles are light (1e-15), so
     their field is cluster B's node: it must match the direct sum to the quadrupole's truncation,
-    (s/d)^3 ~ 1e-11, and float32 rounding of the node's terms (~1e-7); A's own pull on itself is
-    ~1e-12 of it."""
+    (s/d)^3 ~ 1e-11, and float32 rounding of the node's terms (~1e-7; on CUDA fast math's, the
+    tree's module setting fast_math: conftest.tolerance); A's own pull on itself is ~1e-12 of
+    it."""
     rng = np.random.default_rng(5)
     x = np.concatenate([rng.uniform(0.0, 0.01, (40, 3)), rng.uniform(0.0, 0.01, (40, 3)) + [100.0, 0.0, 0.0]])
     m = np.concatenate([np.full(40, 1e-15), np.full(40, 1.0)])
@@ -142,7 +143,7 @@ def test_two_distant_clusters_meet_each_other_as_one_node():
     tree.walk(acc, 1.0, "single", 1e-3, accumulate=False)
     assert tree.groups == 2
     assert tree.interactions_per_particle() == 41.0
-    np.testing.assert_allclose(acc.numpy()[:40], a_ref[:40], rtol=1e-6, atol=0.0)
+    np.testing.assert_allclose(acc.numpy()[:40], a_ref[:40], rtol=tolerance("float32", 1e-6, fast_math=True), atol=0.0)
 
 
 def test_a_simulation_with_the_tree_follows_the_direct_sum():
