@@ -1,4 +1,4 @@
-"""Benchmark of the warpsph step (issue 6): density + pressure force + integration in 3D, and gravity.
+"""Benchmark of the warpsph step: density + pressure force + integration in 3D, and gravity.
 
     python tools/bench.py --device cuda:0 --sizes 1048576,8388608 --order random,cell --cells-per-radius 1,2
     python tools/bench.py --device cuda:0 --sizes 131072,1048576,8388608 --precision float32,float64 \

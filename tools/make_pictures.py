@@ -1,4 +1,4 @@
-"""The README's pictures from real warpsph runs, and the speed of a map (issue 7).
+"""The README's pictures from real warpsph runs, and the speed of a map.
 
     python tools/make_pictures.py --out docs/pictures            # runs two scenes on the CPU (~20 s)
     python tools/make_pictures.py --bench --device cuda:0 --n 2000000

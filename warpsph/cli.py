@@ -31,6 +31,13 @@ def say(text: str, stream=None) -> None:
     print(printable(text), file=stream or sys.stdout)
 
 
+def particle_count(kinds: dict) -> str:
+    """The particles by kind: '94 gas + 20 fixed particles', '2000 gas particles + 2 point masses'."""
+    text = f"{kinds['gas']} gas" + (f" + {kinds['fixed']} fixed" if kinds["fixed"] else "") + " particles"
+    points = kinds["point masses"]
+    return text + (f" + {points} point mass{'es' if points > 1 else ''}" if points else "")
+
+
 def _run(args) -> int:
     from .config import load_scene
     from .simulation import Simulation
@@ -45,7 +52,7 @@ def _run(args) -> int:
         config = load_scene(args.scene)
         out = Path(args.out) if args.out is not None else Path("runs") / config["scene"]["name"]
         sim = Simulation(config, device=args.device, out=out, overwrite=args.overwrite)
-    say(f"warpsph: {sim.config['scene']['name']}: {sim.particles.count} particles on {sim.device}, "
+    say(f"warpsph: {sim.config['scene']['name']}: {particle_count(sim.particle_kinds())} on {sim.device}, "
         f"{sim.config['run']['precision']}, to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
     sim.run(progress=not args.quiet)
     if not sim.finished:
@@ -100,7 +107,10 @@ def _info(args) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     top = argparse.ArgumentParser(prog="warpsph", description="SPH on NVIDIA Warp (Gingold & Monaghan 1982)")
+    top.add_argument("--version", action="version", version=f"warpsph {__version__}")
     sub = top.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene file to its end time")
     run.add_argument("scene", nargs="?", help="scene file (TOML)")

@@ -2,7 +2,7 @@
 
 After a sort, the particles of one row of cells sit side by side in memory, so each span of a
 neighbour query (warpsph.neighbors) reads one contiguous block of every array: the cell-ordered,
-struct-of-arrays layout of issue 6. Between sorts the particles drift a little and the grid's order
+struct-of-arrays layout (tools/BENCH_NOTES.md). Between sorts the particles drift a little and the grid's order
 stays close to the identity. Point masses stay last. The order depends only on the positions (a
 stable sort), so runs and restarts stay deterministic; ids travel with the particles.
 """

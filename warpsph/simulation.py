@@ -234,6 +234,12 @@ class Simulation:
         self.time, self.step_count = it.time, it.steps
 
     # ---- output ------------------------------------------------------------------------------
+    def particle_kinds(self) -> dict:
+        """How many particles of each kind: moving gas, fixed (boundary) gas, point masses."""
+        p = self.particles
+        fixed = int(np.count_nonzero(p.fixed.numpy()[:p.gas_count]))
+        return {"gas": p.gas_count - fixed, "fixed": fixed, "point masses": p.count - p.gas_count}
+
     def state(self) -> dict:
         """Numpy copies of the particle arrays, with the synchronised velocity v^n."""
         arrays = self.particles.numpy()
