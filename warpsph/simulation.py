@@ -9,8 +9,6 @@ uninterrupted run bit for bit on the same device.
 """
 
 import math
-import sys
-import time as wallclock
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +32,7 @@ from .physics.tree_gravity import GravityTree
 from .physics.pressure import compute_pressure_force
 from .physics.smoothing import compute_smoothed_velocity
 from .physics.smoothing_length import SmoothingLength
+from .progress import Progress
 from .run_folder import RunFolder
 from .scenes import build_initial
 from .state import PER_PARTICLE, Particles
@@ -276,18 +275,22 @@ class Simulation:
         if self.out is not None and not self.out.claimed:
             raise ConfigError(f"{self.out.path}: this Simulation's run ended and gave its folder up; "
                               f"allowed: a new Simulation (from_snapshot to continue)")
-        self._bar = ProgressBar(self.code["run"]["end_time"], enabled=progress)
+        self._bar = Progress(self.code["run"]["end_time"], enabled=progress)
         try:
             if self.out is not None:
                 if not self.continuing:
                     self.out.create(self.config, self.origin)
                 self.out.start_log(LOG_COLUMNS, keep_before_step=self._restarted_at if self.continuing else None)
+            self._bar.note("loading kernels (Warp compiles them on the first run only, which can take tens of "
+                           "seconds) ...")
             self.evaluate_forces()
             diag = self.diagnostics.measure(self.integrator.clock)
             while self.record_state(diag):
                 diag = self.run_block() if self.graph is not None else self.eager_step()
             if figure and self.out is not None:
                 from .analysis import make_figure
+                self._bar.close()
+                self._bar.note("drawing the figure ...")
                 make_figure(self.out.path)
         finally:
             self._bar.close()
@@ -348,37 +351,11 @@ class Simulation:
             if self.out is not None:
                 self.out.write_snapshot(self.next_output, self.snapshot_image())
             self.next_output += 1
-        self._bar.update(self.time, self.step_count, self.units.factor("time"))
+        unit = self.units.factor("time")
+        self._bar.update(self.time * unit, self.step_count, self.integrator.dt_previous * unit)
         return not (self.time >= run["end_time"] or self.step_count >= run["max_steps"])
 
 
 def snapshot_folder(path) -> Path:
     """The run folder that holds snapshot `path` (RUN/snapshots/snap_KKKKK.h5)."""
     return Path(path).resolve().parent.parent
-
-
-class ProgressBar:
-    """A one-line progress bar on stderr (plain lines at 10% steps when stderr is not a terminal)."""
-
-    def __init__(self, total: float, enabled: bool):
-        self.total, self.enabled = total, enabled
-        self.tty = sys.stderr.isatty()
-        self.last_tenth = -1
-        self.start = wallclock.time()
-
-    def update(self, t: float, step: int, time_unit: float = 1.0) -> None:
-        if not self.enabled:
-            return
-        frac = min(t / self.total, 1.0)
-        text = f"[{'#' * int(30 * frac):<30}] {100 * frac:5.1f}%  t = {t * time_unit:.4g}  step {step}  " \
-               f"{wallclock.time() - self.start:.1f} s"
-        if self.tty:
-            sys.stderr.write("\r" + text)
-        elif int(10 * frac) > self.last_tenth:
-            self.last_tenth = int(10 * frac)
-            sys.stderr.write(text + "\n")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled and self.tty:
-            sys.stderr.write("\n")
