@@ -31,6 +31,15 @@ sums_vector = wp.types.vector(length=12, dtype=wp.float64)
 
 COLUMNS = ("kinetic", "internal", "gravitational", "energy", "momentum_x", "momentum_y", "momentum_z",
            "angular_x", "angular_y", "angular_z", "shock_invariant", "point_mass_potential")
+DESCRIPTIONS = {
+    "kinetic": "kinetic energy, sum m v^2/2", "internal": "internal energy, sum m U(rho)",
+    "gravitational": "gravitational energy, 1/2 sum over pairs of the pair energies (0 without gravity)",
+    "energy": "kinetic + internal + gravitational",
+    **{f"momentum_{a}": f"momentum, sum m v_{a}" for a in "xyz"},
+    **{f"angular_{a}": f"angular momentum, sum m (r x v)_{a}" for a in "xyz"},
+    "shock_invariant": "Sec. 5a's invariant per unit particle mass, sum (v^2/2 + c^2 ln rho)",
+    "point_mass_potential": "sum over point masses of m phi (the gas's own W is W less this plus W_pp)",
+}
 
 
 @wp.kernel

@@ -1,13 +1,17 @@
 """HDF5 snapshots: self-describing, written atomically, read without running any code.
 
-Layout of one snapshot file (every dataset carries `description` and `units` attributes):
+Layout of one snapshot file (every dataset carries `description`, `units` (a string unyt and
+astropy parse: "kg*m**-3", "m/s", "code_length", "dimensionless") and `cgs_factor` attributes;
+docs/snapshot_format.md lists them all, written by warpsph.format_doc):
 
     /                 attrs: format, format_version, code, code_version, time, step, dimension,
-                             precision, units, scene, config_toml (the resolved configuration)
-    /particles/       position (N,3), velocity (N,3) at `time`, velocity_half_step (N,3) the
-                      leapfrog's v^(n-1/2), acceleration (N,3), mass, smoothing_length, density,
-                      pressure, sound_speed (N,), id (N,) int32, fixed (N,) int32 (1 = never moves),
-                      point_mass (N,) int32 (1 = a point mass: gravity only, listed last)
+                             precision, units ("si" or "code"), unit_system ("SI" or "code (G = 1)"),
+                             scene, config_toml (the resolved configuration)
+    /particles/       rows in id order: position (N,3), velocity (N,3) at `time`, velocity_half_step
+                      (N,3) the leapfrog's v^(n-1/2), acceleration (N,3), mass, smoothing_length,
+                      density, pressure, sound_speed (N,), id (N,) int32 (0 ... N-1), fixed (N,)
+                      int32 (1 = never moves), point_mass (N,) int32 (1 = a point mass: gravity
+                      only, listed last), run_order (N,) int32 (each row's place in the run's memory)
     /config/<section> attrs: the resolved configuration, one attribute per key
     /integrator       attrs, in code units: time_code, dt_previous, next_output_index, grid_shape,
                       grid_radius (the radius the neighbour grid was last built with, which a
@@ -49,9 +53,22 @@ DESCRIPTIONS = {
     "density": ("SPH density (2.5)/(4.5)", "density"),
     "pressure": ("pressure from the equation of state", "pressure"),
     "sound_speed": ("sound speed", "velocity"),
-    "id": ("particle identifiers, fixed for a run", ""),
+    "id": ("particle identifiers, fixed for a run; the rows are in id order", ""),
     "fixed": ("1 for fixed (boundary) particles, 0 for moving ones", ""),
     "point_mass": ("1 for point masses (gravity only; density and pressure 0), 0 for gas", ""),
+    "run_order": ("where each row stood in the run's memory (neighbour-grid order), which a restart restores", ""),
+}
+
+
+# /integrator attribute: what it holds (in code units; NaN where the run's rules do not use it)
+INTEGRATOR_DESCRIPTIONS = {
+    "time_code": "the snapshot's time", "dt_previous": "the last step's length, dt^n",
+    "next_output_index": "the index of the next output time",
+    "grid_shape": "buckets of the neighbour grid along each axis",
+    "grid_radius": "the radius the neighbour grid was last built with (a restart at a re-sort step re-sorts with it)",
+    "gamma": "the global h rule's constant of (A4)", "sigma": "the per-particle h rule's constant of (4.4)",
+    "h_start": "the largest h, where the next h solve starts", "w_initial": "the gravitational h rule's initial W",
+    "w_last": "the gravitational h rule's W that set the present h", "h_initial": "the gravitational h rule's h0",
 }
 
 
@@ -68,19 +85,31 @@ class Snapshot:
     attrs: dict
     restart: dict  # code-unit arrays of RESTART_ARRAYS
 
+    def in_run_order(self, arrays: dict) -> dict:
+        """`arrays` (rows in id order, as read) back in the run's memory order, as a restart needs them."""
+        out = {}
+        for name, values in arrays.items():
+            out[name] = np.empty_like(values)
+            out[name][self.particles["run_order"]] = values
+        return out
+
 
 def snapshot_image(particles: dict, time: float, step: int, config: dict, integrator: dict, units,
                    restart: dict | None = None) -> bytes:
-    """The bytes of one snapshot file. `particles` holds numpy arrays keyed as in DESCRIPTIONS, in
-    the scene's units; `restart` the code-unit arrays where those differ (SI scenes). Built in
-    memory, so that writing it to disk (warpsph.files.write_atomic) fails, if it fails, with an
-    OSError that names the file and leaves nothing half written."""
+    """The bytes of one snapshot file. `particles` holds numpy arrays keyed as in DESCRIPTIONS (but
+    run_order), in the scene's units and the run's memory order; `restart` the code-unit arrays
+    where those differ (SI scenes). The rows are written in id order, with run_order beside them.
+    Built in memory, so that writing it to disk (warpsph.files.write_atomic) fails, if it fails,
+    with an OSError that names the file and leaves nothing half written."""
+    order = np.argsort(particles["id"], kind="stable")
+    particles = {**{k: v[order] for k, v in particles.items()}, "run_order": order.astype(np.int32)}
+    restart = None if restart is None else {k: v[order] for k, v in restart.items()}
     buffer = io.BytesIO()
     with h5py.File(buffer, "w") as f:
         f.attrs.update({
             "format": FORMAT, "format_version": FORMAT_VERSION, "code": "warpsph", "code_version": __version__,
             "time": float(time), "step": int(step), "dimension": int(config["sph"]["dimension"]),
-            "precision": config["run"]["precision"], "units": units.system,
+            "precision": config["run"]["precision"], "units": units.system, "unit_system": units.system_name,
             "length_unit_m": units.length, "mass_unit_kg": units.mass, "time_unit_s": units.time,
             "scene": config["scene"]["name"], "config_toml": to_toml(config),
         })
@@ -88,7 +117,8 @@ def snapshot_image(particles: dict, time: float, step: int, config: dict, integr
         for name, values in particles.items():
             data = group.create_dataset(name, data=values)
             description, quantity = DESCRIPTIONS[name]
-            data.attrs["description"], data.attrs["units"] = description, units.name(quantity)
+            data.attrs.update({"description": description, "units": units.unit_string(quantity or ""),
+                               "cgs_factor": units.cgs_factor(quantity or "")})
         if restart is not None:
             group = f.create_group("restart")
             for name, values in restart.items():

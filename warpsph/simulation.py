@@ -17,6 +17,7 @@ import warp as wp
 from . import runtime
 from .config import ConfigError, load_scene, section_keys
 from .diagnostics import COLUMNS, Diagnostics
+from .diagnostics import DESCRIPTIONS as COLUMN_DESCRIPTIONS
 from .eos import EosSpec, compute_pressure
 from .integrate import Leapfrog
 from .io import DESCRIPTIONS, RESTART_ARRAYS, load_snapshot, snapshot_image
@@ -43,6 +44,8 @@ GRAPH_BLOCK = 64  # most steps replayed between two read backs
 LOG_COLUMNS = ["step", "time", "dt", "h_max", *COLUMNS]
 LOG_QUANTITIES = ["", "time", "time", "length", "energy", "energy", "energy", "energy", *["momentum"] * 3,
                   *["angular_momentum"] * 3, "specific_energy", "energy"]
+LOG_DESCRIPTIONS = {"step": "steps taken", "time": "simulated time", "dt": "the last step's length",
+                    "h_max": "the largest smoothing length", **COLUMN_DESCRIPTIONS}
 
 
 class SimulationError(RuntimeError):
@@ -106,11 +109,11 @@ class Simulation:
             integ, grid_shape = {"dt_previous": 0.0, "sigma": hcfg["sigma"] or None}, None
             grid_radius = None
         else:
-            arrays = snapshot.restart
+            arrays = snapshot.in_run_order(snapshot.restart)
+            flags = snapshot.in_run_order({k: snapshot.particles[k] for k in ("fixed", "id")})
             self.particles = Particles(arrays["position"], arrays["velocity_half_step"], arrays["mass"],
-                                       arrays["smoothing_length"], snapshot.particles["fixed"],
-                                       snapshot.particles["id"], run["precision"], self.device,
-                                       int(snapshot.particles["point_mass"].sum()))
+                                       arrays["smoothing_length"], flags["fixed"], flags["id"], run["precision"],
+                                       self.device, int(snapshot.particles["point_mass"].sum()))
             self.particles.set_arrays(arrays)
             integ = snapshot.integrator
             self.time, self.step_count = integ["time_code"], snapshot.step

@@ -6,7 +6,7 @@ scene file (config.from_toml), with the file's dimension, precision and unit sys
 the names of a snapshot, one particle count N (1 ... config.MAX_PARTICLES) throughout, the shape
 (N, 3) or (N,), the dtype of the run (float64 for the SI arrays of /particles, int32 for the flags
 and ids), finite, masses and smoothing lengths > 0, unused dimensions zero, flags 0 or 1, point
-masses last, ids a permutation of 0 ... N-1. Its integrator state: the step, time, dt and output
+masses last, ids 0 ... N-1 in order, run_order a permutation of 0 ... N-1. Its integrator state: the step, time, dt and output
 index of a run of its configuration, a neighbour grid of at least one bucket an axis, and the h
 rule's constants finite (and those the rule needs present). Any failure is a ConfigError saying
 what is wrong and what is allowed.
@@ -22,9 +22,9 @@ from .memory import available_host_memory
 from .units import Units, config_to_code
 
 FORMAT = "warpsph-snapshot"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: rows in id order with run_order, units as unyt strings with cgs factors
 VECTORS = ("position", "velocity_half_step", "acceleration", "velocity")
-FLAGS = ("id", "fixed", "point_mass")
+FLAGS = ("id", "fixed", "point_mass", "run_order")
 PARTICLE_ARRAYS = ("position", "velocity_half_step", "acceleration", "mass", "smoothing_length", "density",
                    "pressure", "sound_speed", "velocity", *FLAGS)
 RESTART_ARRAYS = ("position", "velocity_half_step", "smoothing_length", "mass")
@@ -130,8 +130,11 @@ def _check_flags(particles: dict) -> None:
     points = particles["point_mass"]
     if np.any(np.diff(points) < 0) or points[0] == 1:
         raise ConfigError("/particles/point_mass: point masses must come last, after at least one gas particle")
-    if not np.array_equal(np.sort(particles["id"]), np.arange(n, dtype=np.int32)):
-        raise ConfigError(f"/particles/id is not a permutation of 0 ... {n - 1}")
+    for name in ("id", "run_order"):
+        if not np.array_equal(np.sort(particles[name]), np.arange(n, dtype=np.int32)):
+            raise ConfigError(f"/particles/{name} is not a permutation of 0 ... {n - 1}")
+    if np.any(np.diff(particles["id"]) <= 0):
+        raise ConfigError("/particles/id is not in increasing order; allowed: rows in id order")
 
 
 def _integer(state: dict, key: str, low: int, high: int) -> int:

@@ -8,6 +8,7 @@ a dimension is a tuple of exponents of (mass, length, time).
 """
 
 from dataclasses import dataclass
+from fractions import Fraction
 
 G_SI = 6.67430e-11  # m^3 kg^-1 s^-2 (CODATA 2018)
 
@@ -30,6 +31,18 @@ def dimensions(dim: int = 3, gamma: float = 5.0 / 3.0) -> dict:
 SI_NAMES = {"": "1", "length": "m", "mass": "kg", "time": "s", "velocity": "m/s", "acceleration": "m/s^2", "rate": "1/s",
             "density": "kg/m^d", "pressure": "Pa (d = 3)", "energy": "J", "momentum": "kg m/s",
             "angular_momentum": "kg m^2/s", "specific_energy": "J/kg", "polytropic_constant": "SI"}
+
+
+# Unit strings that unyt and astropy parse: base units joined by '*' with '**' exponents
+BASE_UNITS = {"si": ("kg", "m", "s"), "code": ("code_mass", "code_length", "code_time")}
+NAMED_SI = {(0, 1, 0): "m", (1, 0, 0): "kg", (0, 0, 1): "s", (0, 1, -1): "m/s", (1, -1, -2): "Pa", (1, 2, -2): "J"}
+SYSTEM_NAMES = {"si": "SI", "code": "code (G = 1)"}
+CGS_PER_SI = (1e3, 1e2, 1.0)  # g per kg, cm per m, s per s
+
+
+def _power(name: str, exponent: float) -> str:
+    e = Fraction(exponent).limit_denominator(12)
+    return name if e == 1 else f"{name}**{e}" if e.denominator == 1 else f"{name}**({e})"
 
 
 @dataclass(frozen=True)
@@ -59,6 +72,31 @@ class Units:
 
     def name(self, quantity: str) -> str:
         return "code units" if self.system == "code" else SI_NAMES[quantity]
+
+    @property
+    def system_name(self) -> str:
+        """The unit system as files state it: 'SI' or 'code (G = 1)'."""
+        return SYSTEM_NAMES[self.system]
+
+    def unit_string(self, quantity: str) -> str:
+        """The units of `quantity` in files, as unyt and astropy parse them: 'kg*m**-3', 'm/s', 'Pa',
+        'code_mass*code_length**-3'; 'dimensionless' for counts and flags."""
+        exponents = dimensions(self.dim, self.gamma)[quantity]
+        if not any(exponents):
+            return "dimensionless"
+        if self.system == "si" and exponents in NAMED_SI:
+            return NAMED_SI[exponents]
+        return "*".join(_power(name, e) for name, e in zip(BASE_UNITS[self.system], exponents) if e)
+
+    def cgs_factor(self, quantity: str) -> float:
+        """Multiply a value of `quantity` in files by this to get cgs; NaN in code units, which have
+        no physical scale (1 for dimensionless quantities)."""
+        exponents = dimensions(self.dim, self.gamma)[quantity]
+        if not any(exponents):
+            return 1.0
+        if self.system == "code":
+            return float("nan")
+        return float(CGS_PER_SI[0] ** exponents[0] * CGS_PER_SI[1] ** exponents[1])
 
 
 def config_to_code(config: dict, keys_by_section: dict) -> dict:
