@@ -252,7 +252,7 @@ def markdown(fig1, poly, fig2, fig3, table, curves, mc, times) -> str:
     pays = [n for k, (n, g, b) in enumerate(mc) if all(bb[0] < gg[0] for _, gg, bb in mc[k:])]
     lines += ["", f"With h chosen for each kernel its best, the (3.5) kernel's error is the lower from "
               f"N = {pays[0] if pays else 'never'} on, at an h 1.5-2.5 times the Gaussian's."]
-    lines += ["", "## Timings (this machine, seconds)", "", "| part | s |", "|---|---|"]
+    lines += ["", "## Timings (seconds, on the machine that wrote this table)", "", "| part | s |", "|---|---|"]
     lines += [f"| {name} | {t:.1f} |" for name, t in times.items()]
     return "\n".join(lines) + "\n"
 
