@@ -1,4 +1,4 @@
-"""The `warpsph` command: run | compare | render | info.
+"""The `warpsph` command: run | compare | render | export | info.
 
 Exit status (README, "The command"): 0 success; 1 an internal error (a bug: a traceback);
 2 bad input: a scene, snapshot, argument or run folder that cannot be used (one line on stderr,
@@ -93,6 +93,15 @@ def _render(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from .export import export
+
+    if not Path(args.source).exists():
+        raise ConfigError(f"{args.source}: no such snapshot or run folder")
+    say(export(args.source, args.format, args.output))
+    return 0
+
+
 def _info(args) -> int:
     import warp as wp
 
@@ -138,6 +147,13 @@ def parser() -> argparse.ArgumentParser:
     render.add_argument("--device", default="auto", help="where maps are computed: cpu, cuda or cuda:N "
                         "(default: CUDA where present)")
     render.set_defaults(func=_render)
+    export = sub.add_parser("export", help="a snapshot or a run in the layout of SWIFT, Gadget or VTK (ParaView)")
+    export.add_argument("source", help="a snapshot (.h5) or a run folder")
+    export.add_argument("--format", required=True, help="swift (yt, swiftsimio), gadget (Gadget-2 HDF5) or vtk "
+                        "(.vtp per snapshot; a .pvd series for a run)")
+    export.add_argument("-o", "--output", help="the file for a snapshot (default: beside it), the folder for a "
+                        "run (default RUN/export_FORMAT)")
+    export.set_defaults(func=_export)
     info = sub.add_parser("info", help="versions and devices")
     info.set_defaults(func=_info)
     return top
