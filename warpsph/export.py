@@ -17,6 +17,8 @@ InternalEnergies is the equation of state's U(rho) in the file's units (isotherm
 defined up to a constant; polytropic P/((gamma - 1) rho); pressureless 0).
 """
 
+import io
+import tempfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -27,6 +29,7 @@ from . import __version__
 from .config import ConfigError
 from .files import write_atomic
 from .io import DESCRIPTIONS, load_snapshot
+from .maps import gas, snapshot_kernel
 from .run_folder import RunFolder
 from .units import Units, dimensions
 
@@ -73,13 +76,8 @@ def _unit_attrs(units: Units, quantity: str, description: str) -> dict:
 
 def hdf5_image(snap, layout: str) -> bytes:
     """The bytes of one SWIFT- or Gadget-layout file of snapshot `snap`."""
-    import io
-
     p = snap.particles
     units = Units(snap.attrs["units"], dim=int(snap.attrs["dimension"]), gamma=snap.config["eos"]["gamma"])
-    kernel = snap.config["sph"]
-    from .maps import gas, snapshot_kernel
-
     support = snapshot_kernel(snap).q_max
     gas_rows, point_rows = gas(snap), p["point_mass"] == 1
     reach = support * float(np.max(p["smoothing_length"]))
@@ -123,7 +121,7 @@ def hdf5_image(snap, layout: str) -> bytes:
             f.create_group("SubgridScheme")
             f.create_group("GravityScheme")
         f.create_group("HydroScheme").attrs.update({
-            "Scheme": "warpsph SPH (Gingold & Monaghan 1982)", "Kernel function": kernel["kernel"],
+            "Scheme": "warpsph SPH (Gingold & Monaghan 1982)", "Kernel function": snap.config["sph"]["kernel"],
             "Kernel support radius / h": support, "Dimension": int(snap.attrs["dimension"])})
         for part, rows in ((0, gas_rows), (1, point_rows)):
             if not rows.any():
@@ -153,8 +151,6 @@ def vtk_points(snap):
 def export_snapshot(snap, layout: str, target: Path) -> Path:
     """Write `snap` in `layout` to `target` (atomically)."""
     if layout == "vtk":
-        import tempfile
-
         with tempfile.TemporaryDirectory() as scratch:
             temporary = Path(scratch) / "points.vtp"
             vtk_points(snap).save(str(temporary))
@@ -177,9 +173,7 @@ def export(source, layout: str, out=None) -> str:
         raise ConfigError(f"--format {layout!r}; allowed: {', '.join(FORMATS)}")
     source = Path(source)
     if source.is_dir():
-        paths = RunFolder(source).snapshot_paths()
-        if not paths:
-            raise ConfigError(f"{source}: no snapshots in this folder; allowed: a run folder or a snapshot file")
+        paths = RunFolder(source).written_snapshots()
         folder = Path(out) if out is not None else source / f"export_{layout}"
         folder.mkdir(parents=True, exist_ok=True)
         entries = []

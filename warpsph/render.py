@@ -66,9 +66,7 @@ def render(source, output=None, kind: str = "auto", quantity: str = "density", a
         raise ConfigError(f"--fps {fps}; allowed: a number in (0, 1000]")
     source = Path(source)
     if source.is_dir():
-        paths = RunFolder(source).snapshot_paths()
-        if not paths:
-            raise ConfigError(f"{source}: no snapshots (neither a snapshot nor a run folder)")
+        paths = RunFolder(source).written_snapshots()
         output = Path(output) if output else source / "pictures"
     else:
         paths = [source]

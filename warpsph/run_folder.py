@@ -178,6 +178,13 @@ class RunFolder:
     def snapshot_paths(self) -> list[Path]:
         return sorted(self.snapshots.glob("snap_*.h5"))
 
+    def written_snapshots(self) -> list[Path]:
+        """The snapshots of this run folder, in order; a ConfigError if it holds none."""
+        paths = self.snapshot_paths()
+        if not paths:
+            raise ConfigError(f"{self.path}: no snapshots (neither a snapshot nor a run folder)")
+        return paths
+
     def write_snapshot(self, index: int, image: bytes) -> None:
         """Write snapshot `index` (the bytes of its HDF5 file) and sync the log with it."""
         path = self.snapshot_path(index)
