@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from warpsph.kernels import evaluate, kernel_spec
-from warpsph.maps import View, interpolate, map_label
+from warpsph.maps import View, interpolate, map_label, snapshot_map
 
 erf = np.vectorize(math.erf)
 
@@ -94,6 +94,24 @@ def test_slices_reproduce_a_linear_field(dim):
     np.testing.assert_allclose(image, 3.0 + view.centres()[0] @ b, rtol=1e-5)
 
 
+def test_a_uniform_field_projects_to_itself_density_weighted():
+    # sum m A F / sum m F = A for any masses, densities and h: an irregular cloud with a uniform pressure
+    rng = np.random.default_rng(5)
+    n = 400
+    particles = {"position": rng.normal(size=(n, 3)), "smoothing_length": rng.uniform(0.3, 0.8, n),
+                 "mass": rng.uniform(0.5, 2.0, n), "density": rng.uniform(0.1, 5.0, n), "pressure": np.full(n, 2.5),
+                 "point_mass": np.zeros(n, np.int32)}
+    snap = SimpleNamespace(particles=particles, config={"sph": {"kernel": "gaussian", "dimension": 3,
+                                                                "gaussian_cutoff": 3.0}})
+    view = View.along("z", (0.0, 0.0, 0.0), (12.0, 12.0), (48, 48))
+    image = snapshot_map(snap, "pressure", column=True, view=view, device="cpu")
+    inside = image > 0
+    assert inside[24, 24] and not inside[0, 0]  # no gas reaches the corners: 0 there
+    np.testing.assert_allclose(image[inside], 2.5, rtol=1e-6)
+    column = snapshot_map(snap, "density", column=True, view=view, device="cpu")
+    assert np.array_equal(inside, column > 0)
+
+
 def test_views_frame_the_data_with_square_pixels():
     plane = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.0]])
     view = View.framing(plane, "z", pixels=100)
@@ -111,6 +129,6 @@ def test_labels_carry_the_snapshot_units():
     si = SimpleNamespace(attrs={"units": "si", "dimension": 3})
     assert map_label(si, "density", column=True) == "column density [kg m^-2]"
     assert map_label(si, "speed") == "speed [m s^-1]"
-    assert map_label(si, "pressure", column=True) == "pressure integrated along the line of sight [kg s^-2]"
+    assert map_label(si, "pressure", column=True) == "pressure, density-weighted along the line of sight [kg m^-1 s^-2]"
     code = SimpleNamespace(attrs={"units": "code", "dimension": 1})
     assert map_label(code, "smoothing_length") == "smoothing length [code units]"

@@ -100,3 +100,16 @@ def test_pyvista_renders(collapse, tmp_path, kind):
     assert main(["render", str(collapse / "snapshots" / "snap_00001.h5"), "-o", str(png), "--kind", kind,
                  "--device", "cpu"]) == 0
     picture(png)
+
+
+def test_the_volume_render_shows_the_dense_centre(collapse, tmp_path):
+    """The transfer function keeps the outskirts nearly clear: the middle of the picture, where the
+    centre of the cloud is, is brighter than a point halfway out to the cloud's edge."""
+    png = tmp_path / "volume.png"
+    assert main(["render", str(collapse / "snapshots" / "snap_00001.h5"), "-o", str(png), "--kind", "volume",
+                 "--device", "cpu"]) == 0
+    brightness = picture(png).astype(float).sum(axis=2)
+    rows, columns = brightness.shape
+    centre = brightness[rows // 2 - 10:rows // 2 + 10, columns // 2 - 10:columns // 2 + 10].mean()
+    halfway = brightness[rows // 2 - 10:rows // 2 + 10, columns // 2 + 100:columns // 2 + 120].mean()
+    assert centre > 1.3 * halfway

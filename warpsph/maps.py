@@ -315,13 +315,20 @@ def snapshot_kernel(snap) -> KernelSpec:
 def snapshot_map(snap, quantity: str = "density", column: bool = False, view: View | None = None,
                  device=None) -> np.ndarray:
     """The kernel estimate of `quantity` over `view` (default: a 512-pixel slice framing the gas
-    along z), or its column integral (a projection), in the snapshot's units: rows along v,
-    columns along u, and layers first for a volume."""
+    along z), or a projection, in the snapshot's units: rows along v, columns along u, and layers
+    first for a volume. The projection of the density is its column integral; that of any other
+    quantity A is density-weighted, as yt and splash project, int rho A dz / int rho dz =
+    sum m_j A_j F_j / sum m_j F_j (F_j the particle's projected kernel), and 0 where no gas is."""
     p, keep = snap.particles, gas(snap)
-    position = p["position"][keep]
+    position, h, mass = p["position"][keep], p["smoothing_length"][keep], p["mass"][keep]
     view = view or View.framing(position)
-    weight = p["mass"][keep] * quantity_values(snap, quantity)[keep] / p["density"][keep]
-    image = interpolate(view, position, p["smoothing_length"][keep], weight, snapshot_kernel(snap), column, device)
+    kernel, values = snapshot_kernel(snap), quantity_values(snap, quantity)[keep]
+    if column and quantity != "density":
+        weighted = interpolate(view, position, h, mass * values, kernel, True, device)
+        column_mass = interpolate(view, position, h, mass, kernel, True, device)
+        image = np.divide(weighted, column_mass, out=np.zeros_like(weighted), where=column_mass > 0)
+    else:
+        image = interpolate(view, position, h, mass * values / p["density"][keep], kernel, column, device)
     return image[0] if view.pixels[2] == 1 else image
 
 
@@ -339,6 +346,8 @@ def units_label(snap, dimension: str, extra_length: int = 0) -> str:
 def map_label(snap, quantity: str, column: bool = False) -> str:
     """Colour-bar label of a map: what it shows and its units."""
     name = quantity.replace("_", " ")
+    if column and quantity == "density":
+        return f"column density [{units_label(snap, 'density', 1)}]"
     if column:
-        name = "column density" if quantity == "density" else f"{name} integrated along the line of sight"
-    return f"{name} [{units_label(snap, _DIMENSION_OF[quantity], int(column))}]"
+        name = f"{name}, density-weighted along the line of sight"
+    return f"{name} [{units_label(snap, _DIMENSION_OF[quantity])}]"

@@ -40,6 +40,10 @@ MOVIES = (".gif", ".mp4")
 FRAME = (800, 640)  # pixels of every picture; multiples of 16, as video encoders want
 VOLUME_PIXELS = 64  # voxels along the longest side of a volume render
 LOG_RANGE = 1e4  # a log scale shows at most this ratio below its maximum
+# The volume render's opacity over the colour range, low to high, per eighth of the box's width
+# (not per voxel): the diffuse outskirts, which fill most voxels, stay nearly clear, so that the
+# dense centre is seen through them.
+VOLUME_OPACITY = [0.0, 0.0, 0.0, 0.0, 0.01, 0.02, 0.05, 0.12, 0.3, 0.7]
 LOG_QUANTITIES = ("density", "pressure")  # drawn on a log scale (scale 'auto') where they span a factor 10
 
 
@@ -235,13 +239,24 @@ def _plotter(snap):
     return pv, plotter
 
 
+def _scalar_bar(label: str) -> dict:
+    """A vertical colour bar at the right, its title (name, then units) above its ticks, not on them."""
+    name, _, units = label.partition(" [")
+    return {"title": name + ("\n[" + units if units else ""), "color": "white", "vertical": True,
+            "position_x": 0.84, "position_y": 0.12, "width": 0.07, "height": 0.66, "title_font_size": 14,
+            "label_font_size": 12, "n_labels": 5, "fmt": "%.3g"}
+
+
 def _finish(plotter, snap, view, target) -> None:
-    """Frame the view's box with the camera (the same for every frame of a run) and save."""
+    """Frame the view's box with the camera (the same for every frame of a run), draw its edges
+    with length ticks in the snapshot's units (the length scale), and save."""
     low, high = view.centre - 0.5 * view.width, view.centre + 0.5 * view.width
+    bounds = [low[0], high[0], low[1], high[1], low[2], high[2]]
     plotter.camera_position = "iso" if int(snap.attrs["dimension"]) == 3 else "xy"
-    plotter.reset_camera(bounds=[low[0], high[0], low[1], high[1], low[2], high[2]])
-    plotter.camera.zoom(1.3)  # reset_camera fits the box's bounding sphere; the data fill less
-    plotter.show_axes()
+    plotter.reset_camera(bounds=bounds)  # fits the box's bounding sphere, room left for the ticks
+    length = units_label(snap, "length")
+    plotter.show_bounds(bounds=bounds, color="white", font_size=10, fmt="%.2g", location="outer",
+                        **{f"{name}title": f"{name} [{length}]" for name in view.names[:3]})
     plotter.screenshot(str(target))
     plotter.close()
 
@@ -252,7 +267,7 @@ def _draw_particles(snap, values, quantity, spheres, log, limits, view, target) 
     cloud = pv.PolyData(np.asarray(p["position"][keep], dtype=np.float64))
     label = map_label(snap, quantity)
     cloud[label] = values
-    bar = {"title": label, "color": "white"}
+    bar = _scalar_bar(label)
     if spheres:
         cloud["radius"] = 0.5 * p["smoothing_length"][keep]
         shape = pv.Sphere(radius=1.0, theta_resolution=12, phi_resolution=12)
@@ -271,7 +286,8 @@ def _draw_volume(snap, values, view, quantity, log, limits, target) -> None:
     label = ("log10 " if log else "") + map_label(snap, quantity)
     grid.point_data[label] = (np.log10(np.maximum(values, limits[0])) if log else values).ravel()
     plotter.add_volume(grid, scalars=label, cmap="inferno", clim=np.log10(limits) if log else limits,
-                       opacity="linear", scalar_bar_args={"title": label, "color": "white"})
+                       opacity=VOLUME_OPACITY, opacity_unit_distance=float(view.width.max()) / 8,
+                       scalar_bar_args=_scalar_bar(label))
     _finish(plotter, snap, view, target)
 
 
