@@ -1,4 +1,4 @@
-"""The `warpsph` command: run | compare | render | info.
+"""The `warpsph` command: run | compare | render | export | info.
 
 Exit status (README, "The command"): 0 success; 1 an internal error (a bug: a traceback);
 2 bad input: a scene, snapshot, argument or run folder that cannot be used (one line on stderr,
@@ -31,6 +31,13 @@ def say(text: str, stream=None) -> None:
     print(printable(text), file=stream or sys.stdout)
 
 
+def particle_count(kinds: dict) -> str:
+    """The particles by kind: '94 gas + 20 fixed particles', '2000 gas particles + 2 point masses'."""
+    text = f"{kinds['gas']} gas" + (f" + {kinds['fixed']} fixed" if kinds["fixed"] else "") + " particles"
+    points = kinds["point masses"]
+    return text + (f" + {points} point mass{'es' if points > 1 else ''}" if points else "")
+
+
 def _run(args) -> int:
     from .config import load_scene
     from .simulation import Simulation
@@ -45,7 +52,7 @@ def _run(args) -> int:
         config = load_scene(args.scene)
         out = Path(args.out) if args.out is not None else Path("runs") / config["scene"]["name"]
         sim = Simulation(config, device=args.device, out=out, overwrite=args.overwrite)
-    say(f"warpsph: {sim.config['scene']['name']}: {sim.particles.count} particles on {sim.device}, "
+    say(f"warpsph: {sim.config['scene']['name']}: {particle_count(sim.particle_kinds())} on {sim.device}, "
         f"{sim.config['run']['precision']}, to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
     sim.run(progress=not args.quiet)
     if not sim.finished:
@@ -86,6 +93,15 @@ def _render(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from .export import export
+
+    if not Path(args.source).exists():
+        raise ConfigError(f"{args.source}: no such snapshot or run folder")
+    say(export(args.source, args.format, args.output))
+    return 0
+
+
 def _info(args) -> int:
     import warp as wp
 
@@ -100,7 +116,10 @@ def _info(args) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     top = argparse.ArgumentParser(prog="warpsph", description="SPH on NVIDIA Warp (Gingold & Monaghan 1982)")
+    top.add_argument("--version", action="version", version=f"warpsph {__version__}")
     sub = top.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene file to its end time")
     run.add_argument("scene", nargs="?", help="scene file (TOML)")
@@ -128,6 +147,13 @@ def parser() -> argparse.ArgumentParser:
     render.add_argument("--device", default="auto", help="where maps are computed: cpu, cuda or cuda:N "
                         "(default: CUDA where present)")
     render.set_defaults(func=_render)
+    export = sub.add_parser("export", help="a snapshot or a run in the layout of SWIFT, Gadget or VTK (ParaView)")
+    export.add_argument("source", help="a snapshot (.h5) or a run folder")
+    export.add_argument("--format", required=True, help="swift (yt, swiftsimio), gadget (Gadget-2 HDF5) or vtk "
+                        "(.vtp per snapshot; a .pvd series for a run)")
+    export.add_argument("-o", "--output", help="the file for a snapshot (default: beside it), the folder for a "
+                        "run (default RUN/export_FORMAT)")
+    export.set_defaults(func=_export)
     info = sub.add_parser("info", help="versions and devices")
     info.set_defaults(func=_info)
     return top
