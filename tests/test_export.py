@@ -10,7 +10,7 @@ import pyvista as pv
 import swiftsimio
 import yt
 
-from conftest import scene
+from conftest import device, scene
 from warpsph.cli import main
 from warpsph.io import load_snapshot
 from warpsph.simulation import Simulation
@@ -25,7 +25,7 @@ GADGET_FIELDS = {"Coordinates", "Velocities", "Masses", "SmoothingLength", "Dens
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("export") / "run"
-    Simulation(scene("pressureless_collapse", **CLOUD), device="cpu", out=out).run(figure=False)
+    Simulation(scene("pressureless_collapse", **CLOUD), device=device(), out=out).run(figure=False)
     return out
 
 

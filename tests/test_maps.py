@@ -106,11 +106,11 @@ def test_a_uniform_field_projects_to_itself_density_weighted():
     snap = SimpleNamespace(particles=particles, config={"sph": {"kernel": "gaussian", "dimension": 3,
                                                                 "gaussian_cutoff": 3.0}})
     view = View.along("z", (0.0, 0.0, 0.0), (12.0, 12.0), (48, 48))
-    image = snapshot_map(snap, "pressure", column=True, view=view, device="cpu")
+    image = snapshot_map(snap, "pressure", column=True, view=view, device=device())
     inside = image > 0
     assert inside[24, 24] and not inside[0, 0]  # no gas reaches the corners: 0 there
     np.testing.assert_allclose(image[inside], 2.5, rtol=1e-6)
-    column = snapshot_map(snap, "density", column=True, view=view, device="cpu")
+    column = snapshot_map(snap, "density", column=True, view=view, device=device())
     assert np.array_equal(inside, column > 0)
 
 

@@ -2,7 +2,7 @@
 
 import io
 
-from conftest import scene
+from conftest import device, scene
 from warpsph.progress import Progress
 from warpsph.simulation import Simulation
 
@@ -42,7 +42,7 @@ def test_quiet_writes_nothing():
 
 
 def test_a_run_says_when_it_loads_kernels_and_draws_its_figure(tmp_path, capsys):
-    Simulation(scene("isothermal_shock", **{"run.end_time": 2.0}), device="cpu", out=tmp_path / "run").run(
+    Simulation(scene("isothermal_shock", **{"run.end_time": 2.0}), device=device(), out=tmp_path / "run").run(
         progress=True)
     err = capsys.readouterr().err
     assert "\r" not in err

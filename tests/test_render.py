@@ -107,7 +107,7 @@ def test_the_volume_render_shows_the_dense_centre(collapse, tmp_path):
     centre of the cloud is, is brighter than a point halfway out to the cloud's edge."""
     png = tmp_path / "volume.png"
     assert main(["render", str(collapse / "snapshots" / "snap_00001.h5"), "-o", str(png), "--kind", "volume",
-                 "--device", "cpu"]) == 0
+                 "--device", device()]) == 0
     brightness = picture(png).astype(float).sum(axis=2)
     rows, columns = brightness.shape
     centre = brightness[rows // 2 - 10:rows // 2 + 10, columns // 2 - 10:columns // 2 + 10].mean()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import unyt
 
-from conftest import scene
+from conftest import device, scene
 from warpsph.format_doc import document
 from warpsph.io import DESCRIPTIONS, load_snapshot
 from warpsph.simulation import Simulation
@@ -49,7 +49,7 @@ def test_code_units_are_stated_as_such():
 @pytest.fixture(scope="module")
 def cloud_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("cloud") / "run"
-    Simulation(scene("pressureless_collapse", **CLOUD), device="cpu", out=out).run(figure=False)
+    Simulation(scene("pressureless_collapse", **CLOUD), device=device(), out=out).run(figure=False)
     return sorted((out / "snapshots").glob("snap_*.h5"))
 
 
