@@ -10,7 +10,6 @@ import math
 import re
 import sys
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any, Callable
 
 if sys.version_info >= (3, 11):
@@ -299,11 +298,6 @@ def load_scene(path) -> dict:
         return resolve(parse_toml(text))
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
-
-
-def to_namespace(config: dict) -> SimpleNamespace:
-    """Attribute access to a resolved configuration: config.sph.kernel."""
-    return SimpleNamespace(**{k: SimpleNamespace(**v) for k, v in config.items()})
 
 
 def to_toml(config: dict) -> str:

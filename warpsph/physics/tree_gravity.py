@@ -62,7 +62,6 @@ from .smoothing_length import largest
 # the tree went from 163 to 131 ms with this set, its errors unchanged (tools/BENCH_NOTES.md).
 wp.set_module_options({"fast_math": True})
 
-BITS = wp.constant(21)
 WALK_GROUP = wp.constant(64)  # particles that walk the tree together: a block of two GPU warps
 NEAR_SOFTENING_LENGTHS = 4.0
 LIST_ENTRIES = 32  # interaction-list entries held at once, per particle (128 bytes); more go in batches

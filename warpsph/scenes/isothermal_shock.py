@@ -28,14 +28,6 @@ KEYS = [
 ]
 
 
-def plateau_profile(initial: dict):
-    """The initial density rho(x) as a vectorised function."""
-    lo, hi = initial["plateau_min"], initial["plateau_max"]
-    rho_low = initial["low_density"]
-    ratio = initial["density_ratio"]
-    return lambda x: np.where((x > lo) & (x < hi), ratio * rho_low, rho_low)
-
-
 def build(initial: dict, config: dict) -> dict:
     from ..config import ConfigError
 
