@@ -99,6 +99,37 @@ def test_vtk_series_round_trips_positions_and_density(run, tmp_path):
 
 
 def test_an_unknown_format_is_one_line(run, capsys):
-    assert main(["export", str(run), "--format", "xdmf"]) == 2
+    assert main(["export", str(run), "--format", "xdmf2"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "'xdmf'; allowed: swift, gadget, vtk" in err
+    assert err.count("\n") == 1 and "'xdmf2'; allowed: swift, gadget, vtk, xdmf" in err
+
+
+def test_xdmf_points_at_the_snapshots_own_arrays(run, tmp_path):
+    """Each DataItem of series.xmf names a dataset of a snapshot file (relative to the .xmf) with
+    the shape, number type and precision the file holds; one Polyvertex grid per snapshot, at its
+    time, each as many points as particles; every per-particle array but the position an attribute."""
+    folder = export(run, "xdmf", tmp_path / "xdmf")
+    root = ET.parse(folder / "series.xmf").getroot()
+    grids = root.findall("./Domain/Grid/Grid")
+    snapshots = sorted((run / "snapshots").glob("snap_*.h5"))
+    assert [g.get("Name") for g in grids] == [p.stem for p in snapshots]
+    checked = 0
+    for grid, path in zip(grids, snapshots):
+        snap = load_snapshot(path)
+        assert float(grid.find("Time").get("Value")) == snap.time
+        count = len(snap.particles["mass"])
+        assert grid.find("Topology").get("NumberOfElements") == str(count)
+        names = {a.get("Name") for a in grid.findall("Attribute")}
+        assert {"density", "velocity", "mass", "smoothing_length", "id"} <= names and "position" not in names
+        for item in grid.iter("DataItem"):
+            file, dataset = item.text.split(":")
+            with h5py.File(folder / file, "r") as f:
+                data = f[dataset]
+                assert item.get("Dimensions") == " ".join(str(n) for n in data.shape)
+                assert int(item.get("Precision")) == data.dtype.itemsize
+                assert item.get("NumberType") == ("Int" if data.dtype.kind in "iu" else "Float")
+                assert data.shape[0] == count
+            checked += 1
+    assert checked > 8 * len(snapshots)
+    single = export(snapshots[-1], "xdmf", tmp_path / "one.xmf")
+    assert len(ET.parse(single).getroot().findall("./Domain/Grid")) == 1

@@ -8,6 +8,11 @@
             InternalEnergy), six particle types in the Header, and the same Units group.
     vtk     one VTK PolyData file (.vtp, ParaView) per snapshot, every particle field a point array;
             for a run a .pvd series beside them, each file at its time.
+    xdmf    an XDMF (.xmf) description of the snapshot's own HDF5 arrays, copying nothing: a
+            Polyvertex grid of the particles with /particles/position as its geometry and every
+            other per-particle array as an attribute (ParaView, VisIt); for a run a series.xmf,
+            a temporal collection of the snapshots at their times. The paths to the snapshots are
+            relative, so keep the .xmf files where they can reach them.
 
 Both HDF5 layouts put the box at the origin, as these codes do: Coordinates = position + Shift,
 with Header/Shift the offset and BoxSize the gas's extent plus its kernel support on each side.
@@ -18,9 +23,10 @@ defined up to a constant; polytropic P/((gamma - 1) rho); pressureless 0).
 """
 
 import io
+import os
 import tempfile
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
+from xml.sax.saxutils import escape, quoteattr
 
 import h5py
 import numpy as np
@@ -33,8 +39,8 @@ from .maps import gas, snapshot_kernel
 from .run_folder import RunFolder
 from .units import Units, dimensions
 
-FORMATS = ("swift", "gadget", "vtk")
-SUFFIX = {"swift": ".swift.hdf5", "gadget": ".gadget.hdf5", "vtk": ".vtp"}
+FORMATS = ("swift", "gadget", "vtk", "xdmf")
+SUFFIX = {"swift": ".swift.hdf5", "gadget": ".gadget.hdf5", "vtk": ".vtp", "xdmf": ".xmf"}
 # field: (SWIFT name, Gadget name, snapshot array, quantity of units.dimensions)
 FIELDS = {
     "Coordinates": ("Coordinates", "position", "length"),
@@ -148,9 +154,50 @@ def vtk_points(snap):
     return cloud
 
 
-def export_snapshot(snap, layout: str, target: Path) -> Path:
-    """Write `snap` in `layout` to `target` (atomically)."""
-    if layout == "vtk":
+def xdmf_grid(path: Path, folder: Path, time: float) -> str:
+    """The XDMF <Grid> of one snapshot file: its particles as a Polyvertex topology, the position
+    as geometry, each other per-particle array of /particles as a scalar or vector attribute,
+    every DataItem a reference into the file at `path` relative to `folder`."""
+    file = Path(os.path.relpath(Path(path).resolve(), Path(folder).resolve())).as_posix()
+    with h5py.File(path, "r") as f:
+        group = f["particles"]
+        count = group["position"].shape[0]
+        items = []
+        for name, data in group.items():
+            if not isinstance(data, h5py.Dataset) or data.shape[:1] != (count,) or name == "position":
+                continue
+            kind = "Int" if data.dtype.kind in "iu" else "Float"
+            centre = "Vector" if data.ndim == 2 else "Scalar"
+            items.append(f'      <Attribute Name={quoteattr(name)} AttributeType="{centre}" Center="Node">\n'
+                         + _data_item(file, f"/particles/{name}", data.shape, kind, data.dtype.itemsize)
+                         + "      </Attribute>\n")
+        geometry = _data_item(file, "/particles/position", group["position"].shape, "Float",
+                              group["position"].dtype.itemsize)
+    return (f'    <Grid Name={quoteattr(Path(path).stem)} GridType="Uniform">\n      <Time Value="{time!r}"/>\n'
+            f'      <Topology TopologyType="Polyvertex" NumberOfElements="{count}"/>\n'
+            f'      <Geometry GeometryType="XYZ">\n{geometry}      </Geometry>\n' + "".join(items) + "    </Grid>\n")
+
+
+def _data_item(file: str, dataset: str, shape: tuple, kind: str, precision: int) -> str:
+    dims = " ".join(str(n) for n in shape)
+    return (f'        <DataItem Dimensions="{dims}" NumberType="{kind}" Precision="{precision}" Format="HDF">'
+            f"{escape(file)}:{dataset}</DataItem>\n")
+
+
+def xdmf_text(grids: list[str], temporal: bool) -> str:
+    """An XDMF 3 document of the grids (a temporal collection when `temporal`)."""
+    body = "".join(grids)
+    if temporal:
+        body = '    <Grid Name="series" GridType="Collection" CollectionType="Temporal">\n' + body + "    </Grid>\n"
+    return ('<?xml version="1.0"?>\n<Xdmf xmlns:xi="http://www.w3.org/2001/XInclude" Version="3.0">\n  <Domain>\n'
+            + body + "  </Domain>\n</Xdmf>\n")
+
+
+def export_snapshot(snap, layout: str, target: Path, path: Path | None = None) -> Path:
+    """Write `snap` (read from `path`) in `layout` to `target` (atomically)."""
+    if layout == "xdmf":
+        write_atomic(target, xdmf_text([xdmf_grid(path, Path(target).parent, snap.time)], False).encode())
+    elif layout == "vtk":
         with tempfile.TemporaryDirectory() as scratch:
             temporary = Path(scratch) / "points.vtp"
             vtk_points(snap).save(str(temporary))
@@ -180,12 +227,15 @@ def export(source, layout: str, out=None) -> str:
         for path in paths:
             snap = load_snapshot(path)
             name = path.name.removesuffix(".h5") + SUFFIX[layout]
-            export_snapshot(snap, layout, folder / name)
-            entries.append((snap.time, name))
+            export_snapshot(snap, layout, folder / name, path)
+            entries.append((snap.time, name, path))
         if layout == "vtk":
-            write_atomic(folder / "series.pvd", pvd_text(entries).encode())
-        return f"warpsph: {len(paths)} snapshots written as {layout} into {folder}" + \
-            (" (series.pvd for ParaView)" if layout == "vtk" else "")
+            write_atomic(folder / "series.pvd", pvd_text([(t, name) for t, name, _ in entries]).encode())
+        if layout == "xdmf":
+            grids = [xdmf_grid(path, folder, t) for t, _, path in entries]
+            write_atomic(folder / "series.xmf", xdmf_text(grids, True).encode())
+        series = {"vtk": " (series.pvd for ParaView)", "xdmf": " (series.xmf for ParaView, VisIt)"}
+        return f"warpsph: {len(paths)} snapshots written as {layout} into {folder}" + series.get(layout, "")
     snap = load_snapshot(source)
     target = Path(out) if out is not None else source.with_name(source.name.removesuffix(".h5") + SUFFIX[layout])
-    return f"warpsph: {export_snapshot(snap, layout, target)}"
+    return f"warpsph: {export_snapshot(snap, layout, target, source)}"
