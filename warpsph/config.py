@@ -18,6 +18,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from .domain import AXES
 from .eos import EOS_IDS
 from .kernels import KERNEL_IDS
 from .physics.force_forms import FORM_IDS
@@ -64,6 +65,12 @@ def positive(name, default=REQUIRED, doc="", unit="", high=math.inf):
 
 def choice(name, options, default=REQUIRED, doc=""):
     return Key(name, str, default, "one of " + ", ".join(options), choices=tuple(options), doc=doc)
+
+
+def _numbers(values, low=-math.inf):
+    """Whether `values` are numbers (not booleans), finite and > low."""
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > low
+               for v in values)
 
 
 def number(name, default=REQUIRED, doc="", unit=""):
@@ -141,6 +148,15 @@ SECTIONS = {
                doc="direct O(N^2) sum, or Barnes-Hut tree with monopole and quadrupole moments"),
         Key("opening_angle", float, 0.5, "a number in (0, 1]", lambda v: 0 < v <= 1, doc="tree: theta"),
     ],
+    "domain": [
+        Key("periodic", list, [], "a list of distinct axes from 'x', 'y', 'z' (empty: open)",
+            lambda v: all(isinstance(a, str) and a in AXES for a in v) and len(set(v)) == len(v),
+            doc="the periodic axes (warpsph.domain); the others are open, walls being fixed particles"),
+        Key("lower", list, [], "a list of finite numbers, one per axis of [sph] dimension", _numbers,
+            doc="the periodic box's lower corner", unit="length"),
+        Key("size", list, [], "a list of numbers > 0, one per axis of [sph] dimension",
+            lambda v: _numbers(v, 0.0), doc="the periodic box's size along each axis", unit="length"),
+    ],
     "eos": [
         choice("type", tuple(EOS_IDS)),
         positive("sound_speed", 1.0, doc="isothermal", unit="velocity"),
@@ -161,6 +177,8 @@ def _check_value(section: str, key: Key, value):
         raise ConfigError(f"{where} = {value!r} has the wrong type; allowed: {key.allowed}")
     if isinstance(value, str) and len(value) > MAX_STRING:
         raise ConfigError(f"{where} is a string of {len(value)} characters; allowed: at most {MAX_STRING}")
+    if key.kind is list and key.check is not None and key.check(value):
+        value = [float(v) if isinstance(v, int) else v for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         raise ConfigError(f"{where} = {value!r} is not finite; allowed: {key.allowed}")
     if key.choices and value not in key.choices:
@@ -185,7 +203,7 @@ def resolve_section(section: str, keys: list[Key], table: dict) -> dict:
         elif key.default is REQUIRED:
             raise ConfigError(f"[{section}] {key.name} is missing; required: {key.allowed}")
         else:
-            out[key.name] = key.default
+            out[key.name] = list(key.default) if isinstance(key.default, list) else key.default
     return out
 
 
@@ -205,6 +223,7 @@ def resolve(data: dict) -> dict:
     if out["smoothing_length"]["rule"] == "gravitational" and not out["gravity"]["enabled"]:
         raise ConfigError("[smoothing_length] rule = 'gravitational' needs [gravity] enabled = true")
     _check_adaptive(out)
+    _check_domain(out)
     if out["run"]["output_interval"] == 0.0:
         out["run"]["output_interval"] = out["run"]["end_time"] / 20.0
     if out["run"]["end_time"] / out["run"]["output_interval"] > MAX_OUTPUTS:
@@ -245,6 +264,24 @@ def _check_adaptive(out: dict) -> None:
                               "softening; allowed with [gravity] softening = 'kernel': grad_h_terms = false")
 
 
+def _check_domain(out: dict) -> None:
+    """The periodic axes lie within the dimension and have a box; gravity stays open."""
+    domain, dim = out["domain"], out["sph"]["dimension"]
+    for axis in domain["periodic"]:
+        if AXES.index(axis) >= dim:
+            raise ConfigError(f"[domain] periodic names axis '{axis}' beyond [sph] dimension = {dim}; allowed: "
+                              f"{', '.join(repr(a) for a in AXES[:dim])}")
+    for name in ("lower", "size"):
+        if domain[name] and len(domain[name]) != dim:
+            raise ConfigError(f"[domain] {name} = {domain[name]!r} has {len(domain[name])} numbers; allowed: "
+                              f"{dim}, one per axis of [sph] dimension")
+    if domain["periodic"] and not domain["size"]:
+        raise ConfigError(f"[domain] size is missing; required with periodic axes: a list of {dim} numbers > 0")
+    if domain["periodic"] and out["gravity"]["enabled"]:
+        raise ConfigError("[domain] periodic with [gravity] enabled = true: periodic gravity needs Ewald sums, "
+                          "not built; allowed: periodic = [] or enabled = false")
+
+
 def check_code_units(config: dict) -> None:
     """Every number of a resolved configuration, converted to code units, is 0 or within CODE_RANGE."""
     from .units import config_to_code
@@ -253,12 +290,13 @@ def check_code_units(config: dict) -> None:
     code = config_to_code(config, section_keys(config))
     for section, table in code.items():
         for key, value in table.items():
-            if section == "units" or isinstance(value, bool) or not isinstance(value, (int, float)):
-                continue
-            if not (value == 0 or low <= abs(value) <= high):
-                raise ConfigError(f"[{section}] {key} = {config[section][key]!r} is {value:.3g} in code units; allowed:"
-                                  f" 0 or a magnitude in {low:g} ... {high:g} in code units (set [units] length and "
-                                  f"mass near the problem's scales)")
+            for number in (value if isinstance(value, list) else [value]):
+                if section == "units" or isinstance(number, bool) or not isinstance(number, (int, float)):
+                    continue
+                if not (number == 0 or low <= abs(number) <= high):
+                    raise ConfigError(f"[{section}] {key} = {config[section][key]!r} is {number:.3g} in code units; "
+                                      f"allowed: 0 or a magnitude in {low:g} ... {high:g} in code units (set [units] "
+                                      f"length and mass near the problem's scales)")
 
 
 def output_count(code: dict) -> int:

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from .domain import OPEN
 from .launch import launch
 
 # Slots of Leapfrog.clock.
@@ -103,8 +104,9 @@ class Leapfrog:
     clock as last read (`read()`)."""
 
     def __init__(self, particles, courant: float, dt_previous: float = 0.0, damping: float = 0.0,
-                 time: float = 0.0, steps: int = 0):
+                 time: float = 0.0, steps: int = 0, domain=OPEN):
         self.particles = particles
+        self.domain = domain
         self.courant = courant
         self.damping = damping
         device = particles.device
@@ -145,10 +147,11 @@ class Leapfrog:
                        p.scalar(alpha), self.clock, p.gas_count, p.scalar(self.damping)])
 
     def drift(self) -> None:
-        """x^(n+1) = x^n + dt^(n+1) v^(n+1/2)."""
+        """x^(n+1) = x^n + dt^(n+1) v^(n+1/2), wrapped into the box on the domain's periodic axes."""
         p = self.particles
         launch(drift_kernel, dim=p.count, device=p.device, inputs=[p.position, p.velocity_half_step, p.fixed,
                                                                    self.clock])
+        self.domain.wrap(p.position)
 
     def finish(self) -> None:
         """Advance the clock past the step just drifted."""

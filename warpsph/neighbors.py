@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from .domain import OPEN
 from .launch import launch
 
 _MAX_CELLS = {1: 1 << 20, 2: 2048, 3: 256}
@@ -49,7 +50,10 @@ class CellGrid:
     order: wp.array(dtype=wp.int32)
     work: wp.array(dtype=wp.int32)  # thread -> point of the density and force passes, brick by brick
     shape: wp.vec3i
-    inv_width: wp.float64
+    inv_width: wp.vec3d  # 1/w per axis: (cells per radius)/radius, or n/size on a periodic axis
+    lower: wp.vec3d  # the box's lower corner on periodic axes (cells count from it), 0 elsewhere
+    period: wp.vec3d  # the box's size on periodic axes, 0 on open ones
+    periodic: int  # 1 where any axis is periodic: the minimum image is taken in `separation`
 
 
 def axis_cap(dim: int, count: int) -> int:
@@ -79,16 +83,39 @@ def wrap(c: int, n: int):
 
 
 @wp.func
-def cell_index(cells: CellGrid, coordinate: Any):
-    """The (unwrapped) cell of one coordinate."""
-    c = wp.floor(wp.float64(coordinate) * cells.inv_width)
+def cell_index(cells: CellGrid, coordinate: Any, axis: int):
+    """The (unwrapped) cell of one coordinate along `axis`."""
+    c = wp.floor((wp.float64(coordinate) - cells.lower[axis]) * cells.inv_width[axis])
     return int(wp.clamp(c, wp.float64(-1.0e9), wp.float64(1.0e9)))
 
 
 @wp.func
-def reach(cells: CellGrid, radius: Any):
-    """Cells on each side of a point's own cell that a query of `radius` must visit."""
-    return int(wp.ceil(wp.float64(radius) * cells.inv_width))
+def reach(cells: CellGrid, radius: Any, axis: int):
+    """Cells on each side of a point's own cell along `axis` that a query of `radius` must visit."""
+    return int(wp.ceil(wp.float64(radius) * cells.inv_width[axis]))
+
+
+@wp.func
+def nearest_image(d: Any, period: wp.float64):
+    """One component of a separation moved to its nearest periodic image (period 0: an open axis)."""
+    if period > wp.float64(0.0):
+        length = type(d)(period)
+        if d > type(d)(0.5) * length:
+            return d - length
+        if d < type(d)(-0.5) * length:
+            return d + length
+    return d
+
+
+@wp.func
+def separation(cells: CellGrid, xi: Any, xj: Any):
+    """r_ij = x_i - x_j, on periodic axes its minimum image (|component| <= size/2; both points
+    inside the box, as the drift keeps them). Every SPH pair pass takes r_ij from here."""
+    d = xi - xj
+    if cells.periodic != 0:
+        d = type(d)(nearest_image(d[0], cells.period[0]), nearest_image(d[1], cells.period[1]),
+                    nearest_image(d[2], cells.period[2]))
+    return d
 
 
 @wp.func
@@ -121,17 +148,19 @@ def axis_first(c: int, n: int, s: int):
 def cell_query(cells: CellGrid, xi: Any, radius: Any):
     """The query of the points within `radius` of xi: (2s + 1)^2 rows (fewer where an axis is covered),
     two spans per row (the second empty unless the row wraps round the table)."""
-    s = reach(cells, radius)
+    sx = reach(cells, radius, 0)
+    sy = reach(cells, radius, 1)
+    sz = reach(cells, radius, 2)
     nx = cells.shape[0]
     q = CellQuery()
-    q.x_first = axis_first(cell_index(cells, xi[0]), nx, s)
-    q.x_last = q.x_first + 2 * s
-    if 2 * s + 1 >= nx:
+    q.x_first = axis_first(cell_index(cells, xi[0], 0), nx, sx)
+    q.x_last = q.x_first + 2 * sx
+    if 2 * sx + 1 >= nx:
         q.x_last = nx - 1
-    q.y_first = axis_first(cell_index(cells, xi[1]), cells.shape[1], s)
-    q.z_first = axis_first(cell_index(cells, xi[2]), cells.shape[2], s)
-    q.rows_y = axis_cells(cells.shape[1], s)
-    q.spans = 2 * q.rows_y * axis_cells(cells.shape[2], s)
+    q.y_first = axis_first(cell_index(cells, xi[1], 1), cells.shape[1], sy)
+    q.z_first = axis_first(cell_index(cells, xi[2], 2), cells.shape[2], sz)
+    q.rows_y = axis_cells(cells.shape[1], sy)
+    q.spans = 2 * q.rows_y * axis_cells(cells.shape[2], sz)
     return q
 
 
@@ -168,8 +197,8 @@ def _bucket_kernel(x: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype
     ny = cells.shape[1]
     nz = cells.shape[2]
     xi = x[i]
-    b = (wrap(cell_index(cells, xi[2]), nz) * ny + wrap(cell_index(cells, xi[1]), ny)) * nx \
-        + wrap(cell_index(cells, xi[0]), nx)
+    b = (wrap(cell_index(cells, xi[2], 2), nz) * ny + wrap(cell_index(cells, xi[1], 1), ny)) * nx \
+        + wrap(cell_index(cells, xi[0], 0), nx)
     keys[i] = b
     cells.order[i] = i
     wp.atomic_add(counts, b, 1)
@@ -203,9 +232,10 @@ class NeighbourGrid:
     """The cell list of the first `count` points of one position array, rebuilt each step."""
 
     def __init__(self, positions: wp.array, dim: int, search_radius: float, shape=None, count=None,
-                 cells_per_radius: int = 2):
-        """`shape` restores a grid's shape (restarts); by default it follows the points' extent.
-        `count` defaults to every point; `cells_per_radius` (1 or more; scenes allow 1-4) sets the cell width."""
+                 cells_per_radius: int = 2, domain=OPEN):
+        """`shape` restores a grid's shape (restarts); by default it follows the points' extent, and
+        on the periodic axes of `domain` (warpsph.domain) it is the box's cells. `count` defaults to
+        every point; `cells_per_radius` (1 or more; scenes allow 1-4) sets the cell width."""
         if cells_per_radius < 1:
             raise ValueError(f"cells_per_radius {cells_per_radius} is not allowed; allowed: 1, 2, 3, ...")
         self.positions = positions
@@ -214,7 +244,9 @@ class NeighbourGrid:
         if shape is None:
             points = positions.numpy()[: self.count]
             extent = points.max(axis=0) - points.min(axis=0) if self.count else np.zeros(3)
-            shape = grid_shape(dim, extent, search_radius / self.cells_per_radius, self.count)
+            shape = domain.grid_shape(grid_shape(dim, extent, search_radius / self.cells_per_radius, self.count),
+                                      search_radius, self.cells_per_radius)
+        self.domain = domain
         self.shape = tuple(int(n) for n in shape)
         device = positions.device
         buckets = self.shape[0] * self.shape[1] * self.shape[2]
@@ -228,6 +260,9 @@ class NeighbourGrid:
         nb = [(self.shape[0] + 7) // 8, (self.shape[1] + 3) // 4, (self.shape[2] + 3) // 4]
         self._brick_bits = max(1, int(nb[0] * nb[1] * nb[2] * 128).bit_length())
         self.cells.shape = wp.vec3i(*self.shape)
+        self.cells.lower = wp.vec3d(*domain.lower)
+        self.cells.period = wp.vec3d(*domain.size)
+        self.cells.periodic = int(domain.is_periodic)
         self.radius = search_radius
 
     @property
@@ -237,8 +272,9 @@ class NeighbourGrid:
 
     def build(self, search_radius: float) -> None:
         """Sort the points by bucket for queries of radius up to `search_radius`."""
+        self.domain.check_radius(search_radius)
         self.radius = search_radius
-        self.cells.inv_width = wp.float64(self.cells_per_radius / search_radius)
+        self.cells.inv_width = self.domain.inverse_widths(self.shape, search_radius, self.cells_per_radius)
         self._counts.zero_()
         if self.count:
             launch(_bucket_kernel, dim=self.count, device=self.positions.device,

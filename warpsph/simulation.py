@@ -23,6 +23,7 @@ from .integrate import Leapfrog
 from .io import DESCRIPTIONS, RESTART_ARRAYS, load_snapshot, snapshot_image
 from .kernels import kernel_spec
 from .memory import check_fits
+from .domain import Domain
 from .neighbors import NeighbourGrid
 from .ordering import CellOrder
 from .physics.adaptive_h import AdaptiveH
@@ -125,9 +126,15 @@ class Simulation:
         if hcfg["rule"] == "gravitational" and self.particles.gas_count < 2:
             raise ConfigError("[smoothing_length] rule = 'gravitational' needs a gas of non-zero gravitational "
                               "energy (h = h0 W0/W); allowed: at least 2 gas particles, or another rule")
+        self.domain = Domain.from_config(code["domain"])
+        self.domain.wrap(self.particles.position)
         h_max = float(np.max(self.particles.smoothing_length.numpy()))
-        self.grid = NeighbourGrid(self.particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
-                                  self.particles.gas_count, run["cells_per_radius"])
+        try:
+            self.grid = NeighbourGrid(self.particles.position, sph["dimension"], self.kernel.q_max * h_max,
+                                      grid_shape, self.particles.gas_count, run["cells_per_radius"], self.domain)
+            self.domain.check_radius(self.kernel.q_max * h_max)
+        except ValueError as e:
+            raise ConfigError(f"[domain] {e}") from None
         if grid_radius is not None:  # the radius the interrupted run's next re-sort builds with
             self.grid.radius = grid_radius
         self._entry_radius = self.grid.radius
@@ -140,7 +147,7 @@ class Simulation:
         self.smoothing = SmoothingLength(hcfg["rule"], hcfg["method"], sph["gaussian_cutoff"], self.particles,
                                          self.grid, integ, adaptive)
         self.integrator = Leapfrog(self.particles, run["courant"], integ["dt_previous"], run["damping"], self.time,
-                                   self.step_count)
+                                   self.step_count, self.domain)
         self.grad_h = GradH(self.particles) if hcfg["rule"] == "global" and hcfg["grad_h_terms"] else None
         self.potential = None
         self.tree = None

@@ -99,11 +99,16 @@ class Units:
         return float(CGS_PER_SI[0] ** exponents[0] * CGS_PER_SI[1] ** exponents[1])
 
 
+def _divide(value, factor: float):
+    """A value (or each number of a list) in code units."""
+    return [v / factor for v in value] if isinstance(value, list) else value / factor
+
+
 def config_to_code(config: dict, keys_by_section: dict) -> dict:
     """A copy of a resolved configuration with every dimensional value in code units."""
     units = Units.from_config(config)
     out = {}
     for section, table in config.items():
         unit_of = {k.name: k.unit for k in keys_by_section.get(section, [])}
-        out[section] = {k: (v / units.factor(unit_of[k]) if unit_of.get(k) else v) for k, v in table.items()}
+        out[section] = {k: (_divide(v, units.factor(unit_of[k])) if unit_of.get(k) else v) for k, v in table.items()}
     return out

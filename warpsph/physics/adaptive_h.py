@@ -26,7 +26,7 @@ import warp as wp
 
 from ..kernels import inv_h_power, kernel_dh, kernel_w
 from ..launch import launch
-from ..neighbors import CellGrid, cell_query, query_span
+from ..neighbors import CellGrid, cell_query, query_span, separation
 from .gravity import FOUR_PI, kernel_potential_b
 
 ITERATIONS = 60
@@ -49,7 +49,7 @@ def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any), 
         slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             j = cells.order[k]
-            d = xi - x[j]
+            d = separation(cells, xi, x[j])
             r2 = wp.dot(d, d)
             if r2 < radius * radius:
                 r = wp.sqrt(r2)

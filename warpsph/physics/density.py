@@ -10,7 +10,7 @@ import warp as wp
 
 from ..kernels import kernel_w
 from ..launch import launch
-from ..neighbors import CellGrid, cell_query, query_span
+from ..neighbors import CellGrid, cell_query, query_span, separation
 from .slot_data import slot_data
 
 # CUDA only: float32 division, square root and exp by the fast hardware approximations (a few ulp;
@@ -31,7 +31,7 @@ def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), position_h: wp.array
         slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             xh = position_h[k]
-            d = xi - wp.vector(xh[0], xh[1], xh[2])
+            d = separation(cells, xi, wp.vector(xh[0], xh[1], xh[2]))
             r2 = wp.dot(d, d)
             # The spans hold every particle of the nearby cells: test the distance before loading more.
             if r2 < radius * radius:

@@ -30,7 +30,7 @@ import warp as wp
 
 from ..kernels import kernel_dh
 from ..launch import launch
-from ..neighbors import CellGrid, cell_query, query_span
+from ..neighbors import CellGrid, cell_query, query_span, separation
 from ..reduction import ColumnSums
 from .smoothing_length import rule_gaussian
 
@@ -64,7 +64,7 @@ def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dty
             slots = query_span(cells, query, span)
             for k in range(slots[0], slots[1]):
                 j = cells.order[k]
-                rij = xi - x[j]
+                rij = separation(cells, xi, x[j])
                 r = wp.length(rij)
                 q2 = r * r / (h * h)
                 if q2 < q_rule * q_rule:

@@ -16,7 +16,7 @@ import warp as wp
 
 from ..kernels import kernel_grad_factor
 from ..launch import launch
-from ..neighbors import CellGrid, cell_query, query_span
+from ..neighbors import CellGrid, cell_query, query_span, separation
 from .force_forms import FORM_IDS, GATHER, GATHER_FORM, SQRT, SYMMETRIC, pressure_term
 from .slot_data import slot_data
 
@@ -64,7 +64,7 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(d
             slots = query_span(cells, query, span)
             for k in range(slots[0], slots[1]):
                 xh = position_h[k]
-                rij = xi - wp.vector(xh[0], xh[1], xh[2])
+                rij = separation(cells, xi, wp.vector(xh[0], xh[1], xh[2]))
                 r2 = wp.dot(rij, rij)
                 # No test for j = i: its r_ij = 0 adds an exact zero.
                 if r2 < radius * radius:

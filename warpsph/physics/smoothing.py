@@ -9,7 +9,7 @@ import warp as wp
 
 from ..kernels import kernel_w
 from ..launch import launch
-from ..neighbors import CellGrid, cell_query, query_span
+from ..neighbors import CellGrid, cell_query, query_span, separation
 
 
 @wp.kernel
@@ -24,7 +24,7 @@ def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.arra
         slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
             j = cells.order[k]
-            d = xi - x[j]
+            d = separation(cells, xi, x[j])
             r2 = wp.dot(d, d)
             # As in the density pass: the distance first, the neighbour's data only within the radius.
             if r2 < radius * radius:

@@ -30,7 +30,7 @@ import warp as wp
 from ..integrate import DT
 from ..kernels import GAUSSIAN, kernel_shape, kernel_slope
 from ..launch import launch
-from ..neighbors import CellGrid, cell_query, query_span
+from ..neighbors import CellGrid, cell_query, query_span, separation
 from ..reduction import ColumnSums
 
 _NEWTON_ITERATIONS = 50
@@ -66,7 +66,7 @@ def global_h_sums_kernel(cells: CellGrid, x: wp.array(dtype=Any), v: wp.array(dt
             slots = query_span(cells, query, span)
             for k in range(slots[0], slots[1]):
                 j = cells.order[k]
-                rij = xi - x[j]
+                rij = separation(cells, xi, x[j])
                 r2 = wp.dot(rij, rij)
                 q2 = r2 / (h * h)
                 if q2 < q_max * q_max:
@@ -92,7 +92,7 @@ def gaussian_neighbour_sum(cells: CellGrid, x: wp.array(dtype=Any), xi: Any, h: 
     for span in range(query.spans):
         slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
-            rij = xi - x[cells.order[k]]
+            rij = separation(cells, xi, x[cells.order[k]])
             q2 = wp.dot(rij, rij) / (h * h)
             if q2 < q_max * q_max:
                 w, slope = rule_gaussian(q2, q_max)
