@@ -3,7 +3,9 @@
 Space is cut into cubic cells of width w = (search radius) / `cells_per_radius`; cell (cx, cy, cz)
 goes to bucket ((cz mod nz) ny + (cy mod ny)) nx + (cx mod nx) of a table of shape (nx, ny, nz),
 fixed when the grid is made from the particles' extent (one bucket on the unused axes of 1D and
-2D data, so that occupied cells do not collide). A build sorts the particles by bucket (a stable
+2D data, so that occupied cells do not collide). On a periodic axis of the domain (warpsph.domain)
+the cells tile the box instead: n of width size/n, counted from its lower corner, so that the
+table's wrap-around along that axis is the box's, and `separation` takes the minimum image. A build sorts the particles by bucket (a stable
 radix sort: the order, hence every sum, depends only on the positions) and counts them per bucket;
 an exclusive prefix sum of the counts gives `start[b]`, the first sorted slot of bucket b, for
 every bucket, empty or not, with start[nx ny nz] = count.
@@ -20,7 +22,7 @@ A loop over the neighbours of a point xi within `radius` (no more than the build
     for span in range(query.spans):
         slots = query_span(cells, query, span)
         for k in range(slots[0], slots[1]):
-            j = cells.order[k]   # then test |xi - x[j]| < radius
+            j = cells.order[k]   # then test |separation(cells, xi, x[j])| < radius
 
 Candidates from colliding cells (far cells sharing a bucket) are rejected by that distance test.
 The grid covers the first `count` points of its position array (the gas: point masses are last).

@@ -14,6 +14,7 @@ BUILDERS = {
     "spherical_cloud": "warpsph.scenes.spherical_cloud",
     "polytrope_star": "warpsph.scenes.polytrope_star",
     "tidal_encounter": "warpsph.scenes.tidal_encounter",
+    "sound_wave": "warpsph.scenes.sound_wave",
 }
 
 
