@@ -29,6 +29,11 @@ def box(dim: int, counts, amplitude: float, kernel: str = "gaussian", h_per_spac
                                   **changes})
 
 
+def copied_state(sim) -> dict:
+    """sim.state() copied (on the CPU its arrays are views of the particles' own)."""
+    return {name: np.array(values, copy=True) for name, values in sim.state().items()}
+
+
 UNIFORM = {1: lambda: box(1, (64, 1, 1), 0.0), 2: lambda: box(2, (16, 8, 1), 0.0, "cubic_spline", 1.5),
            3: lambda: box(3, (8, 8, 8), 0.0, "cubic_spline", 1.5)}
 
@@ -38,13 +43,14 @@ def test_uniform_periodic_box_stays_uniform(dim):
     """Every particle of a periodic lattice has the same neighbours at the same separations (those
     at the box's faces through the wrapped cells and the minimum image): the same density and zero
     pressure force, before and after 5 steps. Measured on the CPU: density spread 2.2e-16 relative
-    (1D), 4.4e-16 (2D), 2.7e-15 (3D), |a| at most 1.7e-15 c_s^2/h, no displacement: sums of the
-    same terms in different orders. A neighbour lost across a face would make the edge particles'
+    (1D), 4.4e-16 (2D), 2.7e-15 (3D), |a| at most 1.7e-15 c_s^2/h, displacement at most 5.2e-16 h:
+    sums of the same terms in different orders. A neighbour lost across a face would make the edge particles'
     density lower by a whole kernel weight (above 1e-2)."""
     config = UNIFORM[dim]()
     config["run"]["max_steps"] = 5
     sim = Simulation(config, device(), None)
-    start = sim.state()
+    sim.evaluate_forces()
+    start = copied_state(sim)
     sim.run(figure=False)
     end = sim.state()
     assert sim.step_count == 5
@@ -55,6 +61,32 @@ def test_uniform_periodic_box_stays_uniform(dim):
     assert np.abs(end["acceleration"]).max() * h < tolerance("float64", 2e-14)
     moved = end["position"][np.argsort(end["id"])] - start["position"][np.argsort(start["id"])]
     assert np.abs(moved).max() < tolerance("float64", 1e-14) * h
+
+
+@pytest.mark.parametrize("dim, velocity", [(1, (0.5, 0.0, 0.0)), (3, (0.5, 0.4, -0.4))])
+def test_moving_box_wraps_and_stays_uniform(dim, velocity):
+    """A uniform lattice moving at a uniform velocity (Galilean invariance) drifts across the box's
+    faces (in 0.2 time units 6.4 spacings along x in 1D; 0.8, 0.64 and -0.64 in 3D, 192 of the 512
+    particles crossing): every particle is wrapped back into the box, lies at its start shifted by
+    v t (mod the box) and has the lattice's density. Measured on the CPU: shift error 1.7e-16 (1D)
+    and 2.2e-16 (3D) of the box, density spread 1.1e-15 and 3.8e-15."""
+    config = UNIFORM[dim]()
+    config["run"]["end_time"] = config["run"]["output_interval"] = 0.2
+    sim = Simulation(config, device(), None)
+    start = copied_state(sim)
+    sim.particles.velocity_half_step.assign(np.tile(velocity, (sim.particles.count, 1)))
+    sim.run(figure=False)
+    end = sim.state()
+    lower = np.array(config["domain"]["lower"] + [0.0] * (3 - dim))
+    size = np.array(config["domain"]["size"] + [1.0] * (3 - dim))
+    x = end["position"][np.argsort(end["id"])]
+    assert np.all((x[:, :dim] >= lower[:dim]) & (x[:, :dim] < lower[:dim] + size[:dim]))
+    shifted = start["position"][np.argsort(start["id"])] + np.array(velocity) * sim.time - lower
+    expected = shifted - size * np.floor(shifted / size) + lower
+    error = np.abs(x - expected)
+    error = np.minimum(error, size - error)  # a point at a face may come out at the other
+    assert error.max() / size[0] < tolerance("float64", 1e-15)
+    assert np.ptp(end["density"]) / end["density"].mean() < tolerance("float64", 2e-14)
 
 
 def direct_sums(config, state):
@@ -126,15 +158,17 @@ def test_sound_wave_1d_travels_at_the_sound_speed():
 
 
 def test_sound_wave_3d_thin_box():
-    """A thin 3D box (32 x 8 x 8 lattice, cubic spline, h = 2 spacings, every axis periodic), one
-    period: measured w/(k c_s) - 1 = +1.01e-2 on the CPU, within 1.5e-2 but not the 0.5e-2 of the
-    1D wave. The excess is the symmetric force's error on a cubic lattice in 3D, not the boundary:
-    the same at 32 x 10 x 10 (to 1e-12), +0.96e-2 at 64 x 8 x 8, +1.0 to +1.1e-2 at h = 1.2, 2.2
-    and 2.3 spacings and for the Gaussian (h = 1.5, 1.8), -1.2e-2 at 2.1 and 2.5; the direct form
-    (2.19) gives -0.53e-2 here, 2D (32 x 8) +0.12e-2; and the passes equal the direct
-    minimum-image sums (test above). Momentum drift measured 2.4e-14."""
-    ratio, drift = wave_frequency(box(3, (32, 8, 8), 1e-3, "cubic_spline"))
-    assert abs(ratio - 1.0) < 1.5e-2
+    """A thin 3D box (32 x 10 x 10 lattice, every axis periodic, Wendland C2, h = 2.3 spacings),
+    one period: measured w/(k c_s) - 1 = -2.3e-3 on the CPU, momentum drift 8.1e-14 of sum m|v|.
+    On a cubic lattice in 3D the SPH wave's speed departs from c_s by a lattice term that changes
+    sign with h/spacing: the linear dispersion relation of (2.23) summed over the lattice,
+    w^2 = c_s^2 (2 sum_j (m/rho) W_xx (1 - cos k x_j) - (sum_j (m/rho) W_x sin k x_j)^2), gives
+    -0.32e-2 here, +1.03e-2 for the cubic spline at h = 2 (measured +1.01e-2, in a 32 x 8 or
+    32 x 10 box alike to 1e-12: not the boundary) and -1.39e-2 at 2.1 (measured -1.23e-2). h = 2.3
+    is where it is small for this kernel (-0.68e-2 at 2.2, +0.57e-2 at 2.4): the tolerance
+    of 0.5e-2 holds the wave to c_s, the lattice term being the rest."""
+    ratio, drift = wave_frequency(box(3, (32, 10, 10), 1e-3, "wendland_c2", 2.3))
+    assert abs(ratio - 1.0) < 5e-3
     assert drift < tolerance("float64", 1e-13)
 
 
