@@ -158,14 +158,20 @@ def shock_140(ctx: Context) -> dict:
     return _shock(140, "scenes/isothermal_shock_140.toml", ctx)
 
 
-def _pressureless_collapse(scene: str, ctx: Context) -> dict:
-    from warpsph.analysis.spherical_collapse import measure_pressureless
+def _measured_scene(scene: str, ctx: Context, measure: Callable) -> tuple[dict, str, str]:
+    """Run a scene and measure it as `warpsph compare` does: (measurements, the scene's name, the
+    README table row that quotes them, marked by the name in backticks)."""
     from warpsph.config import load_scene
 
     run = _run_scene(scene, ctx)
-    m = measure_pressureless(run, load_scene(run / "config.toml"))
     name = Path(scene).stem
-    row = f"| `{name}`"
+    return measure(run, load_scene(run / "config.toml")), name, f"| `{name}`"
+
+
+def _pressureless_collapse(scene: str, ctx: Context) -> dict:
+    from warpsph.analysis.spherical_collapse import measure_pressureless
+
+    m, name, row = _measured_scene(scene, ctx, measure_pressureless)
     pct = lambda v: ", ".join(f"{100 * x:.1f}%" for x in v)
     return {
         f"{name}.radius_error": Figure(m["errors"]["radius"], lambda v: f"radius {pct(v)}", line=row),
@@ -211,12 +217,8 @@ def pressureless_convergence(ctx: Context) -> dict:
 
 def _isothermal_collapse(scene: str, ctx: Context) -> dict:
     from warpsph.analysis.isothermal_collapse import measure
-    from warpsph.config import load_scene
 
-    run = _run_scene(scene, ctx)
-    m = measure(run, load_scene(run / "config.toml"))
-    name = Path(scene).stem
-    row = f"| `{name}`"
+    m, name, row = _measured_scene(scene, ctx, measure)
     pct = lambda v: "none compared" if v is None else f"{100 * v:.1f}%"
     pair = lambda key: [m["at_tff"][key], m["last"][key]]
     return {
