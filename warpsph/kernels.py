@@ -231,13 +231,23 @@ def kernel_grad_factor(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r:
 
 
 @wp.func
-def kernel_dh(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r: Any, h: Any):
-    """dW/dh at fixed r: -norm h^-(d+1) (d w(q) + q^2 f(q)), since W = norm h^-d w(r/h)."""
+def kernel_w_dh(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r: Any, h: Any):
+    """W(r, h) and dW/dh at fixed r, -norm h^-(d+1) (d w(q) + q^2 f(q)) since W = norm h^-d w(r/h),
+    from one evaluation of the shape and one of the slope."""
     q = r / h
+    zero = type(r)(0.0)
     if q >= q_max:
-        return type(r)(0.0)
-    return -norm * inv_h_power(h, dim) / h * (type(r)(dim) * kernel_shape(kind, dim, q_max, edge, q)
-                                              + q * q * kernel_slope(kind, dim, q_max, edge, q))
+        return zero, zero
+    w = kernel_shape(kind, dim, q_max, edge, q)
+    return norm * inv_h_power(h, dim) * w, -norm * inv_h_power(h, dim) / h * (
+        type(r)(dim) * w + q * q * kernel_slope(kind, dim, q_max, edge, q))
+
+
+@wp.func
+def kernel_dh(kind: int, dim: int, q_max: Any, norm: Any, edge: Any, r: Any, h: Any):
+    """dW/dh at fixed r (kernel_w_dh)."""
+    _w, dw_dh = kernel_w_dh(kind, dim, q_max, norm, edge, r, h)
+    return dw_dh
 
 
 @wp.kernel

@@ -24,7 +24,7 @@ from typing import Any
 
 import warp as wp
 
-from ..kernels import inv_h_power, kernel_dh, kernel_w
+from ..kernels import inv_h_power, kernel_w_dh
 from ..launch import launch
 from ..neighbors import CellGrid, cell_query, query_span, separation
 from .gravity import FOUR_PI, kernel_potential_b
@@ -36,9 +36,9 @@ TOLERANCE = {"float64": 1e-12, "float32": 2e-6}
 
 @wp.func
 def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any), i: int, h: Any, kind: int,
-               dim: int, q_max: Any, norm: Any, edge: Any):
-    """rho_i(h), drho_i/dh and sum_(j != i) m_j B(r_ij/h) (the last only for the Gaussian; B is 0
-    beyond its cut), over the neighbours within q_max h of particle i."""
+               dim: int, q_max: Any, norm: Any, edge: Any, gravity: int):
+    """rho_i(h), drho_i/dh and, with gravity, sum_(j != i) m_j B(r_ij/h) (the Gaussian's; B is 0
+    beyond its cut; 0 without gravity), over the neighbours within q_max h of particle i."""
     xi = x[i]
     rho = h - h
     drho = h - h
@@ -53,9 +53,10 @@ def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype=Any), 
             r2 = wp.dot(d, d)
             if r2 < radius * radius:
                 r = wp.sqrt(r2)
-                rho += m[j] * kernel_w(kind, dim, q_max, norm, edge, r, h)
-                drho += m[j] * kernel_dh(kind, dim, q_max, norm, edge, r, h)
-                if j != i:
+                w, dw_dh = kernel_w_dh(kind, dim, q_max, norm, edge, r, h)
+                rho += m[j] * w
+                drho += m[j] * dw_dh
+                if gravity != 0 and j != i:
                     b += m[j] * kernel_potential_b(r / h, q_max, edge)
     return rho, drho, b
 
@@ -73,7 +74,7 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype
     low = zero
     high = zero  # 0: no upper bracket yet
     d = type(hi)(dim)
-    density, drho, b = own_h_sums(cells, x, m, i, hi, kind, dim, q_max, norm, edge)
+    density, drho, b = own_h_sums(cells, x, m, i, hi, kind, dim, q_max, norm, edge, gravity)
     converged = int(0)
     for _it in range(iterations):
         target = m[i] * eta_d * inv_h_power(hi, dim)
@@ -96,7 +97,7 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), m: wp.array(dtype
             else:
                 h_new = type(hi)(0.5) * (low + high)
         hi = h_new
-        density, drho, b = own_h_sums(cells, x, m, i, hi, kind, dim, q_max, norm, edge)
+        density, drho, b = own_h_sums(cells, x, m, i, hi, kind, dim, q_max, norm, edge, gravity)
     if converged == 0:
         wp.atomic_add(failed, 0, 1)
     h[i] = hi
