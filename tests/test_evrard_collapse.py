@@ -22,3 +22,19 @@ def test_evrard_collapse_keeps_its_energy(tmp_path):
     state = sim.state()
     momentum = (state["mass"][:, None] * state["velocity"]).sum(axis=0)
     assert abs(momentum).max() < 1e-13 * (state["mass"].sum() * abs(state["velocity"]).max())
+
+
+def test_individual_time_steps_keep_the_energy(tmp_path):
+    """The same collapse (N = 250 to t = 3) with individual time steps (block_steps.py), gravity summed
+    for the active particles only: |E - E0|/|E0| within the global test's 1e-3 (measured 2.6e-4,
+    the global step 2.0e-4), the particles on more than one level of the block (measured levels
+    3 and 4 at t = 3; 90 335 particle steps against the global step's 97 750 at this coarse N)."""
+    config = scene("evrard_collapse", **{"initial.n_particles": 250, "run.output_interval": 1.0,
+                                         "run.time_steps": "individual", "run.block_step": 1.0 / 16})
+    sim = Simulation(config, device=device(), out=tmp_path / "run")
+    sim.run(figure=False)
+    m = measure(tmp_path / "run")
+    assert m["end_time"] == 3.0
+    assert m["energy_error_max"] < 1e-3, m
+    levels = sim.step.blocks.level.numpy()
+    assert levels.max() > levels.min(), levels

@@ -37,6 +37,9 @@ CASES = {
     "shock-tube-adiabatic-switch-sorted": ("shock_tube_1d", {
         "initial.n_left": 80, "run.end_time": 0.04, "run.output_interval": 0.01, "run.sort_interval": 3,
         "viscosity.switch": "morris_monaghan", "viscosity.balsara": True}),
+    "shock-tube-individual-steps-sorted": ("shock_tube_1d", {
+        "initial.n_left": 80, "run.end_time": 0.04, "run.output_interval": 0.01, "run.sort_interval": 2,
+        "run.time_steps": "individual", "run.block_step": 0.0025}),
     "sound-wave-periodic-graph": ("sound_wave", {"run.end_time": 0.2, "run.output_interval": 0.05,
                                                  "run.sort_interval": 3, "run.graph": "on"}),
 }

@@ -48,6 +48,17 @@ def test_sod_conserves_energy_and_momentum(resolutions):
     assert max(resolutions[n]["momentum"] for n in resolutions) < 1e-13
 
 
+def test_individual_time_steps_follow_the_global_step(resolutions, tmp_path):
+    """Individual time steps (block_steps.py) in the 1D tube, 180 particles: the same flow as the
+    global step, L1(rho) against the exact solution within 2% of the global step's (measured 0.02%
+    apart: 1.2968e-2 against 1.2971e-2), energy kept to 2e-4 (measured 6.3e-5 against the global
+    step's 1.1e-5: a pair's two particles are kicked at different times) and momentum to 1e-13
+    (measured 1.2e-16: the tube's steps hardly differ, 4 levels of a block of output_interval/16)."""
+    individual, _ = tube(tmp_path, 160, **{"run.time_steps": "individual", "run.block_step": 0.05 / 16})
+    assert abs(individual["errors"]["rho"] / resolutions[160]["errors"]["rho"] - 1.0) < 0.02, individual["errors"]
+    assert individual["energy_drift"] < 2e-4 and individual["momentum"] < 1e-13, individual
+
+
 def test_switch_concentrates_viscosity_at_the_shock(tmp_path):
     """Morris & Monaghan's switch: alpha stays at alpha_min = 0.1 where the gas is not compressed and
     rises toward alpha_max = 1 in the shock (measured at 360 particles a unit tube: 0.48 at the
@@ -68,6 +79,9 @@ def test_switch_concentrates_viscosity_at_the_shock(tmp_path):
     ("shock_tube_1d", {"smoothing_length": {"rule": "global"}}, r"allowed: \[smoothing_length\] rule = 'adaptive'"),
     ("shock_tube_1d", {"sph": {"lax_alpha": 0.5}}, r"Lax damping"),
     ("shock_tube_1d", {"eos": {"type": "isothermal"}}, r"\[viscosity\] type"),
+    ("isothermal_shock", {"run": {"time_steps": "individual"}},
+     r"time_steps = 'individual' needs \[eos\] type = 'adiabatic' and \[smoothing_length\] rule = 'adaptive'"),
+    ("shock_tube_1d", {"run": {"time_steps": "individual", "graph": "on"}}, r"needs \[run\] graph = 'auto' or 'off'"),
 ])
 def test_bad_combinations_are_one_line_errors(tmp_path, scene_name, changes, message):
     data = tomllib.loads((SCENES / f"{scene_name}.toml").read_text())

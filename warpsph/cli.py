@@ -60,7 +60,10 @@ def _run(args) -> int:
         say(f"warpsph: stopped at run.max_steps = {sim.step_count} steps, at t = {t * unit:.6g} before the end time "
             f"{sim.config['run']['end_time']:g}; what was written is in {sim.out.path}", sys.stderr)
         return EXIT_MAX_STEPS
-    say(f"warpsph: done in {sim.step_count} steps; snapshots, diagnostics.csv and the figure are in {sim.out.path}")
+    blocks = sim.step.blocks
+    steps = f"{sim.step_count} steps" if blocks is None else (
+        f"{sim.step_count} blocks of individual time steps ({blocks.particle_steps} particle steps)")
+    say(f"warpsph: done in {steps}; snapshots, diagnostics.csv and the figure are in {sim.out.path}")
     from .analysis import compare, has_comparison
 
     if has_comparison(sim.config):

@@ -105,6 +105,11 @@ SECTIONS = {
                    "allows it (h rule fixed, no tree); on = also on the CPU"),
         Key("damping", float, 0.0, "a number >= 0", lambda v: v >= 0 and math.isfinite(v), unit="rate",
             doc="gamma of a damping term -gamma v, to relax a star to equilibrium (Appendix b)"),
+        choice("time_steps", ("global", "individual"), "global",
+               doc="global: every particle takes (A12)'s smallest step; individual: each its own, in "
+                   "power-of-two fractions of a block (warpsph/block_steps.py; the log has one row a block)"),
+        Key("block_step", float, 0.0, "a number >= 0 (0: output_interval/16)", lambda v: v >= 0 and math.isfinite(v),
+            unit="time", doc="individual time steps: the longest step, a block (cut to land on the output times)"),
     ],
     "sph": [
         Key("dimension", int, REQUIRED, "1, 2 or 3", lambda v: v in (1, 2, 3)),
@@ -236,6 +241,9 @@ def resolve(data: dict) -> dict:
     _check_energy(out)
     if out["run"]["output_interval"] == 0.0:
         out["run"]["output_interval"] = out["run"]["end_time"] / 20.0
+    if out["run"]["block_step"] == 0.0:
+        out["run"]["block_step"] = out["run"]["output_interval"] / 16.0
+    _check_individual_steps(out)
     if out["run"]["end_time"] / out["run"]["output_interval"] > MAX_OUTPUTS:
         raise ConfigError(f"[run] end_time / output_interval = {out['run']['end_time'] / out['run']['output_interval']:.3g}"
                           f" snapshots; allowed: at most {MAX_OUTPUTS}")
@@ -291,6 +299,23 @@ def _check_energy(out: dict) -> None:
         if out["sph"]["lax_alpha"] != 1.0:
             raise ConfigError("[sph] lax_alpha < 1 (Lax damping) removes kinetic energy without heating the gas; "
                               "allowed with [eos] type = 'adiabatic': lax_alpha = 1 and a [viscosity]")
+
+
+def _check_individual_steps(out: dict) -> None:
+    """What individual time steps (warpsph/block_steps.py) are built for: the adiabatic gas with h
+    per particle from its density, undamped, and the direct sum for gravity."""
+    run = out["run"]
+    if run["time_steps"] != "individual":
+        return
+    needs = [(out["eos"]["type"] == "adiabatic", "[eos] type = 'adiabatic'"),
+             (out["smoothing_length"]["rule"] == "adaptive", "[smoothing_length] rule = 'adaptive'"),
+             (run["damping"] == 0.0, "[run] damping = 0"),
+             (not out["gravity"]["enabled"] or out["gravity"]["method"] == "direct", "[gravity] method = 'direct'"),
+             (run["graph"] != "on", "[run] graph = 'auto' or 'off'")]
+    missing = [text for ok, text in needs if not ok]
+    if missing:
+        raise ConfigError("[run] time_steps = 'individual' needs " + " and ".join(missing)
+                          + "; allowed otherwise: time_steps = 'global'")
 
 
 def _check_domain(out: dict) -> None:

@@ -38,6 +38,31 @@ class Clock:
     steps: wp.float64
 
 
+@wp.func
+def switched_alpha(alpha: Any, dt: Any, rate: Any, source: Any, alpha_min: Any, alpha_max: Any):
+    """Morris & Monaghan (1997)'s d alpha/dt = -(alpha - alpha_min) rate + source (alpha_max - alpha)
+    over dt, implicitly (stable for any dt)."""
+    return (alpha + dt * (rate * alpha_min + source * alpha_max)) / (type(dt)(1.0) + dt * (rate + source))
+
+
+@wp.func
+def step_limit(v: Any, acc: Any, h: Any, c: Any):
+    """(A12)'s s of one particle, min(h/|v|, sqrt(h/|F|), h/c) (terms with a zero denominator
+    impose no limit; 1e300 if none does), in float64."""
+    hi = wp.float64(h)
+    s = wp.float64(1.0e300)
+    speed = wp.float64(wp.length(v))
+    force = wp.float64(wp.length(acc))
+    cf = wp.float64(c)
+    if speed > wp.float64(0.0):
+        s = wp.min(s, hi / speed)
+    if force > wp.float64(0.0):
+        s = wp.min(s, wp.sqrt(hi / force))
+    if cf > wp.float64(0.0):
+        s = wp.min(s, hi / cf)
+    return s
+
+
 @wp.kernel
 def kick_kernel(v: wp.array(dtype=Any), acc: wp.array(dtype=Any), vs: wp.array(dtype=Any),
                 fixed: wp.array(dtype=wp.int32), alpha: Any, clock: wp.array(dtype=Clock), n_gas: int,
@@ -67,7 +92,7 @@ def kick_energy_kernel(u: wp.array(dtype=Any), du: wp.array(dtype=Any), alpha: w
             dt = type(alpha_min)(clock[0].dt)
             rate = decay * cs[i] / h[i]
             source = wp.max(-div_v[i], type(dt)(0.0))
-            alpha[i] = (alpha[i] + dt * (rate * alpha_min + source * alpha_max)) / (type(dt)(1.0) + dt * (rate + source))
+            alpha[i] = switched_alpha(alpha[i], dt, rate, source, alpha_min, alpha_max)
 
 
 @wp.kernel
@@ -103,18 +128,7 @@ def time_step_kernel(v: wp.array(dtype=Any), acc: wp.array(dtype=Any), h: wp.arr
     denominator impose no limit)."""
     i = wp.tid()
     if fixed[i] == 0:
-        hi = wp.float64(h[i])
-        s = wp.float64(1.0e300)
-        speed = wp.float64(wp.length(v[i]))
-        force = wp.float64(wp.length(acc[i]))
-        c = wp.float64(cs[i])
-        if speed > wp.float64(0.0):
-            s = wp.min(s, hi / speed)
-        if force > wp.float64(0.0):
-            s = wp.min(s, wp.sqrt(hi / force))
-        if c > wp.float64(0.0):
-            s = wp.min(s, hi / c)
-        wp.atomic_min(s_min, 0, s)
+        wp.atomic_min(s_min, 0, step_limit(v[i], acc[i], h[i], cs[i]))
 
 
 @wp.kernel
@@ -141,6 +155,16 @@ def finish_step_kernel(clock: wp.array(dtype=Clock)):
             clock[0].time = clock[0].time + clock[0].dt
         clock[0].dt_previous = clock[0].dt
         clock[0].steps = clock[0].steps + wp.float64(1.0)
+
+
+@wp.kernel
+def finish_block_kernel(clock: wp.array(dtype=Clock), time: wp.float64):
+    """The clock after a block of individual time steps (block_steps.py): at its end, synchronised
+    (dt^n = 0: the velocities are v^n), one step more."""
+    clock[0].time = time
+    clock[0].dt_previous = wp.float64(0.0)
+    clock[0].dt = wp.float64(0.0)
+    clock[0].steps = clock[0].steps + wp.float64(1.0)
 
 
 @wp.kernel
@@ -226,6 +250,11 @@ class Leapfrog:
     def finish(self) -> None:
         """Advance the clock past the step just drifted."""
         launch(finish_step_kernel, dim=1, device=self.particles.device, inputs=[self.clock])
+
+    def finish_block(self, time: float) -> None:
+        """The clock at the end of a block of individual time steps, ending at `time` (read back)."""
+        launch(finish_block_kernel, dim=1, device=self.particles.device, inputs=[self.clock, wp.float64(time)])
+        self.read()
 
     def step(self, alpha: float, before_drift=None) -> None:
         """One whole step on the device, no read back: dt^(n+1), kick, `before_drift()` if given

@@ -77,6 +77,7 @@ INTEGRATOR_DESCRIPTIONS = {
     "gamma": "the global h rule's constant of (A4)", "sigma": "the per-particle h rule's constant of (4.4)",
     "h_start": "the largest h, where the next h solve starts", "w_initial": "the gravitational h rule's initial W",
     "w_last": "the gravitational h rule's W that set the present h", "h_initial": "the gravitational h rule's h0",
+    "shortest_step": "individual time steps: the last block's shortest step (the log's dt)",
 }
 
 

@@ -25,3 +25,18 @@ def launch(kernel, dim, inputs, device, **options) -> None:
             overload = _OVERLOADS[key] = kernel.add_overload(kernel.infer_argument_types(inputs))
         kernel = overload
     wp.launch(kernel, dim=dim, inputs=inputs, device=device, **options)
+
+
+_EVERY = {}
+
+
+def every(receivers, device):
+    """A pass kernel's `receivers` argument: the int32 list of the particles it is for (the active
+    ones of individual time steps), or, for None, an empty array, which the kernels read as every
+    particle."""
+    if receivers is not None:
+        return receivers
+    key = str(device)
+    if key not in _EVERY:
+        _EVERY[key] = wp.empty(0, dtype=wp.int32, device=device)
+    return _EVERY[key]

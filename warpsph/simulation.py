@@ -162,7 +162,7 @@ class Simulation:
 
     def log_row(self, diag: dict) -> list:
         """One diagnostics.csv row, in the scene's units."""
-        values = [self.step_count, self.time, self.step.integrator.dt_previous, self.step.smoothing.h_max,
+        values = [self.step_count, self.time, self.step.logged_dt, self.step.smoothing.h_max,
                   *diag.values()]
         return [v * self.units.factor(q) if q else v for v, (_name, q, _text) in zip(values, LOG)]
 
@@ -238,6 +238,11 @@ class Simulation:
             t = self.time * self.units.factor("time")
             raise SimulationError(f"the h solve did not converge for {failures} particles "
                                   f"at step {self.step_count} (t = {t:.6g})")
+        short = step.steps_too_short()
+        if short:
+            t = self.time * self.units.factor("time")
+            raise SimulationError(f"{short} particles need a step below 2^-30 of the block at step {self.step_count} "
+                                  f"(t = {t:.6g}); allowed: a shorter [run] block_step")
         if not all(math.isfinite(v) for v in diag.values()):
             kept = f"; {self.out.kept()}" if self.out is not None else ""
             t = self.time * self.units.factor("time")
@@ -250,7 +255,7 @@ class Simulation:
                 self.out.write_snapshot(self.next_output, self.snapshot_image())
             self.next_output += 1
         unit = self.units.factor("time")
-        self._bar.update(self.time * unit, self.step_count, step.integrator.dt_previous * unit)
+        self._bar.update(self.time * unit, self.step_count, step.logged_dt * unit)
         return not (self.time >= run["end_time"] or self.step_count >= run["max_steps"])
 
 

@@ -51,7 +51,7 @@ def restart_arrays(config: dict) -> tuple:
 POSITIVE = ("mass", "smoothing_length")
 NON_NEGATIVE = ("density", "pressure", "sound_speed", "alpha")
 INTEGRATOR_KEYS = ("time_code", "dt_previous", "next_output_index", "grid_shape", "grid_radius", "gamma", "sigma",
-                   "h_start", "w_initial", "w_last", "h_initial")
+                   "h_start", "w_initial", "w_last", "h_initial", "shortest_step")
 _FLOATS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 
 
@@ -219,6 +219,7 @@ def check_snapshot(snap, has_restart: bool) -> None:
     _real(state, "grid_radius", 0.0, math.inf, optional=True, positive=True)
     for key in ("gamma", "sigma", "h_start", "h_initial"):
         _real(state, key, 0.0, math.inf, optional=True, positive=True)
+    _real(state, "shortest_step", 0.0, run["end_time"], optional=True)
     for key in ("w_initial", "w_last"):
         if _real(state, key, -math.inf, math.inf, optional=True) == 0.0:
             raise ConfigError(f"/integrator {key} = 0.0; allowed: a non-zero gravitational energy")

@@ -114,7 +114,11 @@ def reorder(particles: Particles, order: wp.array) -> None:
     (ids travel with the particles; `order` must keep point masses last). The smoothed velocity
     is not carried: each step makes it afresh before it is used."""
     for name in (*particles.carried, "fixed", "id"):
-        array = getattr(particles, name)
-        permuted = wp.empty_like(array)
-        launch(_gather_kernel, dim=particles.count, device=particles.device, inputs=[array, order, permuted])
-        array.assign(permuted)
+        permute(getattr(particles, name), order)
+
+
+def permute(array: wp.array, order: wp.array) -> None:
+    """array[i] <- array[order[i]] for every i of `array` (order as long)."""
+    permuted = wp.empty_like(array)
+    launch(_gather_kernel, dim=len(array), device=array.device, inputs=[array, order, permuted])
+    array.assign(permuted)

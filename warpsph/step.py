@@ -20,6 +20,7 @@ for steps up to each output time. The captured step (step_graph.py) replays `lea
 import numpy as np
 import warp as wp
 
+from .block_steps import BlockSteps, block_length
 from .config import ConfigError
 from .diagnostics import Diagnostics
 from .eos import EosSpec, compute_pressure
@@ -82,9 +83,17 @@ class Step:
                 self.tree = GravityTree(particles, gravity["opening_angle"])
         self.hydro = None
         if self.eos.evolves_energy:
-            self.hydro = Hydro(particles, code["viscosity"], gravity["enabled"], fresh=grid_shape is None)
+            self.hydro = Hydro(particles, code["viscosity"], gravity["enabled"], fresh=grid_shape is None,
+                               gradient=run["time_steps"] == "individual")
         self.diagnostics = Diagnostics(particles, self.eos, self.potential)
         self.ordering = CellOrder(particles, self.grid) if run["sort_interval"] > 0 else None
+        self.blocks = None
+        if run["time_steps"] == "individual":
+            if particles.gas_count != particles.count:
+                raise ConfigError("[run] time_steps = 'individual' steps gas particles; allowed: a scene without "
+                                  "point masses, or time_steps = 'global'")
+            self.blocks = BlockSteps(particles, run["courant"], code["viscosity"], sph["dimension"],
+                                     integ.get("shortest_step") or 0.0)
 
     # ---- the passes ----------------------------------------------------------------------------
     def leapfrog(self) -> None:
@@ -92,10 +101,11 @@ class Step:
         it = self.integrator
         it.step(self.code["sph"]["lax_alpha"], lambda: self.smoothing.advance(it.clock))
 
-    def forces(self) -> None:
-        """h, density, pressure and acceleration at the present positions (no re-sort)."""
+    def forces(self, receivers=None) -> None:
+        """h, density, pressure and acceleration at the present positions (no re-sort), of every
+        particle or (individual time steps) of the gas particles `receivers` lists."""
         p, k, gravity = self.particles, self.kernel, self.code["gravity"]
-        h_max = self.smoothing.solve()
+        h_max = self.smoothing.solve(receivers)
         self.grid.build(k.q_max * h_max)
         gather = self.smoothing.rule == "adaptive"  # the solve gathered the density itself
         if not gather:
@@ -103,8 +113,8 @@ class Step:
         compute_pressure(self.eos, p)
         if self.hydro is not None:
             if self.hydro.needs_gradient:
-                self.hydro.velocity_gradient(self.grid, k, h_max)
-            self.hydro.forces(self.grid, k, h_max)
+                self.hydro.velocity_gradient(self.grid, k, h_max, receivers)
+            self.hydro.forces(self.grid, k, h_max, receivers)
         else:
             compute_pressure_force(p, self.grid, k, self.code["sph"]["pressure_force"], h_max, gather)
         if self.grad_h is not None:
@@ -118,7 +128,7 @@ class Step:
                                potential=self.potential, kernel=k)
             else:
                 compute_gravity(p, p.acceleration, 1.0, gravity["softening"], h=h_max, accumulate=True,
-                                potential=self.potential, include_self=False, kernel=k)
+                                potential=self.potential, include_self=False, kernel=k, receivers=receivers)
         if self.code["sph"]["lax_alpha"] < 1.0:
             compute_smoothed_velocity(p, self.grid, k, h_max)
 
@@ -136,10 +146,38 @@ class Step:
         self.integrator.read()
 
     def take(self, t_target: float) -> None:
-        """One whole step toward t_target: the leapfrog, then the forces at the new positions."""
+        """One whole step toward t_target: the leapfrog, then the forces at the new positions
+        (individual time steps: one block, below)."""
+        if self.blocks is not None:
+            self.take_block(t_target)
+            return
         self.advance(t_target)
         self.entry_radius = self.grid.radius
         self.evaluate_forces()
+
+    def take_block(self, t_target: float) -> None:
+        """One block of individual time steps toward t_target (block_steps.py): from a synchronised
+        state whose forces are known, each particle's steps within the block, the forces of the
+        active ones after each drift, every particle's at the block's end (the gas re-sorted first
+        on every sort_interval-th block), and the closing kick."""
+        it, blocks, run = self.integrator, self.blocks, self.code["run"]
+        gap = t_target - it.time
+        if gap <= 0.0:
+            return
+        blocks.open(block_length(gap, run["block_step"]))
+        while True:
+            blocks.kick(self.grid, self.kernel, self.smoothing.h_max)
+            blocks.drift(self.domain)
+            if blocks.ended:
+                break
+            self.forces(blocks.receivers())
+        self.entry_radius = self.grid.radius
+        if self.ordering is not None and (it.steps + 1) % run["sort_interval"] == 0:
+            self.ordering.apply()
+            blocks.reorder(self.ordering.order)
+        self.forces()
+        blocks.close()
+        it.finish_block(t_target if blocks.block >= gap else it.time + blocks.block)
 
     # ---- what the driver reads -----------------------------------------------------------------
     def synchronise(self, arrays: dict) -> None:
@@ -156,7 +194,8 @@ class Step:
     def restart_state(self) -> dict:
         """What a restart from the present state needs beyond the particles (snapshots keep it)."""
         return {"time_code": self.integrator.time, "dt_previous": self.integrator.dt_previous,
-                "grid_shape": list(self.grid.shape), "grid_radius": self.entry_radius, **self.smoothing.constants()}
+                "grid_shape": list(self.grid.shape), "grid_radius": self.entry_radius, **self.smoothing.constants(),
+                "shortest_step": self.blocks.shortest if self.blocks is not None else None}
 
     def gas_gravitational_energy(self, gravitational: float, point_mass_potential: float) -> float:
         """W of the gas alone: the logged W less the point masses' share, W_gg = W - sum_pm m phi
@@ -172,6 +211,15 @@ class Step:
                         h=self.smoothing.h_max, accumulate=False, potential=phi, include_self=False,
                         kernel=self.kernel)
         return gravitational - point_mass_potential + gravitational_energy(points, phi)
+
+    @property
+    def logged_dt(self) -> float:
+        """The step the log shows: dt^n, or the shortest step of the last block (individual steps)."""
+        return self.integrator.dt_previous if self.blocks is None else self.blocks.shortest
+
+    def steps_too_short(self) -> int:
+        """Particles that asked for a step below a block's 2^-30 in the last block (0 for global steps)."""
+        return self.blocks.too_short() if self.blocks is not None else 0
 
     def h_solve_failures(self) -> int:
         """Particles whose last h solve did not converge (rule 'adaptive'; 0 for the others)."""

@@ -26,7 +26,7 @@ import warp as wp
 
 from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_w_dh
-from ..launch import launch
+from ..launch import every, launch
 from ..neighbors import CellGrid
 from .gravity import FOUR_PI, kernel_potential_b
 
@@ -69,10 +69,13 @@ def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: An
 @wp.kernel
 def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d: Any, iterations: int,
                       tolerance: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any), omega: wp.array(dtype=Any),
-                      zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32)):
+                      zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32), receivers: wp.array(dtype=wp.int32)):
     """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
-    whose solve does not converge in `iterations` is counted in failed[0]."""
+    whose solve does not converge in `iterations` is counted in failed[0]. Thread t solves
+    particle receivers[t] where that list is given (individual time steps), else particle t."""
     i = wp.tid()
+    if receivers.shape[0] > 0:
+        i = receivers[i]
     m = data.m
     dim = data.kernel.dim
     hi = h[i]
@@ -129,16 +132,17 @@ class AdaptiveH:
         particles.zeta = wp.zeros(n, dtype=particles.scalar, device=particles.device)
         self._failed = wp.zeros(1, dtype=wp.int32, device=particles.device)
 
-    def solve(self) -> None:
+    def solve(self, receivers=None) -> None:
         """h, density, Omega and zeta of every gas particle at the present positions (the grid built
-        over them); a particle whose solve does not converge is counted (failures())."""
+        over them), or of the particles `receivers` lists (int32 indices) only; a particle whose
+        solve does not converge is counted (failures())."""
         p, k = self.particles, self.kernel
         s = p.scalar
         self._failed.zero_()
         data = fill(OwnHPairs(s), m=p.mass, kernel=kernel_constants(k, s), gravity=int(self.gravity))
-        launch(adaptive_h_kernel, dim=p.gas_count, device=p.device,
+        launch(adaptive_h_kernel, dim=p.gas_count if receivers is None else len(receivers), device=p.device,
                inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS, s(TOLERANCE[p.precision]),
-                       p.smoothing_length, p.density, p.omega, p.zeta, self._failed])
+                       p.smoothing_length, p.density, p.omega, p.zeta, self._failed, every(receivers, p.device)])
 
     def failures(self) -> int:
         """Particles whose last solve did not converge (one read back)."""

@@ -60,7 +60,7 @@ from typing import Any
 import warp as wp
 
 from ..kernels import GAUSSIAN, taper_terms
-from ..launch import launch
+from ..launch import every, launch
 from ..registry import SOFTENINGS, names
 
 TILE = wp.constant(64)
@@ -208,11 +208,16 @@ def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.
                           G: Any, softening: int, g_single: Any, cut: wp.vec3d, accumulate: int, include_self: int,
                           write_potential: int, width: int, chunk: int, slices: int,
                           acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
-                          part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any)):
+                          part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any),
+                          receivers: wp.array(dtype=wp.int32), n_receivers: int):
+    """Receiver i (particle receivers[i] where that list is given, else particle i) summed over
+    the sources of its slice."""
     t = wp.tid()
     piece = t / width  # this thread's slice of the sources: [piece chunk, (piece + 1) chunk)
     i = t - piece * width
-    k = wp.min(i, n - 1)  # threads past the end (last block) work on a copy of particle n-1, write nothing
+    k = wp.min(i, n_receivers - 1)  # threads past the end (last block) work on a copy of the last receiver,
+    if receivers.shape[0] > 0:      # write nothing
+        k = receivers[k]
     first = piece * chunk
     end = wp.min(n, first + chunk)
     xk = x[k]
@@ -230,12 +235,12 @@ def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.
                 total += a
                 if j != k or include_self != 0:
                     potential += phi_kj
-    if i < n:
+    if i < n_receivers:
         if slices > 1:
             part_acc[piece, i] = total
             part_phi[piece, i] = potential
         else:
-            write_gravity(i, total, potential, accumulate, write_potential, acc, phi)
+            write_gravity(k, total, potential, accumulate, write_potential, acc, phi)
 
 
 @wp.func
@@ -252,14 +257,18 @@ def write_gravity(i: int, total: Any, potential: Any, accumulate: int, write_pot
 
 @wp.kernel
 def sum_slices_kernel(part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any), slices: int,
-                      accumulate: int, write_potential: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
+                      accumulate: int, write_potential: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
+                      receivers: wp.array(dtype=wp.int32)):
     i = wp.tid()
     total = part_acc[0, i]
     potential = part_phi[0, i]
     for piece in range(1, slices):
         total += part_acc[piece, i]
         potential += part_phi[piece, i]
-    write_gravity(i, total, potential, accumulate, write_potential, acc, phi)
+    k = i
+    if receivers.shape[0] > 0:
+        k = receivers[i]
+    write_gravity(k, total, potential, accumulate, write_potential, acc, phi)
 
 
 THREADS_TO_FILL_A_GPU = 1 << 18
@@ -267,7 +276,7 @@ THREADS_TO_FILL_A_GPU = 1 << 18
 
 def compute_gravity(particles, acceleration, G: float, softening: str = "per_particle", h: float | None = None,
                     accumulate: bool = True, potential=None, include_self: bool = True,
-                    slices: int | None = None, kernel=None) -> None:
+                    slices: int | None = None, kernel=None, receivers=None) -> None:
     """Self-gravity of all particles on all particles by the direct sum (the reference for any N).
 
     acceleration: vec3 array (N) of the particles' precision; gravity is added to it when
@@ -281,6 +290,8 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
     No particle is skipped as a receiver (fixed ones get gravity too); the force is 3D Newtonian.
     slices: source ranges summed apart and then added (default: one on the CPU, enough on a GPU
         for about 2^18 threads); any number gives the same sums up to their order.
+    receivers: the int32 indices of the particles whose gravity is summed (the active particles of
+        individual time steps; the others' entries are left as they are), or None for every one.
     """
     if softening not in SOFTENINGS:
         raise ValueError(f"softening '{softening}' is unknown; allowed: {', '.join(names(SOFTENINGS))}")
@@ -292,23 +303,26 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
         return
     s = particles.scalar
     phi = potential if potential is not None else wp.empty(0, dtype=s, device=particles.device)
-    blocks = (n + TILE - 1) // TILE
-    width = blocks * TILE
+    n_receivers = n if receivers is None else len(receivers)
+    width = TILE * -(-n_receivers // TILE)
+    blocks = -(-n // TILE)
     if slices is None:
         slices = 1 if not wp.get_device(particles.device).is_cuda else THREADS_TO_FILL_A_GPU // width
     chunk = TILE * -(-blocks // max(1, min(slices, blocks)))  # whole tiles per slice
     slices = -(-n // chunk)
-    parts = (slices, n) if slices > 1 else (0, 0)
+    parts = (slices, n_receivers) if slices > 1 else (0, 0)
     part_acc = wp.empty(parts, dtype=acceleration.dtype, device=particles.device)
     part_phi = wp.empty(parts, dtype=s, device=particles.device)
     flags = [int(accumulate), int(include_self), int(potential is not None)]
     launch(gravity_direct_kernel, dim=slices * width, block_dim=TILE, device=particles.device,
            inputs=[particles.position, particles.mass, particles.smoothing_length, n, s(G),
                    SOFTENINGS[softening].id, s(1.0 / h if softening == "single" else 0.0), cut, *flags,
-                   width, chunk, slices, acceleration, phi, part_acc, part_phi])
+                   width, chunk, slices, acceleration, phi, part_acc, part_phi, every(receivers, particles.device),
+                   n_receivers])
     if slices > 1:
-        launch(sum_slices_kernel, dim=n, device=particles.device,
-               inputs=[part_acc, part_phi, slices, flags[0], flags[2], acceleration, phi])
+        launch(sum_slices_kernel, dim=n_receivers, device=particles.device,
+               inputs=[part_acc, part_phi, slices, flags[0], flags[2], acceleration, phi,
+                       every(receivers, particles.device)])
 
 
 def kernel_cut(softening: str, kernel) -> wp.vec3d:

@@ -33,7 +33,7 @@ import warp as wp
 
 from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, kernel_constants, kernel_grad_factor
-from ..launch import launch
+from ..launch import every, launch
 from ..neighbors import CellGrid
 
 wp.set_module_options({"fast_math": True})  # CUDA float32 only, as in physics/density.py
@@ -108,9 +108,13 @@ hydro_sum = neighbour_sum(hydro_pair)
 @wp.kernel
 def hydro_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, fixed: wp.array(dtype=wp.int32),
                  radius: Any, n_gas: int, acc: wp.array(dtype=Any), du_dt: wp.array(dtype=Any),
-                 signal_speed: wp.array(dtype=Any)):
+                 signal_speed: wp.array(dtype=Any), receivers: wp.array(dtype=wp.int32)):
+    """Thread t: gas particle receivers[t] where that list is given (individual time steps), else
+    the grid's t-th gas particle, point masses (zero force) past the gas."""
     i = wp.tid()
-    if i < n_gas:
+    if receivers.shape[0] > 0:
+        i = receivers[i]
+    elif i < n_gas:
         i = cells.work[i]
     xi = x[i]
     force = xi - xi
@@ -148,8 +152,11 @@ gradient_sum = neighbour_sum(gradient_pair)
 
 @wp.kernel
 def velocity_gradient_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, rho: wp.array(dtype=Any),
-                             radius: Any, div_v: wp.array(dtype=Any), curl_v: wp.array(dtype=Any)):
+                             radius: Any, div_v: wp.array(dtype=Any), curl_v: wp.array(dtype=Any),
+                             receivers: wp.array(dtype=wp.int32)):
     i = wp.tid()
+    if receivers.shape[0] > 0:
+        i = receivers[i]
     zero = rho[i] - rho[i]
     sums = gradient_sum(cells, x, x[i], radius, data, 0, i, wp.vector(zero, zero, zero, zero))
     div_v[i] = -sums[0] / rho[i]
@@ -159,14 +166,17 @@ def velocity_gradient_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any,
 class Hydro:
     """The adiabatic gas's passes for one Particles set, from the [viscosity] section (code units)."""
 
-    def __init__(self, particles, viscosity: dict, gravity: bool, fresh: bool):
-        """`fresh`: a new run, whose alpha starts at [viscosity] alpha (a restart keeps its own)."""
+    def __init__(self, particles, viscosity: dict, gravity: bool, fresh: bool, gradient: bool = False):
+        """`fresh`: a new run, whose alpha starts at [viscosity] alpha (a restart keeps its own);
+        `gradient`: div v and curl v wanted whatever the viscosity (individual time steps carry
+        rho and h with div v)."""
         self.particles = particles
         self.viscosity = viscosity["type"] != "none"
         self.switch = viscosity["switch"] != "constant"
         self.balsara = bool(viscosity["balsara"])
         self.conductivity = float(viscosity["conductivity"])
         self.gravity = gravity
+        self.gradient = gradient
         if fresh:
             particles.alpha.fill_(particles.scalar(viscosity["alpha"]))
         if particles.omega.shape[0] == 0:  # a fixed h: Omega = 1
@@ -176,20 +186,23 @@ class Hydro:
 
     @property
     def needs_gradient(self) -> bool:
-        """Whether the switch or the limiter read div v and curl v."""
-        return self.viscosity and (self.switch or self.balsara)
+        """Whether the switch, the limiter or individual time steps read div v and curl v."""
+        return self.gradient or (self.viscosity and (self.switch or self.balsara))
 
-    def velocity_gradient(self, grid, kernel, h_max: float) -> None:
-        """div v and |curl v| of the gas at the present positions, from the predicted velocities."""
+    def velocity_gradient(self, grid, kernel, h_max: float, receivers=None) -> None:
+        """div v and |curl v| of the gas (or of the particles `receivers` lists) at the present
+        positions, from the predicted velocities."""
         p = self.particles
         s = p.scalar
         data = fill(GradientPairs(s), m=p.mass, h=p.smoothing_length, v=p.velocity_predicted,
                     kernel=kernel_constants(kernel, s))
-        launch(velocity_gradient_kernel, dim=p.gas_count, device=p.device,
-               inputs=[grid.cells, p.position, data, p.density, s(kernel.q_max * h_max), p.div_v, p.curl_v])
+        launch(velocity_gradient_kernel, dim=p.gas_count if receivers is None else len(receivers), device=p.device,
+               inputs=[grid.cells, p.position, data, p.density, s(kernel.q_max * h_max), p.div_v, p.curl_v,
+                       every(receivers, p.device)])
 
-    def forces(self, grid, kernel, h_max: float) -> None:
-        """particles.acceleration, du_dt and signal_speed (zero force on fixed particles and point masses)."""
+    def forces(self, grid, kernel, h_max: float, receivers=None) -> None:
+        """particles.acceleration, du_dt and signal_speed (zero force on fixed particles and point
+        masses) of every particle, or of the gas particles `receivers` lists."""
         p = self.particles
         s = p.scalar
         data = fill(HydroPairs(s), m=p.mass, h=p.smoothing_length, rho=p.density, p=p.pressure, cs=p.sound_speed,
@@ -197,6 +210,6 @@ class Hydro:
                     alpha=p.alpha, div_v=p.div_v, curl_v=p.curl_v, kernel=kernel_constants(kernel, s),
                     viscosity=int(self.viscosity), balsara=int(self.balsara), conductivity=s(self.conductivity),
                     gravity=int(self.gravity))
-        launch(hydro_kernel, dim=p.count, device=p.device,
+        launch(hydro_kernel, dim=p.count if receivers is None else len(receivers), device=p.device,
                inputs=[grid.cells, p.position, data, p.fixed, s(kernel.q_max * h_max), p.gas_count,
-                       p.acceleration, p.du_dt, p.signal_speed])
+                       p.acceleration, p.du_dt, p.signal_speed, every(receivers, p.device)])

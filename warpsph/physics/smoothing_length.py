@@ -221,8 +221,9 @@ class SmoothingLength:
                inputs=[self.grid.cells, p.position, p.smoothing_length, self._pairs(), count])
         return count.numpy()[: p.gas_count]
 
-    def solve(self) -> float:
-        """Set h for the current positions (rules global/newton, gravitational, per_particle); return h_max."""
+    def solve(self, receivers=None) -> float:
+        """Set h for the current positions (rules global/newton, gravitational, per_particle,
+        adaptive: of the particles `receivers` lists only where given); return h_max."""
         p = self.particles
         self.h_start = self.h_max
         if self.rule == "global" and self.method == "newton":
@@ -240,7 +241,7 @@ class SmoothingLength:
             p.smoothing_length[: p.gas_count].fill_(p.scalar(self.h_max))
         elif self.rule == "adaptive":
             self.grid.build(self.adaptive.kernel.q_max * self.h_max)
-            self.adaptive.solve()
+            self.adaptive.solve(receivers)
             self.h_max = largest(p.smoothing_length[: p.gas_count])
         elif self.rule == "per_particle":
             self.grid.build(self.q_max * self.h_max)
