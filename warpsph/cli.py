@@ -38,10 +38,22 @@ def particle_count(kinds: dict) -> str:
     return text + (f" + {points} point mass{'es' if points > 1 else ''}" if points else "")
 
 
+def launched_ranks() -> int:
+    """The ranks of the MPI launch this process belongs to (MPICH's or Open MPI's mpiexec), 1 if none."""
+    for name in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
+        if os.environ.get(name, "").isdigit():
+            return int(os.environ[name])
+    return 1
+
+
 def _run(args) -> int:
     from .config import load_scene
     from .simulation import Simulation
 
+    if launched_ranks() > 1:  # `mpiexec -n R warpsph run ...`: the domain split (warpsph/parallel)
+        from .parallel.run import run_or_abort
+
+        return run_or_abort(args)
     if args.restart:
         if args.scene:
             raise ConfigError("give either a scene file or --restart SNAPSHOT, not both")

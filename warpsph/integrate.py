@@ -173,6 +173,9 @@ class Leapfrog:
         start.target, start.waiting, start.steps = wp.float64(np.inf), wp.float64(0.0), wp.float64(steps)
         self.clock = wp.array([start], dtype=Clock, device=device)
         self._s_min = wp.zeros(1, dtype=wp.float64, device=device)
+        # The domain split's global minimum of the (A12) bound (warpsph/parallel/reduce.py), applied
+        # to the one-value device array before dt is chosen; None on one rank.
+        self.reduce_step = None
         self.time, self.dt_previous, self.steps = float(time), float(dt_previous), int(steps)
 
     def read(self) -> None:
@@ -195,6 +198,8 @@ class Leapfrog:
         launch(time_step_kernel, dim=p.count, device=p.device,
                inputs=[p.velocity_half_step, p.acceleration, p.smoothing_length,
                        p.signal_speed if p.evolves_energy else p.sound_speed, p.fixed, self._s_min])
+        if self.reduce_step is not None:
+            self.reduce_step(self._s_min)
         launch(choose_step_kernel, dim=1, device=p.device, inputs=[self._s_min, wp.float64(self.courant), self.clock])
 
     def kick(self, alpha: float) -> None:

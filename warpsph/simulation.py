@@ -50,17 +50,21 @@ class Simulation:
             self.device = runtime.check_device(device if device is not None else config["run"]["device"])
         except ValueError as e:
             raise ConfigError(str(e)) from None
-        self.out, self.continuing = None, False
-        if out is not None:
-            self.continuing = snapshot is not None and Path(out).resolve() == snapshot_folder(snapshot.path)
-            self.out = RunFolder(out)
-            self.out.claim(overwrite, self.continuing)
+        self.claim(out, snapshot, overwrite)
         try:
             self._set_up(config, snapshot)
         except BaseException:
             if self.out is not None:
                 self.out.release(discard=True)
             raise
+
+    def claim(self, out, snapshot, overwrite: bool) -> None:
+        """Take the run folder `out` (none if None); a restart into its own snapshot's folder continues there."""
+        self.out, self.continuing = None, False
+        if out is not None:
+            self.continuing = snapshot is not None and Path(out).resolve() == snapshot_folder(snapshot.path)
+            self.out = RunFolder(out)
+            self.out.claim(overwrite, self.continuing)
 
     def _set_up(self, config: dict, snapshot) -> None:
         config = {**config, "run": {**config["run"], "device": self.device}}
@@ -103,11 +107,15 @@ class Simulation:
         if hcfg["rule"] == "gravitational" and self.particles.gas_count < 2:
             raise ConfigError("[smoothing_length] rule = 'gravitational' needs a gas of non-zero gravitational "
                               "energy (h = h0 W0/W); allowed: at least 2 gas particles, or another rule")
-        self.step = Step(code, self.particles, Domain.from_config(code["domain"]), integ, time, steps, grid_shape,
-                         grid_radius)
+        self.step = self.make_step(code, self.particles, Domain.from_config(code["domain"]), integ, time, steps,
+                                   grid_shape, grid_radius)
         self._restarted_at = None if snapshot is None else steps
         self.graph = self._step_graph(run["graph"])
         self._stepped = False  # whether a step was launched from Python (its kernels are loaded)
+
+    def make_step(self, code, particles, domain, integ, time, steps, grid_shape, grid_radius):
+        """The Step of this run (the domain split's driver, warpsph/parallel/run.py, makes its own)."""
+        return Step(code, particles, domain, integ, time, steps, grid_shape, grid_radius)
 
     def _step_graph(self, setting: str):
         """The captured step (run.graph: 'on', or 'auto' on a GPU where the step allows), or None."""

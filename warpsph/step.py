@@ -85,6 +85,9 @@ class Step:
             self.hydro = Hydro(particles, code["viscosity"], gravity["enabled"], fresh=grid_shape is None)
         self.diagnostics = Diagnostics(particles, self.eos, self.potential)
         self.ordering = CellOrder(particles, self.grid) if run["sort_interval"] > 0 else None
+        # The domain split's ghost exchange (warpsph/parallel/halo.py), None on one rank: called
+        # with the name of each stage of `forces` whose results the ghost particles need.
+        self.ghosts = None
 
     # ---- the passes ----------------------------------------------------------------------------
     def leapfrog(self) -> None:
@@ -100,6 +103,7 @@ class Step:
         gather = self.smoothing.rule == "adaptive"  # the solve gathered the density itself
         if not gather:
             compute_density(p, self.grid, k, h_max)
+        self.refresh_ghosts("density")
         compute_pressure(self.eos, p)
         if self.hydro is not None:
             if self.hydro.needs_gradient:
@@ -121,6 +125,13 @@ class Step:
                                 potential=self.potential, include_self=False, kernel=k)
         if self.code["sph"]["lax_alpha"] < 1.0:
             compute_smoothed_velocity(p, self.grid, k, h_max)
+        self.refresh_ghosts("forces")
+
+    def refresh_ghosts(self, stage: str) -> None:
+        """The ghosts' copies of what `stage` ("density", "forces") computed, from the ranks that
+        own them (nothing on one rank)."""
+        if self.ghosts is not None:
+            self.ghosts.refresh(stage)
 
     # ---- a step from the host ------------------------------------------------------------------
     def evaluate_forces(self) -> None:

@@ -1,0 +1,224 @@
+"""The run driver of the domain split, and its command.
+
+    mpiexec -n 3 python -m warpsph.parallel.run SCENE --out RUN [--balance time|count]
+    mpiexec -n 2 python -m warpsph.parallel.run --restart RUN/snapshots/snap_00004.h5
+    mpiexec -n 3 warpsph run SCENE --out RUN     (the same: `warpsph run` under an MPI launcher)
+
+`RankSimulation` is a Simulation whose step is a RankStep (rank_step.py). Every rank builds (or
+reads) the initial particles, takes a slice of them and the first re-share balances them; rank 0
+alone holds the run folder and writes the log and the snapshots, each gathered to rank 0 at its
+output time in the format of one-rank runs (one file per output time, rows in id order), so any
+snapshot restarts on any number of ranks, or on one. The limit of this choice: rank 0 holds the
+whole set at the start and at each output time.
+
+Errors: bad input (the scene, the folder, a setting the split does not support) is found on every
+rank alike and is one line from rank 0, exit status 2, as `warpsph run`; a failed run (non-finite
+values) likewise, status 3, the snapshots so far kept. An error on one rank alone (any other
+exception) prints one line naming the rank and ends every rank at once (MPI Abort, the launcher's
+own message suppressed), the snapshots written so far kept.
+"""
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from ..cli import EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_MAX_STEPS, say
+from ..config import ConfigError, load_scene
+from ..kernels import kernel_spec
+from ..neighbors import NeighbourGrid
+from ..simulation import Simulation, SimulationError
+from .rank_step import BALANCES, RankStep
+
+
+def split_blocker(config: dict) -> str | None:
+    """Why the split cannot run this configuration (None if it can)."""
+    if config["smoothing_length"]["rule"] != "fixed":
+        return "[smoothing_length] rule must be 'fixed' (other rules are not split yet)"
+    if config["gravity"]["enabled"]:
+        return "[gravity] enabled must be false (gravity is not split yet)"
+    if config["domain"]["periodic"]:
+        return "[domain] periodic must be empty (periodic boxes are not split yet)"
+    if config["eos"]["type"] == "adiabatic":
+        return "[eos] type must not be 'adiabatic' (the energy equation is not split yet)"
+    return None
+
+
+class RankFolder:
+    """Rank 0's run folder as the other ranks see it: they write nothing."""
+
+    claimed = True
+
+    def __getattr__(self, name):
+        return lambda *args, **kwargs: None
+
+
+class RankSimulation(Simulation):
+    """A Simulation over the ranks of `comm` (default: every rank of the launch)."""
+
+    def __init__(self, config: dict, device=None, out=None, snapshot=None, overwrite: bool = False, comm=None,
+                 balance: str = "time"):
+        self.comm = MPI.COMM_WORLD if comm is None else comm
+        self.balance = balance
+        error = None
+        try:
+            blocker = split_blocker(config)
+            if blocker is not None:
+                raise ConfigError(f"{blocker}; allowed: this scene on one rank")
+            if balance not in BALANCES:
+                raise ConfigError(f"balance {balance!r} is not allowed; allowed: {', '.join(BALANCES)}")
+            super().__init__(config, device, out, snapshot, overwrite)
+        except ConfigError as e:
+            error = str(e)
+        errors = [e for e in self.comm.allgather(error) if e]
+        if errors:
+            if error is None and getattr(self, "out", None) is not None:
+                self.out.release(discard=True)
+            raise ConfigError(errors[0])
+        self.particles = None  # every rank's own share is self.step.particles
+
+    def claim(self, out, snapshot, overwrite: bool) -> None:
+        """Rank 0 takes the run folder; the others agree on its outcome and write nothing."""
+        error = None
+        if self.comm.rank == 0:
+            try:
+                super().claim(out, snapshot, overwrite)
+            except ConfigError as e:
+                error = str(e)
+        error = self.comm.bcast(error)
+        if error is not None:
+            raise ConfigError(error)
+        if self.comm.rank != 0:
+            self.out, self.continuing = (None if out is None else RankFolder()), False
+
+    def make_step(self, code, particles, domain, integ, time, steps, grid_shape, grid_radius):
+        """A RankStep over this rank's slice of the whole set, with the whole set's grid shape."""
+        if grid_shape is None:
+            sph, run = code["sph"], code["run"]
+            domain.wrap(particles.position)
+            radius = kernel_spec(sph["kernel"], sph["dimension"], sph["gaussian_cutoff"]).q_max * float(
+                np.max(particles.smoothing_length.numpy()))
+            grid_shape = NeighbourGrid(particles.position, sph["dimension"], radius, None, particles.gas_count,
+                                       run["cells_per_radius"], domain).shape
+        n, ranks, rank = particles.count, self.comm.size, self.comm.rank
+        first, last = rank * n // ranks, (rank + 1) * n // ranks
+        owned = {name: values[first:last] for name, values in particles.numpy().items()}
+        return RankStep(self.comm, code, domain, owned, integ, time, steps, grid_shape, grid_radius, self.balance)
+
+    def _step_graph(self, setting: str):
+        if setting == "on":
+            raise ConfigError("[run] graph = 'on' cannot be used by a split run; allowed: 'auto' or 'off'")
+        return None
+
+    def particle_kinds(self) -> dict:
+        p, owned = self.step.particles, self.step.owned
+        fixed = self.comm.allreduce(int(np.count_nonzero(p.fixed.numpy()[:owned])))
+        return {"gas": self.comm.allreduce(owned) - fixed, "fixed": fixed, "point masses": 0}
+
+    def state(self) -> dict | None:
+        """Every rank's owned particles gathered on rank 0 (rank order, then each rank's order),
+        with v^n; None on the other ranks. Collective."""
+        parts = self.comm.gather(self.step.owned_arrays(), root=0)
+        if parts is None:
+            return None
+        arrays = {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
+        arrays["point_mass"] = np.zeros(len(arrays["id"]), np.int32)
+        self.step.synchronise(arrays)
+        return arrays
+
+    def snapshot_image(self) -> bytes:
+        """The snapshot's bytes on rank 0 (b"" elsewhere). Collective."""
+        if self.comm.rank == 0:
+            return super().snapshot_image()
+        self.state()
+        return b""
+
+    def run(self, progress: bool = False, figure: bool = True) -> dict:
+        first = self.comm.rank == 0
+        return super().run(progress and first, figure and first)
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="python -m warpsph.parallel.run",
+                                  description="a scene run split over the ranks of an MPI launch")
+    top.add_argument("scene", nargs="?", help="scene file (TOML)")
+    top.add_argument("--device", help="cpu, cuda or cuda:N (default: the scene's); a GPU per rank: cuda:LOCAL_RANK")
+    top.add_argument("--out", help="run folder (default runs/<scene name>)")
+    top.add_argument("--restart", metavar="SNAPSHOT", help="continue the run that wrote SNAPSHOT, on any number of ranks")
+    top.add_argument("--overwrite", action="store_true", help="replace a run already in the run folder")
+    top.add_argument("--quiet", action="store_true", help="no progress bar")
+    top.add_argument("--balance", default="time", help="cost of a particle in the balance: time (measured, the "
+                     "default) or count")
+    return top
+
+
+def run_split(args) -> int:
+    """`warpsph run` over the ranks (the arguments of `parser`); the exit status."""
+    comm = MPI.COMM_WORLD
+    first = comm.rank == 0
+    try:
+        if args.restart:
+            if args.scene:
+                raise ConfigError("give either a scene file or --restart SNAPSHOT, not both")
+            sim = RankSimulation.from_snapshot(args.restart, device=args.device, out=args.out,
+                                               overwrite=args.overwrite, balance=getattr(args, "balance", "time"))
+        else:
+            if not args.scene:
+                raise ConfigError("a scene file is required (or --restart SNAPSHOT)")
+            config = load_scene(args.scene)
+            out = Path(args.out) if args.out is not None else Path("runs") / config["scene"]["name"]
+            sim = RankSimulation(config, device=args.device, out=out, overwrite=args.overwrite,
+                                 balance=getattr(args, "balance", "time"))
+    except ConfigError as e:
+        if first:
+            say(f"warpsph: error: {' '.join(str(e).split())}", sys.stderr)
+        return EXIT_BAD_INPUT
+    kinds = sim.particle_kinds()
+    if first:
+        say(f"warpsph: {sim.config['scene']['name']}: {kinds['gas']} gas + {kinds['fixed']} fixed particles on "
+            f"{comm.size} ranks ({sim.device}), to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
+    try:
+        sim.run(progress=not args.quiet)
+    except SimulationError as e:  # found from the global sums: every rank raises it alike
+        if first:
+            say(f"warpsph: error: {' '.join(str(e).split())}", sys.stderr)
+        return EXIT_RUN_FAILED
+    if not sim.finished:
+        if first:
+            say(f"warpsph: stopped at run.max_steps = {sim.step_count} steps; what was written is in {sim.out.path}",
+                sys.stderr)
+        return EXIT_MAX_STEPS
+    if first:
+        say(f"warpsph: done in {sim.step_count} steps on {comm.size} ranks; snapshots and diagnostics.csv are in "
+            f"{sim.out.path}")
+    return 0
+
+
+def abort(error: BaseException) -> None:
+    """One line naming this rank and the error, then every rank ended (MPI Abort)."""
+    comm = MPI.COMM_WORLD
+    say(f"warpsph: error on rank {comm.rank} of {comm.size}: {type(error).__name__}: "
+        f"{' '.join(str(error).split())}; the run is ended, snapshots written so far are kept", sys.stderr)
+    sys.stderr.flush()
+    os.dup2(os.open(os.devnull, os.O_WRONLY), 2)  # the MPI library's own abort message
+    comm.Abort(1)
+
+
+def run_or_abort(args) -> int:
+    """run_split, any error of one rank ending every rank (abort)."""
+    try:
+        return run_split(args)
+    except Exception as e:  # noqa: BLE001 (any error of one rank ends them all)
+        abort(e)
+        return 1
+
+
+def main(argv=None) -> int:
+    return run_or_abort(parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
