@@ -30,7 +30,8 @@ from ..cli import EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_MAX_STEPS, say
 from ..config import ConfigError, load_scene
 from ..kernels import kernel_spec
 from ..neighbors import NeighbourGrid
-from ..simulation import Simulation, SimulationError
+from ..io import load_snapshot
+from ..simulation import Simulation, SimulationError, snapshot_folder
 from .rank_step import BALANCES, RankStep
 
 
@@ -163,8 +164,10 @@ def run_split(args) -> int:
         if args.restart:
             if args.scene:
                 raise ConfigError("give either a scene file or --restart SNAPSHOT, not both")
-            sim = RankSimulation.from_snapshot(args.restart, device=args.device, out=args.out,
-                                               overwrite=args.overwrite, balance=getattr(args, "balance", "time"))
+            snap = load_snapshot(args.restart)
+            out = snapshot_folder(args.restart) if args.out is None else args.out
+            sim = RankSimulation(snap.config, args.device, out, snap, args.overwrite,
+                                 balance=getattr(args, "balance", "time"))
         else:
             if not args.scene:
                 raise ConfigError("a scene file is required (or --restart SNAPSHOT)")

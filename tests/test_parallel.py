@@ -1,0 +1,152 @@
+"""The domain split over MPI ranks (warpsph/parallel), run under mpiexec on the CPU device.
+
+Each test launches `mpiexec -n R` (R = 1, 2, 3; mpich from PyPI, the `test` extra) as a
+subprocess with a timeout and compares what it wrote with the one-rank run of the same scene
+(warpsph.simulation, in this process): the split changes only the order of the sums, so the
+runs agree to rounding. Skipped, with the reason, only where no mpiexec is installed.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warpsph.io import load_snapshot
+from warpsph.run_folder import read_log
+from warpsph.simulation import Simulation
+
+from conftest import SCENES
+
+ROOT = Path(__file__).resolve().parent.parent
+MPIEXEC = shutil.which("mpiexec", path=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich, the test extra)")
+SHOCK = SCENES / "isothermal_shock.toml"
+FIELDS = ("position", "velocity", "acceleration", "density", "pressure", "smoothing_length", "mass", "id", "fixed")
+
+
+def launch(ranks: int, *args, timeout: float = 300) -> subprocess.CompletedProcess:
+    """`mpiexec -n ranks python ARGS` from the repository root, this checkout first on the path."""
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, *map(str, args)], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def split_run(ranks: int, out: Path, *args, entry: tuple = ("-m", "warpsph.parallel.run")) -> None:
+    done = launch(ranks, *entry, *args, "--out", out, "--quiet", "--device", "cpu")
+    assert done.returncode == 0, done.stderr
+
+
+@pytest.fixture(scope="module")
+def shock_one_rank(tmp_path_factory) -> Path:
+    """The isothermal shock (94 particles, 40 steps to t = 20) on one rank, no split."""
+    out = tmp_path_factory.mktemp("shock") / "one"
+    Simulation.from_scene(SHOCK, device="cpu", out=out).run(figure=False)
+    return out
+
+
+def largest_difference(run: Path, reference: Path) -> float:
+    """The largest difference of any field of any snapshot, relative to that field's largest |value|,
+    after checking that both runs wrote the same snapshots at the same times and steps."""
+    names = [p.name for p in sorted((reference / "snapshots").glob("snap_*.h5"))]
+    assert [p.name for p in sorted((run / "snapshots").glob("snap_*.h5"))] == names
+    worst = 0.0
+    for name in names:
+        a, b = load_snapshot(run / "snapshots" / name), load_snapshot(reference / "snapshots" / name)
+        assert (a.time, a.step) == (b.time, b.step)
+        for field in FIELDS:
+            scale = float(np.max(np.abs(b.particles[field]))) or 1.0
+            worst = max(worst, float(np.max(np.abs(a.particles[field] - b.particles[field]))) / scale)
+    return worst
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_shock_on_ranks_agrees_with_one_rank(shock_one_rank, tmp_path, ranks):
+    """Sec. 5a's shock split over 1, 2 and 3 ranks against the unsplit run: every field of every
+    snapshot (the rows in id order) to 1e-12 of its largest value, the log's sums likewise. The
+    split changes only the order of the neighbour sums and the log's sums (a few ulp a step, and
+    the Lax-damped shock does not amplify them): measured 0 (bit for bit) on 1 rank, 1e-15 to 3e-14
+    on 2 and 3 (the decomposition follows measured times, so it varies from run to run). Ids,
+    fixed flags and masses must match exactly (a particle lost or doubled would not). The log: the
+    same steps and dt (a minimum: exact), its energies to 1e-12 relative (measured 1e-16 to 1e-15)."""
+    out = tmp_path / f"ranks{ranks}"
+    if ranks == 2:  # `mpiexec -n 2 warpsph run SCENE`: the command itself (balance: measured time)
+        split_run(ranks, out, SHOCK, entry=("-m", "warpsph.cli", "run"))
+    else:
+        split_run(ranks, out, SHOCK, "--balance", "time")
+    assert largest_difference(out, shock_one_rank) <= 1e-12
+    last, reference = load_snapshot(sorted((out / "snapshots").glob("*.h5"))[-1]), \
+        load_snapshot(sorted((shock_one_rank / "snapshots").glob("*.h5"))[-1])
+    for field in ("id", "fixed", "mass"):
+        assert np.array_equal(last.particles[field], reference.particles[field])
+    log, log_reference = read_log(out), read_log(shock_one_rank)
+    assert np.array_equal(log["step"], log_reference["step"]) and np.array_equal(log["dt"], log_reference["dt"])
+    for column in ("kinetic", "internal", "energy", "shock_invariant"):
+        scale = float(np.max(np.abs(log_reference[column])))
+        assert np.max(np.abs(log[column] - log_reference[column])) <= 1e-12 * scale, column
+    # The momentum is zero to rounding: measured against sqrt(2 M K_max), as the shock's own report does.
+    scale = np.sqrt(2.0 * reference.particles["mass"].sum() * np.max(log_reference["kinetic"]))
+    assert np.max(np.abs(log["momentum_x"] - log_reference["momentum_x"])) <= 1e-12 * scale
+
+
+def test_restart_of_a_three_rank_run_on_two_ranks(shock_one_rank, tmp_path):
+    """A 3-rank run's snapshot at t = 8 continued on 2 ranks into a new folder: its snapshots from
+    t = 8 on agree with the unsplit run's to 1e-12 (measured: as the uninterrupted split runs)."""
+    three = tmp_path / "three"
+    split_run(3, three, SHOCK, "--balance", "count")
+    two = tmp_path / "two"
+    split_run(2, two, "--restart", three / "snapshots" / "snap_00008.h5", "--balance", "count")
+    worst = 0.0
+    for path in sorted((two / "snapshots").glob("snap_*.h5")):
+        a, b = load_snapshot(path), load_snapshot(shock_one_rank / "snapshots" / path.name)
+        assert (a.time, a.step) == (b.time, b.step)
+        for field in FIELDS:
+            scale = float(np.max(np.abs(b.particles[field]))) or 1.0
+            worst = max(worst, float(np.max(np.abs(a.particles[field] - b.particles[field]))) / scale)
+    assert path.name == "snap_00020.h5"
+    assert worst <= 1e-12
+
+
+def test_no_particle_lost_or_doubled_over_a_thousand_migrations():
+    """48 particles of distinct masses drifting through a periodic cube (some jump across it),
+    shared out over 3 ranks 1000 times (alternately by count and by an unequal cost): after every
+    migration the ranks hold 48 particles (by count within one of 16 each); at the end the ids are
+    0 ... 47 once each and every mass is its own, bit for bit; every 50th time the ghosts hold every
+    particle of another rank within the halo width of an owned one (brute force), none twice and
+    no owned one. Measured: about 7300 particles moved."""
+    done = launch(3, ROOT / "tests" / "mpi" / "migrations.py", 1000)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("migrations 1000 moved ") and done.stdout.strip().endswith("ok")
+    assert int(done.stdout.split()[3]) > 1000  # particles did move between ranks
+
+
+def test_a_failing_rank_ends_the_run_with_one_line(shock_one_rank, tmp_path):
+    """Rank 1 of 2 raises in the forces of step 14 (t = 7, before its snapshot): the launch ends (no
+    rank waits for it) with a non-zero status and one line on stderr naming the rank and the error;
+    the snapshots written before (t = 0 ... 6) are kept, complete and those of the unsplit run to 1e-12."""
+    out = tmp_path / "failed"
+    done = launch(2, ROOT / "tests" / "mpi" / "failing_rank.py", 14, SHOCK, "--out", out, "--quiet", "--device", "cpu",
+                  timeout=120)
+    assert done.returncode != 0
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("warpsph: error on rank 1 of 2: RuntimeError: injected failure at step 14")
+    kept = sorted((out / "snapshots").glob("snap_*.h5"))
+    assert [p.name for p in kept] == [f"snap_{k:05d}.h5" for k in range(7)]
+    for path in kept:
+        a, b = load_snapshot(path), load_snapshot(shock_one_rank / "snapshots" / path.name)
+        assert np.max(np.abs(a.particles["position"] - b.particles["position"])) <= 1e-12 * 171.0
+
+
+def test_bad_input_is_one_line_from_rank_zero(tmp_path):
+    """A scene the split cannot run (the adaptive h rule): one line, status 2, nothing written."""
+    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse.toml", "--out", tmp_path / "x",
+                  "--quiet", "--device", "cpu", timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "warpsph: error: [smoothing_length] rule must be 'fixed' (other rules are not split yet); "
+        "allowed: this scene on one rank"]
+    assert not (tmp_path / "x").exists()
