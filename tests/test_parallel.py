@@ -150,3 +150,15 @@ def test_bad_input_is_one_line_from_rank_zero(tmp_path):
         "warpsph: error: [smoothing_length] rule must be 'fixed' (other rules are not split yet); "
         "allowed: this scene on one rank"]
     assert not (tmp_path / "x").exists()
+
+
+def test_one_rank_runs_import_no_mpi():
+    """A one-rank run (the command's module, a Simulation's steps) imports neither mpi4py nor the
+    split: the package is reached only under an MPI launch or by name."""
+    code = ("import sys; from warpsph import cli; from warpsph.simulation import Simulation; "
+            f"s = Simulation.from_scene({str(SHOCK)!r}, device='cpu'); s.step.evaluate_forces(); s.step.take(1.0); "
+            "print('mpi4py' in sys.modules, 'warpsph.parallel' in sys.modules)")
+    env = {k: v for k, v in os.environ.items() if k not in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE")}
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env={**env, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["False", "False"], done.stderr

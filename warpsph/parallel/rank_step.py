@@ -60,15 +60,8 @@ class RankStep:
         return self.step.smoothing
 
     @property
-    def grid(self):
-        return self.step.grid
-
-    @property
     def particles(self):
         return self.step.particles
-
-    def advance(self, t_target: float) -> None:
-        self.step.advance(t_target)
 
     def take(self, t_target: float) -> None:
         """One whole step toward t_target, as Step.take, the particles shared out again when due."""

@@ -21,18 +21,21 @@ own message suppressed), the snapshots written so far kept.
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
-from ..cli import EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_MAX_STEPS, say
+from ..cli import EXIT_BAD_INPUT, EXIT_MAX_STEPS, EXIT_RUN_FAILED, particle_count, say
 from ..config import ConfigError, load_scene
 from ..kernels import kernel_spec
 from ..neighbors import NeighbourGrid
 from ..io import load_snapshot
 from ..simulation import Simulation, SimulationError, snapshot_folder
 from .rank_step import BALANCES, RankStep
+
+ABORT_PAUSE = 1.0  # s between a failing rank's line and the Abort: without it a loaded machine lost the line
 
 
 def split_blocker(config: dict) -> str | None:
@@ -181,8 +184,8 @@ def run_split(args) -> int:
         return EXIT_BAD_INPUT
     kinds = sim.particle_kinds()
     if first:
-        say(f"warpsph: {sim.config['scene']['name']}: {kinds['gas']} gas + {kinds['fixed']} fixed particles on "
-            f"{comm.size} ranks ({sim.device}), to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
+        say(f"warpsph: {sim.config['scene']['name']}: {particle_count(kinds)} on {comm.size} ranks ({sim.device}), "
+            f"{sim.config['run']['precision']}, to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
     try:
         sim.run(progress=not args.quiet)
     except SimulationError as e:  # found from the global sums: every rank raises it alike
@@ -206,6 +209,7 @@ def abort(error: BaseException) -> None:
     say(f"warpsph: error on rank {comm.rank} of {comm.size}: {type(error).__name__}: "
         f"{' '.join(str(error).split())}; the run is ended, snapshots written so far are kept", sys.stderr)
     sys.stderr.flush()
+    time.sleep(ABORT_PAUSE)  # the launcher forwards the line before it ends the ranks
     os.dup2(os.open(os.devnull, os.O_WRONLY), 2)  # the MPI library's own abort message
     comm.Abort(1)
 
