@@ -94,6 +94,9 @@ class Step:
                                   "point masses, or time_steps = 'global'")
             self.blocks = BlockSteps(particles, run["courant"], code["viscosity"], sph["dimension"],
                                      integ.get("shortest_step") or 0.0)
+        # The domain split's ghost exchange (warpsph/parallel/halo.py), None on one rank: called
+        # with the name of each stage of `forces` whose results the ghost particles need.
+        self.ghosts = None
 
     # ---- the passes ----------------------------------------------------------------------------
     def leapfrog(self) -> None:
@@ -110,6 +113,7 @@ class Step:
         gather = self.smoothing.rule == "adaptive"  # the solve gathered the density itself
         if not gather:
             compute_density(p, self.grid, k, h_max)
+        self.refresh_ghosts("density")
         compute_pressure(self.eos, p)
         if self.hydro is not None:
             if self.hydro.needs_gradient:
@@ -131,6 +135,13 @@ class Step:
                                 potential=self.potential, include_self=False, kernel=k, receivers=receivers)
         if self.code["sph"]["lax_alpha"] < 1.0:
             compute_smoothed_velocity(p, self.grid, k, h_max)
+        self.refresh_ghosts("forces")
+
+    def refresh_ghosts(self, stage: str) -> None:
+        """The ghosts' copies of what `stage` ("density", "forces") computed, from the ranks that
+        own them (nothing on one rank)."""
+        if self.ghosts is not None:
+            self.ghosts.refresh(stage)
 
     # ---- a step from the host ------------------------------------------------------------------
     def evaluate_forces(self) -> None:
