@@ -5,6 +5,8 @@
     python tools/tidal_sweep.py --n 20000 --device cuda:0 --out runs/tidal_sweep --jobs 7  # the GPU:
         # one at a time ~20 min on an H100 (relaxation 130 s, encounters 134-161 s each); on an H200
         # the relaxation took 94 s and five encounters at once 400 s; split it with --periastra
+    python tools/tidal_sweep.py --n 20000 --device cuda:0 --devices cuda:0,cuda:1 --jobs 8  # 4 a card
+    python tools/tidal_sweep.py --n 2000 --scheduler tcp://host:8786 --out /shared/tidal  # a Dask cluster
     python tools/tidal_sweep.py --n 80,2000,20000 --out runs/tidal_sweep --report-only # table + figure from results
 
 For each N: the star of scenes/polytrope_relax.toml with N particles and h = h_scene (80/N)^(1/3)
@@ -22,9 +24,14 @@ theory, with run times) and RUN/tidal_capture.png (Fig. 7: e and 1/a against del
 on the normal-mode curves) from every RUN/N*/results.json present, so runs on different machines
 combine. A finished run folder with the same configuration is reused, and an unfinished one is
 continued from its last snapshot (bit for bit), so an interrupted sweep picks up where it stopped.
---jobs J runs up to J encounters at once, each in its own process (Warp's CPU device runs a
-launch on one thread, so J free cores run J encounters side by side), after the relaxation; the
-rows are those of the same encounters run one after another, wall times aside.
+After the relaxation (on --device), --jobs J runs up to J encounters at once, on a Dask
+LocalCluster of J worker processes of one thread (Warp's CPU device runs a launch on one thread, so
+J free cores run J encounters side by side), --scheduler ADDRESS on the workers of a running Dask
+cluster (a shared file system: they write RUN), encounter k on device k mod the --devices list
+(warpsph/sweeps.py). There an encounter's output goes to RUN/N<N>/delta<delta0>.log and its row
+also to RUN/N<N>/delta<delta0>.row.json; the rows are those of the same encounters run one after
+another, wall times aside. A failed encounter is one line; the others' rows are kept (exit status
+1). A run stopped on a worker keeps its snapshots but not the seconds of that session.
 Rows of RUN/N<N>/results.json for periastra not asked for are kept when their configuration is
 this sweep's, so a sweep can be split over calls or machines (`--periastra 6,7,8`, then
 `--periastra 10,12`); docs/tidal/N<N>_results.json hold the rows so far: copy one to
@@ -48,6 +55,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from warpsph import sweeps  # noqa: E402
 from warpsph.config import ConfigError, load_scene, resolve  # noqa: E402
 
 PERIASTRA = (4, 5, 6, 7, 8, 10, 12)
@@ -168,17 +176,17 @@ def kept_encounters(path: Path, relax: dict, star: Path, args) -> list[dict]:
             and r.get("config") == fingerprint(encounter_config(relax, star, r["delta0"], args))]
 
 
-def encounter_row(base: Path, relax: dict, star: Path, delta0: float, args) -> tuple[dict, str]:
-    """Run (or reuse, or continue) the encounter of periastron delta0 into base/delta<delta0> and
-    measure it: (the results.json row, what was done)."""
+def encounter_row(base: Path, relax: dict, star: Path, delta0: float, args, device: str) -> tuple[dict, str]:
+    """Run (or reuse, or continue) the encounter of periastron delta0 into base/delta<delta0> on
+    device and measure it: (the results.json row, what was done)."""
     from warpsph.analysis.tidal_capture import measure_encounter
     from warpsph.runtime import device_name
 
     config = encounter_config(relax, star, delta0, args)
     folder = base / f"delta{delta0:g}"
-    wall, what = run_or_reuse(config, folder, args.device, args.figures)
+    wall, what = run_or_reuse(config, folder, device, args.figures)
     m = measure_encounter(folder, config)
-    row = {"delta0": delta0, "device": args.device, "card": device_name(args.device),
+    row = {"delta0": delta0, "device": device, "card": device_name(device),
            "config": fingerprint(config), "wall_s": wall,
            **{f"sph_{k}": v for k, v in m["mean"].items()},
            **{f"spread_{k}": v for k, v in m["spread"].items()},
@@ -188,64 +196,14 @@ def encounter_row(base: Path, relax: dict, star: Path, delta0: float, args) -> t
     return row, what
 
 
-def worker_command(n: int, delta0: float, args) -> list[str]:
-    """This script, run for the one encounter delta0 of N = n (the relaxation already done)."""
-    command = [sys.executable, str(Path(__file__).resolve()), "--n", str(n), "--device", args.device,
-               "--out", str(args.out), "--encounter", f"{delta0:g}", "--initial-separation",
-               repr(args.initial_separation), "--snapshots", str(args.snapshots), "--relax-time",
-               repr(args.relax_time)]
-    for item in args.set:
-        command += ["--set", item]
-    return command + (["--figures"] if args.figures else [])
-
-
-def encounters_in_parallel(n: int, args):
-    """Yield (row, what) of each periastron as it finishes, up to args.jobs encounters at a time,
-    each in its own process (its output in RUN/N<N>/delta<delta0>.log, its row handed over in
-    RUN/N<N>/delta<delta0>.row.json). A sweep stopped by SIGTERM stops its workers the same way."""
-    import subprocess
-
-    base = Path(args.out) / f"N{n}"
-    waiting, running = list(args.periastra), {}
-    try:
-        while waiting or running:
-            while waiting and len(running) < args.jobs:
-                delta0 = waiting.pop(0)
-                (base / f"delta{delta0:g}.row.json").unlink(missing_ok=True)
-                with open(base / f"delta{delta0:g}.log", "w") as log:
-                    running[delta0] = subprocess.Popen(worker_command(n, delta0, args), stdout=log,
-                                                       stderr=subprocess.STDOUT)
-            done = [d for d, proc in running.items() if proc.poll() is not None]
-            if not done:
-                time.sleep(0.2)
-            for delta0 in done:
-                code = running.pop(delta0).returncode
-                handed = base / f"delta{delta0:g}.row.json"
-                if code != 0 or not handed.exists():
-                    raise ConfigError(f"the encounter delta0 = {delta0:g} stopped with exit status {code}; "
-                                      f"see {base / f'delta{delta0:g}.log'}")
-                yield tuple(json.loads(handed.read_text()))
-    finally:
-        for proc in running.values():
-            proc.terminate()
-        for proc in running.values():
-            proc.wait()
-
-
-def one_encounter(n: int, delta0: float, args) -> None:
-    """The worker of encounters_in_parallel: one encounter, its row written beside its folder."""
-    from warpsph.run_folder import RunFolder
-
-    base = Path(args.out) / f"N{n}"
-    relax = relax_config(n, args)
-    star = RunFolder(base / "relax").snapshot_paths()[-1].resolve()
-    row, what = encounter_row(base, relax, star, delta0, args)
-    (base / f"delta{delta0:g}.row.json").write_text(json.dumps([row, what]))
-
-
-def sweep(n: int, args) -> dict:
+def sweep(n: int, args, engine) -> int:
+    """Relax the star of N = n, then run its encounters on the engine (a warpsph.sweeps.Sweep):
+    RUN/N<N>/results.json rewritten as each finishes; on a Dask worker an encounter's output goes
+    to RUN/N<N>/delta<delta0>.log and its row is also written to RUN/N<N>/delta<delta0>.row.json.
+    A failed encounter is one line on stderr and no row. Returns the number that failed."""
     from warpsph.analysis.tidal_capture import measure_relaxed
     from warpsph.run_folder import RunFolder
+    from warpsph.sweeps import Task
 
     base = Path(args.out) / f"N{n}"
     relax = relax_config(n, args)
@@ -259,19 +217,30 @@ def sweep(n: int, args) -> dict:
                "h": relax["smoothing_length"]["h"], "rule": relax["smoothing_length"]["rule"],
                "grad_h_terms": relax["smoothing_length"]["grad_h_terms"],
                "encounters": kept_encounters(base / "results.json", relax, star, args)}
-    finished = encounters_in_parallel(n, args) if args.jobs > 1 and len(args.periastra) > 1 else (
-        encounter_row(base, relax, star, delta0, args) for delta0 in args.periastra)
-    for row, what in finished:
-        row["at_once"] = min(args.jobs, len(args.periastra))  # up to this many shared the machine
-        delta0 = row["delta0"]
-        results["encounters"] = sorted([r for r in results["encounters"] if r["delta0"] != delta0] + [row],
-                                       key=lambda r: r["delta0"])
-        print(f"  delta0 = {delta0:g}: {what} in {row['wall_s']:.1f} s; 1/a = {row['sph_inverse_a']:.4g} "
-              f"(theory {row['theory_inverse_a']:.4g}), e = {row['sph_e']:.4f} (theory {row['theory_e']:.4f})",
-              flush=True)
-        (base / "results.json").write_text(json.dumps(results, indent=1))
+    on_workers, failed = not engine.in_process(len(args.periastra)), 0
+    tasks = [Task(f"the encounter delta0 = {delta0:g} of N = {n}", encounter_row, (base, relax, star, delta0, args),
+                  log=base / f"delta{delta0:g}.log" if on_workers else None) for delta0 in args.periastra]
+    for delta0 in args.periastra if on_workers else ():
+        (base / f"delta{delta0:g}.row.json").unlink(missing_ok=True)
+    with engine.run(tasks) as finished:
+        for outcome in finished:
+            if outcome.error is not None:
+                print(f"tidal_sweep: error: {outcome.error}", file=sys.stderr, flush=True)
+                failed += 1
+                continue
+            row, what = outcome.value
+            delta0 = row["delta0"]
+            if on_workers:
+                (base / f"delta{delta0:g}.row.json").write_text(json.dumps([row, what]))
+            row["at_once"] = outcome.at_once  # up to this many shared the machine
+            results["encounters"] = sorted([r for r in results["encounters"] if r["delta0"] != delta0] + [row],
+                                           key=lambda r: r["delta0"])
+            print(f"  delta0 = {delta0:g}: {what} in {row['wall_s']:.1f} s; 1/a = {row['sph_inverse_a']:.4g} "
+                  f"(theory {row['theory_inverse_a']:.4g}), e = {row['sph_e']:.4f} (theory {row['theory_e']:.4f})",
+                  flush=True)
+            (base / "results.json").write_text(json.dumps(results, indent=1))
     (base / "results.json").write_text(json.dumps(results, indent=1))
-    return results
+    return failed
 
 
 def wall_cell(row: dict) -> str:
@@ -358,30 +327,28 @@ def main(argv=None) -> int:
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     parser.add_argument("--figures", action="store_true", help="draw each run's own figure too")
     parser.add_argument("--report-only", action="store_true", help="only collect RUN/N*/results.json")
-    parser.add_argument("--jobs", type=int, default=1, help="encounters run at once, each in its own process")
-    parser.add_argument("--encounter", type=float, default=None, help=argparse.SUPPRESS)  # a --jobs worker
+    sweeps.add_options(parser, "encounters")
     args = parser.parse_args(argv)
     args.periastra = [float(x) if "." in x else int(x) for x in args.periastra.split(",")]
-    if args.jobs < 1:
-        print(f"tidal_sweep: error: --jobs {args.jobs}: allowed: 1 or more", file=sys.stderr)
+    try:
+        engine = sweeps.from_options(args, args.device)
+    except sweeps.SweepError as e:
+        print(f"tidal_sweep: error: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    # `timeout` stops the sweep with SIGTERM: exit through the finally clauses, so that each run's
-    # log is closed and its time kept; the next sweep continues from the last snapshot.
+    # `timeout` stops the sweep with SIGTERM: exit through the finally clauses, so that a run in
+    # this process keeps its time and a local Dask cluster is closed; the next sweep continues
+    # each run from its last snapshot.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    failed = 0
     try:
         if not args.report_only:
             from warpsph.runtime import init_warp
 
             init_warp()
-            if args.encounter is not None:
-                one_encounter(int(args.n), int(args.encounter) if args.encounter.is_integer() else args.encounter,
-                              args)
-                return 0
-            for n in [int(x) for x in args.n.split(",")]:
-                sweep(n, args)
-    except ConfigError as e:
+            failed = sum(sweep(int(x), args, engine) for x in args.n.split(","))
+    except (ConfigError, sweeps.SweepError) as e:
         print(f"tidal_sweep: error: {e}", file=sys.stderr)
         return 2
     results = [json.loads(p.read_text()) for p in sorted(out.glob("N*/results.json"),
@@ -393,7 +360,7 @@ def main(argv=None) -> int:
     except ImportError as e:  # a GPU machine without matplotlib: draw later with --report-only
         print(f"tidal_sweep: {out / 'tidal_capture.md'}; no figure ({e}): run --report-only where matplotlib is")
     print(table(results))
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
