@@ -11,9 +11,12 @@ number) hand their runs to `Sweep.run`, which yields each task's `Outcome` as it
   ends, fails or is stopped (Ctrl-C, or SIGTERM, which is turned into SystemExit while the sweep
   runs), leaving no worker process; no memory limit on the workers, as in a plain process.
 - `--scheduler ADDRESS`: on the Dask cluster of the scheduler at ADDRESS (`tcp://host:8786`, from
-  `dask scheduler`, then `dask worker ADDRESS --nthreads 1` on each machine). Its workers must
-  see this checkout and the output folder at the same paths (a shared file system): the tasks read
-  the scenes and write their run folders there. The wait for the scheduler is Dask's
+  `PYTHONPATH=CHECKOUT dask scheduler`, then `PYTHONPATH=CHECKOUT dask worker ADDRESS --nthreads 1`
+  on each machine: the scheduler and the workers import this package, the tasks read the scenes
+  and write their run folders at the same paths as here, a shared file system). Dask's workers run
+  numpy's BLAS on one thread unless OPENBLAS_NUM_THREADS is set where `dask worker` starts, which
+  changes the spherical clouds' runs in the last bits (BLAS_THREADS below): set it to the number
+  of cores for the bits of a run here. The wait for the scheduler is Dask's
   `distributed.comm.timeouts.connect` (30 s; DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s). A
   stopped sweep cancels the tasks not yet started; a running task runs to its end on its worker
   (Dask cannot stop it).
