@@ -203,7 +203,6 @@ def sweep(n: int, args, engine) -> int:
     A failed encounter is one line on stderr and no row. Returns the number that failed."""
     from warpsph.analysis.tidal_capture import measure_relaxed
     from warpsph.run_folder import RunFolder
-    from warpsph.sweeps import Task
 
     base = Path(args.out) / f"N{n}"
     relax = relax_config(n, args)
@@ -218,8 +217,9 @@ def sweep(n: int, args, engine) -> int:
                "grad_h_terms": relax["smoothing_length"]["grad_h_terms"],
                "encounters": kept_encounters(base / "results.json", relax, star, args)}
     on_workers, failed = not engine.in_process(len(args.periastra)), 0
-    tasks = [Task(f"the encounter delta0 = {delta0:g} of N = {n}", encounter_row, (base, relax, star, delta0, args),
-                  log=base / f"delta{delta0:g}.log" if on_workers else None) for delta0 in args.periastra]
+    tasks = [sweeps.Task(f"the encounter delta0 = {delta0:g} of N = {n}", encounter_row,
+                         (base, relax, star, delta0, args), log=base / f"delta{delta0:g}.log" if on_workers else None)
+             for delta0 in args.periastra]
     for delta0 in args.periastra if on_workers else ():
         (base / f"delta{delta0:g}.row.json").unlink(missing_ok=True)
     with engine.run(tasks) as finished:
