@@ -69,9 +69,11 @@ def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: An
 @wp.kernel
 def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d: Any, iterations: int,
                       tolerance: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any), omega: wp.array(dtype=Any),
-                      zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32)):
+                      zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
+                      newton_steps: wp.array(dtype=wp.int64)):
     """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
-    whose solve does not converge in `iterations` is counted in failed[0]."""
+    whose solve does not converge in `iterations` is counted in failed[0], and the Newton (or
+    bisection) steps it took are added to newton_steps[0]."""
     i = wp.tid()
     m = data.m
     dim = data.kernel.dim
@@ -82,6 +84,7 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d:
     d = type(hi)(dim)
     density, drho, b = own_h_sums(cells, x, data, i, hi)
     converged = int(0)
+    taken = int(0)
     for _it in range(iterations):
         target = m[i] * eta_d * inv_h_power(hi, dim)
         f = density - target
@@ -104,8 +107,10 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d:
                 h_new = type(hi)(0.5) * (low + high)
         hi = h_new
         density, drho, b = own_h_sums(cells, x, data, i, hi)
+        taken += 1
     if converged == 0:
         wp.atomic_add(failed, 0, 1)
+    wp.atomic_add(newton_steps, 0, wp.int64(taken))
     h[i] = hi
     rho[i] = density
     omega[i] = type(hi)(1.0) + hi / (d * density) * drho
@@ -128,6 +133,7 @@ class AdaptiveH:
         particles.omega = wp.ones(n, dtype=particles.scalar, device=particles.device)
         particles.zeta = wp.zeros(n, dtype=particles.scalar, device=particles.device)
         self._failed = wp.zeros(1, dtype=wp.int32, device=particles.device)
+        self._newton_steps = wp.zeros(1, dtype=wp.int64, device=particles.device)
 
     def solve(self) -> None:
         """h, density, Omega and zeta of every gas particle at the present positions (the grid built
@@ -138,7 +144,12 @@ class AdaptiveH:
         data = fill(OwnHPairs(s), m=p.mass, kernel=kernel_constants(k, s), gravity=int(self.gravity))
         launch(adaptive_h_kernel, dim=p.gas_count, device=p.device,
                inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS, s(TOLERANCE[p.precision]),
-                       p.smoothing_length, p.density, p.omega, p.zeta, self._failed])
+                       p.smoothing_length, p.density, p.omega, p.zeta, self._failed, self._newton_steps])
+
+    def iterations(self) -> int:
+        """The Newton steps all particles have taken in all solves so far, each one more sum
+        over the neighbours than the first (one read back)."""
+        return int(self._newton_steps.numpy()[0])
 
     def failures(self) -> int:
         """Particles whose last solve did not converge (one read back)."""

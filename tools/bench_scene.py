@@ -1,0 +1,246 @@
+"""Benchmark of a whole scene's step, pass by pass: particle-steps/s and where each step's time goes.
+
+    python tools/bench_scene.py --device cpu --scene scenes/evrard_collapse.toml --sizes 10659,39293 \
+        --set smoothing_length.eta=0.8005 --gravity tree,direct --steps 3
+
+The scene file is resolved as `warpsph run` resolves it, with `--sizes` as its [initial] n_particles,
+`--gravity` as its [gravity] method (tree: Barnes-Hut at the scene's opening_angle, or
+`--set gravity.opening_angle=...`) and each `--set section.key=value` (a TOML value) on top. The
+run starts as `Simulation.run` starts it (the builder's particles, the first forces), takes `--warmup`
+steps untimed (they compile the kernels), then `--steps` steps timed, each `Step.take` (leapfrog,
+re-sort where due, h solve, grid, density, EOS, forces, gravity; no diagnostics, no output).
+
+Each pass is timed where the step calls it, between two device synchronisations (Warp's CPU
+launches are synchronous anyway), exclusive of the passes it calls itself (the h solve builds a
+grid: that time counts as 'grid build'):
+
+    leapfrog    dt (A12), kick, drift, clock read back        h solve     the h rule (under
+    re-sort     the gas into grid order (sort_interval)                   'adaptive' the density too)
+    grid build  the neighbour grid(s)                          density     the density pass
+    EOS         pressure and sound speed                       div/curl v  the viscosity switch's pass
+    force       pressure force (or the adiabatic gas's force, du/dt, viscosity, conductivity)
+    tree build  Morton sort, radix tree, moments, groups       tree walk   interaction lists and sums
+    direct sum  the tiled O(N^2) gravity                       other       the rest of Step.take
+
+neighbours: the mean number of others within q_max h_i of each particle i (its own h) after the
+timed steps; h iterations: the mean Newton iterations a particle took in the timed steps' h solves
+(rule 'adaptive'). particle-steps/s = N x steps / (their wall time).
+"""
+
+import argparse
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout's warpsph, installed or not
+
+import warp as wp  # noqa: E402
+
+import warpsph.step as step_module  # noqa: E402
+from warpsph import runtime  # noqa: E402
+from warpsph.config import ConfigError, load_scene, parse_toml, resolve  # noqa: E402
+from warpsph.gather import neighbour_sum  # noqa: E402
+from warpsph.simulation import Simulation  # noqa: E402
+
+PASSES = ["leapfrog", "re-sort", "h solve", "grid build", "density", "EOS", "div/curl v", "force",
+          "tree build", "tree walk", "direct sum", "other"]
+
+
+class PassClock:
+    """Exclusive wall time per pass name: a wrapped call's time less that of the wrapped calls inside it."""
+
+    def __init__(self, device: str):
+        self.device = device
+        self.seconds = defaultdict(float)
+        self._inner = []  # per open call: time spent in wrapped calls inside it
+
+    def wrap(self, name: str, fn):
+        def timed(*args, **kwargs):
+            wp.synchronize_device(self.device)
+            start = time.perf_counter()
+            self._inner.append(0.0)
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                wp.synchronize_device(self.device)
+                elapsed = time.perf_counter() - start
+                self.seconds[name] += elapsed - self._inner.pop()
+                if self._inner:
+                    self._inner[-1] += elapsed
+
+        return timed
+
+
+def instrument(step, clock: PassClock) -> None:
+    """Put the clock round every pass of `step` (module docstring's list)."""
+    for name, owner, attribute in [("h solve", step.smoothing, "solve"), ("grid build", step.grid, "build"),
+                                   ("leapfrog", step, "leapfrog"), ("re-sort", step.ordering, "apply"),
+                                   ("div/curl v", step.hydro, "velocity_gradient"), ("force", step.hydro, "forces"),
+                                   ("tree build", step.tree, "build"), ("tree walk", step.tree, "walk")]:
+        if owner is not None:
+            setattr(owner, attribute, clock.wrap(name, getattr(owner, attribute)))
+    for name, function in [("density", "compute_density"), ("EOS", "compute_pressure"),
+                           ("force", "compute_pressure_force"), ("direct sum", "compute_gravity")]:
+        setattr(step_module, function, clock.wrap(name, getattr(step_module, function)))
+
+
+@wp.func
+def own_h_count_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: int):
+    """1 for every other particle within own = q_max h_i."""
+    if j != i and r2 < own * own:
+        return acc + 1
+    return acc
+
+
+own_h_count_sum = neighbour_sum(own_h_count_pair)
+
+
+@wp.kernel
+def own_h_count_kernel(cells: Any, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: Any, radius: Any,
+                       count: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    count[i] = own_h_count_sum(cells, x, x[i], radius, 0, q_max * h[i], i, int(0))
+
+
+def mean_neighbours(step) -> float:
+    """Mean others within q_max h_i of each gas particle, over the grid of the largest h."""
+    p, q_max = step.particles, step.kernel.q_max
+    step.grid.build(q_max * step.smoothing.h_max)
+    count = wp.zeros(p.gas_count, dtype=wp.int32, device=p.device)
+    wp.launch(own_h_count_kernel, dim=p.gas_count, device=p.device,
+              inputs=[step.grid.cells, p.position, p.smoothing_length, p.scalar(q_max),
+                      p.scalar(q_max * step.smoothing.h_max), count])
+    return float(count.numpy().mean())
+
+
+def scene_config(scene: dict, n: int, gravity: str, settings: list[tuple[str, str, Any]]) -> dict:
+    """The scene's raw tables with N, the gravity method and the --set values, resolved again."""
+    data = {section: dict(table) for section, table in scene.items()}
+    data["initial"]["n_particles"] = n
+    if gravity != "scene":
+        data["gravity"]["method"] = gravity
+    for section, key, value in settings:
+        data.setdefault(section, {})[key] = value
+    return resolve(data)
+
+
+def bench_case(config: dict, device: str, warmup: int, steps: int) -> dict:
+    sim = Simulation(config, device=device)
+    step = sim.step
+    end = sim.code["run"]["end_time"]
+    step.evaluate_forces()  # as Simulation.run starts
+    for _ in range(warmup):
+        step.take(end)
+    clock = PassClock(device)
+    instrument(step, clock)
+    adaptive = step.smoothing.adaptive
+    iterations_before = adaptive.iterations() if adaptive is not None else None
+    wp.synchronize_device(device)
+    start = time.perf_counter()
+    for _ in range(steps):
+        step.take(end)
+    wp.synchronize_device(device)
+    seconds = time.perf_counter() - start
+    n = step.particles.count
+    row = {"N": n, "steps": steps, "seconds": seconds, "gravity": config["gravity"]["method"]
+           if config["gravity"]["enabled"] else "none",
+           "passes": {name: clock.seconds.get(name, 0.0) / steps for name in PASSES[:-1]}}
+    row["passes"]["other"] = seconds / steps - sum(row["passes"].values())
+    row["h iterations"] = None
+    if adaptive is not None:
+        row["h iterations"] = (adaptive.iterations() - iterations_before) / (steps * step.particles.gas_count)
+    row["neighbours"] = mean_neighbours(step)
+    return row
+
+
+def markdown_table(header: list[str], lines: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(line[c]) for line in lines)) for c, h in enumerate(header)]
+    fmt = lambda cells: "| " + " | ".join(s.rjust(w) for s, w in zip(cells, widths)) + " |"  # noqa: E731
+    return "\n".join([fmt(header), "|" + "|".join("-" * (w + 1) + ":" for w in widths) + "|",
+                      *(fmt(line) for line in lines)])
+
+
+def report_table(rows: list[dict]) -> str:
+    shown = [name for name in PASSES if any(r["passes"][name] > 0.0 for r in rows) or name == "other"]
+    header = ["N", "gravity", "neighbours", "h iterations", "particle-steps/s", "ms/step", *shown]
+    lines = [[f"{r['N']:,}", r["gravity"], f"{r['neighbours']:.1f}",
+              "-" if r["h iterations"] is None else f"{r['h iterations']:.2f}",
+              f"{r['N'] * r['steps'] / r['seconds']:.3g}", f"{1e3 * r['seconds'] / r['steps']:.1f}",
+              *(f"{1e3 * r['passes'][name]:.1f}" for name in shown)] for r in rows]
+    return markdown_table(header, lines)
+
+
+def parse_setting(text: str) -> tuple[str, str, Any]:
+    """'section.key=value' (value in TOML) as (section, key, value), or a one-line exit."""
+    name, sep, value = text.partition("=")
+    section, dot, key = name.strip().partition(".")
+    if not sep or not dot or not section or not key:
+        raise SystemExit(f"bench_scene.py: --set {text!r}: give section.key=value (value in TOML)")
+    try:
+        return section, key.strip(), parse_toml(f"v = {value.strip()}")["v"]
+    except ConfigError:
+        raise SystemExit(f"bench_scene.py: --set {text!r}: the value is not TOML (strings in quotes)") from None
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scene", default="scenes/evrard_collapse.toml", help="the scene file (TOML)")
+    ap.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto")
+    ap.add_argument("--sizes", default="", help="[initial] n_particles, comma-separated (default: the scene's)")
+    ap.add_argument("--gravity", default="scene", help="[gravity] method: scene, tree, direct (comma-separated)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="a configuration value on top of the scene's (repeatable)")
+    ap.add_argument("--steps", type=int, default=3, help="timed steps per case")
+    ap.add_argument("--warmup", type=int, default=1, help="untimed steps first (compile the kernels)")
+    ap.add_argument("--out", default=None, help="also write the report (markdown) to this file")
+    args = ap.parse_args(argv)
+    if args.steps < 1 or args.warmup < 0:
+        raise SystemExit("bench_scene.py: --steps must be >= 1 and --warmup >= 0")
+    methods = [s.strip() for s in args.gravity.split(",") if s.strip()]
+    if not methods or any(m not in ("scene", "tree", "direct") for m in methods):
+        raise SystemExit(f"bench_scene.py: --gravity {args.gravity!r}: allowed: scene, tree, direct")
+    try:
+        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    except ValueError:
+        raise SystemExit(f"bench_scene.py: --sizes {args.sizes!r}: give integers separated by commas") from None
+    settings = [parse_setting(s) for s in args.set]
+    try:
+        load_scene(args.scene)  # every problem of the file itself as one line
+        scene = parse_toml(Path(args.scene).read_text())
+        configs = [scene_config(scene, n, method, settings)
+                   for n in sizes or [scene["initial"].get("n_particles")] for method in methods]
+    except ConfigError as e:
+        raise SystemExit(f"bench_scene.py: {e}") from None
+    runtime.init_warp()
+    try:
+        device = runtime.check_device(args.device)
+    except ValueError as e:
+        raise SystemExit(f"bench_scene.py: {e}") from None
+    name = runtime.device_name(device)
+    print(f"# {args.scene} on {name} ({device}), warp {wp.config.version}", flush=True)
+    rows = []
+    for config in configs:
+        start = time.perf_counter()
+        rows.append(bench_case(config, device, args.warmup, args.steps))
+        r = rows[-1]
+        print(f"  N = {r['N']:,}, gravity {r['gravity']}: {1e3 * r['seconds'] / r['steps']:.1f} ms/step "
+              f"({time.perf_counter() - start:.1f} s with set-up)", flush=True)
+    c = configs[0]
+    text = [f"# {args.scene}: {name} ({device}), warp {wp.config.version}", "",
+            f"{c['run']['precision']}, kernel {c['sph']['kernel']}, h rule {c['smoothing_length']['rule']}"
+            + (f", opening angle {c['gravity']['opening_angle']}" if c["gravity"]["enabled"] else "")
+            + (f"; set: {', '.join(args.set)}" if args.set else "")
+            + f". {args.steps} steps timed after {args.warmup}; ms per step, each pass exclusive of those it calls.",
+            "", report_table(rows)]
+    report = "\n".join(text) + "\n"
+    print()
+    print(report, end="")
+    if args.out:
+        Path(args.out).write_text(report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
