@@ -12,7 +12,7 @@ from warpsph.kernels import kernel_spec
 from warpsph.simulation import Simulation
 from warpsph.state import Particles
 
-from conftest import device, tolerance
+from conftest import device, on_cuda, tolerance
 
 
 def cloud(n, seed=1, h=0.05):
@@ -24,14 +24,14 @@ def cloud(n, seed=1, h=0.05):
 KERNEL = kernel_spec("gaussian", 3)  # for softening = "kernel"
 
 
-def field(p, softening, theta=None):
+def field(p, softening, theta=None, walk=None):
     acc, phi = wp.zeros_like(p.acceleration), wp.zeros_like(p.mass)
     h = float(np.max(p.smoothing_length.numpy()))
     if theta is None:
         compute_gravity(p, acc, 1.0, softening, h=h, accumulate=False, potential=phi, include_self=False,
                         kernel=KERNEL)
     else:
-        tree = GravityTree(p, theta)
+        tree = GravityTree(p, theta, walk)
         tree.build()
         tree.walk(acc, 1.0, softening, h, accumulate=False, potential=phi, kernel=KERNEL)
     return acc.numpy(), phi.numpy()
@@ -42,15 +42,19 @@ def particles():
     return cloud(3001)  # not a power of two
 
 
+WALKS = ["group", "particle"]
+
+
+@pytest.mark.parametrize("walk", WALKS)
 @pytest.mark.parametrize("softening", ["single", "per_particle", "kernel"])
-def test_tree_force_errors_against_the_direct_sum(particles, softening):
+def test_tree_force_errors_against_the_direct_sum(particles, softening, walk):
     """Median relative force error below 1e-3 at theta = 0.5 (the target of issue 6), smaller at
     theta = 0.3; the quadrupole makes the error scale roughly as theta^4 (2^-4 from 0.5 to 0.3 is
-    ~0.13; we ask for a factor 2)."""
+    ~0.13; we ask for a factor 2). Both walks, on any device."""
     a_ref, phi_ref = field(particles, softening)
     errors = {}
     for theta in (0.3, 0.5):
-        a, phi = field(particles, softening, theta)
+        a, phi = field(particles, softening, theta, walk)
         err = np.linalg.norm(a - a_ref, axis=1) / np.linalg.norm(a_ref, axis=1)
         errors[theta] = np.median(err)
         assert np.median(np.abs(phi / phi_ref - 1)) < 1e-4
@@ -58,7 +62,8 @@ def test_tree_force_errors_against_the_direct_sum(particles, softening):
     assert errors[0.3] < 0.5 * errors[0.5]
 
 
-def test_tree_with_coincident_particles_and_tiny_sets():
+@pytest.mark.parametrize("walk", WALKS)
+def test_tree_with_coincident_particles_and_tiny_sets(walk):
     """Equal Morton keys (particles on top of each other) and N = 1, 2: the direct sum (exact for
     N <= 2, where every interaction is a leaf; for N = 5 the distant particle takes the other four
     as one node, to the quadrupole's accuracy ~(s/d)^3 ~ 1e-3)."""
@@ -66,8 +71,35 @@ def test_tree_with_coincident_particles_and_tiny_sets():
     for n in (1, 2, 5):
         p = Particles(x[:n], None, np.ones(n), np.full(n, 0.1), device=device())
         a_ref, _ = field(p, "single")
-        a, _ = field(p, "single", 0.5)
+        a, _ = field(p, "single", 0.5, walk)
         np.testing.assert_allclose(a, a_ref, rtol=1e-12 if n <= 2 else 1e-3, atol=1e-14)
+
+
+@pytest.mark.parametrize("walk", WALKS)
+def test_both_walks_follow_the_direct_sum_on_the_evrard_sphere(walk):
+    """The Evrard sphere of 4000 particles (rho ~ 1/r, h = 0.8 (m/rho)^(1/3), the kernel softening),
+    theta = 0.5: each walk's force error against the direct sum within the target of issue 6
+    (median below 1e-3) and its 99th percentile below 1.5e-3, twice the larger measured on the CPU.
+    Measured, median and 99th percentile: group walk 2.7e-5 and 1.2e-4; particle walk (the CPU's,
+    each decision at the particle's own position, so more nodes accepted) 2.5e-4 and 7.3e-4."""
+    from warpsph.scenes.evrard_sphere import build
+
+    initial = build({"mass": 1.0, "radius": 1.0, "u_factor": 0.05, "n_particles": 4000},
+                    {"eos": {"type": "adiabatic"}, "sph": {"dimension": 3}, "smoothing_length": {"eta": 0.8}})
+    p = Particles(initial["position"], None, initial["mass"], initial["smoothing_length"], device=device())
+    a_ref, _ = field(p, "kernel")
+    a, _ = field(p, "kernel", 0.5, walk)
+    err = np.linalg.norm(a - a_ref, axis=1) / np.linalg.norm(a_ref, axis=1)
+    assert np.median(err) < 1e-3
+    assert np.percentile(err, 99) < 1.5e-3
+
+
+def test_the_walk_is_chosen_by_device():
+    """The particle walk on the CPU, the group walk on a GPU; an unknown walk is refused by name."""
+    p = cloud(10)
+    assert GravityTree(p).walk_kind == ("group" if on_cuda() else "particle")
+    with pytest.raises(ValueError, match="tree walk 'stack' is unknown; allowed: group, particle"):
+        GravityTree(p, 0.5, "stack")
 
 
 def test_walk_groups_cover_every_particle_once(particles):
@@ -75,7 +107,7 @@ def test_walk_groups_cover_every_particle_once(particles):
     cover all of them; each group's box holds its particles."""
     from warpsph.physics.tree_gravity import WALK_GROUP
 
-    tree = GravityTree(particles, 0.5)
+    tree = GravityTree(particles, 0.5, "group")
     tree.build()
     first = tree.group_first.numpy()[: tree.groups + 1]
     sizes = np.diff(first)
@@ -115,11 +147,11 @@ def test_walk_in_batches_of_groups_gives_the_same_field(particles, monkeypatch):
     """Interaction lists summed a few groups at a time (a capacity far below the total, so that
     many batches are walked, and below the longest lists, which then go alone) give the field of
     one batch bit for bit: each particle's list and its order do not depend on the batching."""
-    whole = field(particles, "per_particle", 0.5)
+    whole = field(particles, "per_particle", 0.5, "group")
     monkeypatch.setattr(tree_gravity, "LIST_ENTRIES", 0.5)  # 1500 entries a batch; lists: 217 to 2020
     batches = list(tree_gravity.list_batches(np.array([0, 5, 400, 500, 650, 1000]), 300))
     assert batches == [(0, 1), (1, 2), (2, 4), (4, 5)]
-    batched = field(particles, "per_particle", 0.5)
+    batched = field(particles, "per_particle", 0.5, "group")
     for w, b in zip(whole, batched):
         np.testing.assert_array_equal(w, b)
 
@@ -137,7 +169,7 @@ def test_two_distant_clusters_meet_each_other_as_one_node():
     m = np.concatenate([np.full(40, 1e-15), np.full(40, 1.0)])
     p = Particles(x, None, m, np.full(80, 1e-3), device=device())
     a_ref, _ = field(p, "single")
-    tree = GravityTree(p, 0.5)
+    tree = GravityTree(p, 0.5, "group")
     tree.build()
     acc = wp.zeros_like(p.acceleration)
     tree.walk(acc, 1.0, "single", 1e-3, accumulate=False)

@@ -14,7 +14,7 @@ Build (every call; all passes are parallel, deterministic and run on the CPU dev
    32-byte WalkNode (centre of mass, the two radii of the tests below, mass, left child and the
    node after its subtree: a visit reads one sector) and the quadrupole in a second record.
 
-Walk (by groups: the largest tree nodes of WALK_GROUP = 64 particles or fewer): the group's box
+Walk, GPU (by groups: the largest tree nodes of WALK_GROUP = 64 particles or fewer): the group's box
 takes every decision, so all its particles meet the same nodes. One thread a group walks the tree
 and lists the nodes the group accepts, then the particles of the leaves it reaches, each in
 depth-first order: a first walk counts them, a scan gives each list its place, a second walk
@@ -29,7 +29,7 @@ a stack: from a node to its left child when it is opened, else to the node after
 which is the right child of the internal node split where the subtree's range ends (for a Karras
 tree; none where it ends at the last particle).
 
-Sum (a block of threads a group, a thread a particle): the block gathers the list's nodes 64 at a
+Sum, GPU (a block of threads a group, a thread a particle): the block gathers the list's nodes 64 at a
 time into shared memory (wp.tile_load_indexed), each thread adds their fields, then the same for
 the leaves' particles. An accepted node's field is Newton's, monopole plus quadrupole:
 
@@ -46,6 +46,21 @@ nodes fail the opening test), and no second structure is built or kept in step w
 the GPU, tools/BENCH_NOTES.md: listing first and then summing is much faster than a walk by the
 block itself, whose threads would take each decision together, one node's read after another, with
 few walks in flight on the card.)
+
+Walk, CPU (`walk="particle"`, the default on the CPU, where a launch runs on one thread): each
+sorted particle walks the tree alone, in Morton order, and sums each node it accepts or leaf it
+reaches as it goes, with the same node and pair fields as the GPU's sum (node_field, leaf_field):
+no lists, no second walk, nothing read back. Each decision is taken at the particle's own position
+(the distance d from it to the centre of mass), and the near radius from its own h and the node's
+largest h (node_h_kernel): max(h_k, h_node) for the kernel softening, which is Newton's exactly
+beyond q_max max(h_k, h_j), so its near field ends at q_max of them; sqrt(h_k^2 + h_node^2) for
+the per-particle softening, NEAR_SOFTENING_LENGTHS of them. On the CPU the GPU's walk is slower
+than the direct sum at N ~ 1e4 (its list machinery, and a group's box that opens more nodes for
+all its particles); this one is 2.5 times faster than it there. A particle's own distance accepts
+more nodes than its group's box does, so at one theta its errors are larger: at 0.5 on the Evrard
+sphere a median 2.5e-4 against 2.7e-5 (N = 4000) and 2.9e-4 against 6.7e-5 (N = 10 659), within
+the target of 1e-3; at N = 10 659 theta 0.35 here gives the group walk's errors at 0.5, still
+2.3 times faster (tools/BENCH_NOTES.md).
 """
 
 from typing import Any
@@ -328,6 +343,43 @@ def quadrupole_dot(q: far_record, d: wp.vec3f):
                     q[4] * d[0] + q[5] * d[1] + q[2] * d[2])
 
 
+@wp.func
+def node_field(record: WalkNode, q: far_record, x: wp.vec3f, G: wp.float32):
+    """An accepted node's acceleration and potential at x: monopole plus quadrupole (module docstring)."""
+    dvec = x - record.com
+    inv = wp.float32(1.0) / wp.length(dvec)
+    inv2 = inv * inv
+    inv3 = inv2 * inv
+    qd = quadrupole_dot(q, dvec)
+    dqd = wp.dot(dvec, qd)
+    inv5 = inv3 * inv2
+    return (-G * record.mass * inv3 * dvec + G * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec),
+            -G * record.mass * inv - wp.float32(0.5) * G * dqd * inv5)
+
+
+@wp.func
+def leaf_field(r_kj: wp.vec3d, m_j: wp.float64, h_k: wp.float32, h_j: wp.float64, softening: int,
+               g_single: wp.float32, G: wp.float32, cut: wp.vec3d):
+    """A leaf particle j's softened pair at k (physics/gravity.py), its separation taken in float64
+    and the pair in float32."""
+    return softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
+                         wp.float32(m_j), h_k, wp.float32(h_j), softening, g_single, G, cut)
+
+
+@wp.func
+def write_field(i: int, a_k: wp.vec3f, phi_k: wp.float32, accumulate: int, acc: wp.array(dtype=Any),
+                phi: wp.array(dtype=Any)):
+    """Add (or write) particle i's acceleration in the particles' precision; its potential if asked."""
+    out = acc[i]
+    total = type(out)(type(out[0])(a_k[0]), type(out[0])(a_k[1]), type(out[0])(a_k[2]))
+    if accumulate != 0:
+        acc[i] = out + total
+    else:
+        acc[i] = total
+    if phi.shape[0] > 0:
+        phi[i] = type(phi[i])(phi_k)
+
+
 @wp.kernel
 def group_start_kernel(n: int, left: wp.array(dtype=wp.int32), right: wp.array(dtype=wp.int32),
                        first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
@@ -463,16 +515,9 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
         records = wp.tile_load_indexed(nodes, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
         quads = wp.tile_load_indexed(quad, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
         for s in range(wp.min(int(WALK_GROUP), middle - chunk)):
-            record = records[s]
-            dvec = x32 - record.com
-            inv = wp.float32(1.0) / wp.length(dvec)
-            inv2 = inv * inv
-            inv3 = inv2 * inv
-            qd = quadrupole_dot(quads[s], dvec)
-            dqd = wp.dot(dvec, qd)
-            inv5 = inv3 * inv2
-            a_k += -G32 * record.mass * inv3 * dvec + G32 * (inv5 * qd - wp.float32(2.5) * dqd * inv5 * inv2 * dvec)
-            phi_k += -G32 * record.mass * inv - wp.float32(0.5) * G32 * dqd * inv5
+            a_kn, phi_kn = node_field(records[s], quads[s], x32, G32)
+            a_k += a_kn
+            phi_k += phi_kn
     for chunk in range(middle, end, WALK_GROUP):
         ids = wp.tile_load(entries, shape=WALK_GROUP, offset=chunk, storage="shared")
         x_near = wp.tile_load_indexed(xs, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
@@ -480,31 +525,98 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
         h_near = wp.tile_load_indexed(hs, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
         for s in range(wp.min(int(WALK_GROUP), end - chunk)):
             if ids[s] != k:
-                r_kj = xk - x_near[s]
-                a_kj, phi_kj = softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
-                                             wp.float32(m_near[s]), hk, wp.float32(h_near[s]), softening,
-                                             g32, G32, cut)
+                a_kj, phi_kj = leaf_field(xk - x_near[s], m_near[s], hk, h_near[s], softening, g32, G32, cut)
                 a_k += a_kj
                 phi_k += phi_kj
     if t - local * WALK_GROUP < group_first[g + 1] - begin:
-        i = index[k]
-        out = acc[i]
-        total = type(out)(type(out[0])(a_k[0]), type(out[0])(a_k[1]), type(out[0])(a_k[2]))
-        if accumulate != 0:
-            acc[i] = out + total
+        write_field(index[k], a_k, phi_k, accumulate, acc, phi)
+
+
+@wp.kernel
+def node_h_kernel(hs: wp.array(dtype=wp.float64), first: wp.array(dtype=wp.int32),
+                  last: wp.array(dtype=wp.int32), node_h: wp.array(dtype=wp.float64)):
+    """The largest h of internal node i's particles (a loop over its range: N times the depth in all)."""
+    i = wp.tid()
+    top = hs[first[i]]
+    for k in range(first[i] + 1, last[i] + 1):
+        top = wp.max(top, hs[k])
+    node_h[i] = top
+
+
+@wp.kernel
+def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64),
+                         hs: wp.array(dtype=wp.float64), index: wp.array(dtype=wp.int32), n: int,
+                         nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record),
+                         node_h: wp.array(dtype=wp.float64), after_split: wp.array(dtype=wp.int32),
+                         near: wp.float64, softening: int, g_single: wp.float64, G: wp.float64, cut: wp.vec3d,
+                         accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
+                         counts: wp.array(dtype=wp.int32)):
+    """The walk for one thread of a CPU (module docstring, "Walk, CPU"): sorted particle k walks
+    the tree alone and sums as it goes, each decision taken at its own position, with the near
+    radius from its own h and the node's largest."""
+    k = wp.tid()
+    xk = xs[k]
+    hk = hs[k]
+    x32 = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
+    hk32 = wp.float32(hk)
+    G32 = wp.float32(G)
+    g32 = wp.float32(g_single)
+    a_k = wp.vec3f()
+    phi_k = wp.float32(0.0)
+    met = int(0)
+    node = int(0)
+    if n == 1:
+        node = n - 1  # one particle: the root is its leaf
+    while node >= 0:  # depth first, without a stack, as group_list_kernel
+        after = int(-1)
+        if node >= n - 1:
+            j = node - (n - 1)
+            if j != k:
+                a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk32, hs[j], softening, g32, G32, cut)
+                a_k += a_kj
+                phi_k += phi_kj
+            met += 1
+            if j < n - 1:
+                after = after_split[j]
         else:
-            acc[i] = total
-        if phi.shape[0] > 0:
-            phi[i] = type(phi[i])(phi_k)
+            record = nodes[node]
+            h_near = wp.float64(1.0) / g_single
+            if softening == PER_PARTICLE:
+                h_near = wp.sqrt(hk * hk + node_h[node] * node_h[node])
+            if softening == KERNEL:  # compact: Newton's beyond q_max max(h_k, h_j)
+                h_near = wp.max(hk, node_h[node])
+            dvec = x32 - record.com
+            d2 = wp.dot(dvec, dvec)
+            r_near = record.reach + wp.float32(near * h_near)
+            after = record.left
+            if d2 > record.open * record.open and d2 > r_near * r_near:
+                a_kn, phi_kn = node_field(record, quad[node], x32, G32)
+                a_k += a_kn
+                phi_k += phi_kn
+                met += 1
+                after = record.after
+        node = after
+    counts[k] = met
+    write_field(index[k], a_k, phi_k, accumulate, acc, phi)
 
 
 class GravityTree:
-    """Barnes-Hut gravity for one Particles set: build() then walk() each evaluation."""
+    """Barnes-Hut gravity for one Particles set: build() then walk() each evaluation.
 
-    def __init__(self, particles, theta: float = 0.5):
+    walk: "group" (the lists of groups, made for a GPU) or "particle" (one thread a particle, made
+    for the CPU); None chooses by the device, "particle" on the CPU."""
+
+    WALKS = ("group", "particle")
+
+    def __init__(self, particles, theta: float = 0.5, walk: str | None = None):
         self.particles = particles
         self.theta = theta
         n, dev = particles.count, particles.device
+        if walk is None:
+            walk = "group" if wp.get_device(dev).is_cuda else "particle"
+        if walk not in self.WALKS:
+            raise ValueError(f"tree walk {walk!r} is unknown; allowed: {', '.join(self.WALKS)}")
+        self.walk_kind = walk
         self.keys = wp.zeros(2 * n, dtype=wp.uint64, device=dev)
         self.index = wp.zeros(2 * n, dtype=wp.int32, device=dev)
         internal = max(n - 1, 1)
@@ -529,6 +641,9 @@ class GravityTree:
         self.far_counts = wp.zeros(0, dtype=wp.int32, device=dev)
         self.offsets = wp.zeros(1, dtype=wp.int64, device=dev)
         self.entries = wp.zeros(1, dtype=wp.int32, device=dev)
+        particle_walk = walk == "particle"
+        self.node_h = wp.zeros(internal if particle_walk else 0, dtype=wp.float64, device=dev)
+        self.particle_counts = wp.zeros(n if particle_walk else 0, dtype=wp.int32, device=dev)
 
     def build(self) -> None:
         p = self.particles
@@ -548,7 +663,10 @@ class GravityTree:
             launch(node_moments_kernel, dim=n - 1, device=dev,
                    inputs=[self.prefix, self.first, self.last, self.left, self.keys, wp.float64(box), corner,
                            wp.float64(self.theta), self.after_split, n, self.nodes, self.quad])
-        self._find_groups()
+        if self.walk_kind == "group":
+            self._find_groups()
+        elif n > 1:
+            launch(node_h_kernel, dim=n - 1, device=dev, inputs=[self.hs, self.first, self.last, self.node_h])
 
     def _find_groups(self) -> None:
         """The walk groups (group_start_kernel) in sorted order, with their boxes; one read back."""
@@ -571,13 +689,23 @@ class GravityTree:
 
         Each group's interaction list is counted by one walk, then written by a second and summed,
         in batches of groups whose lists fit LIST_ENTRIES N entries, at most LIST_ENTRIES_MOST (one
-        read back: the offsets)."""
+        read back: the offsets). The particle walk sums as it walks (nothing read back)."""
         p = self.particles
         if softening == "single" and (h is None or not h > 0.0):
             raise ValueError("softening 'single' needs the smoothing length h > 0")
         n, dev, groups = p.count, p.device, self.groups
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=dev)
         cut = kernel_cut(softening, kernel)
+        if self.walk_kind == "particle":
+            # The kernel softening is Newton's exactly beyond q_max max(h_k, h_j): its near field
+            # ends there; the Gaussian softenings' NEAR_SOFTENING_LENGTHS widths out (erfc(4)).
+            near = cut[0] if softening == "kernel" else NEAR_SOFTENING_LENGTHS
+            launch(particle_walk_kernel, dim=n, device=dev,
+                   inputs=[self.xs, self.ms, self.hs, self.index, n, self.nodes, self.quad, self.node_h,
+                           self.after_split, wp.float64(near), SOFTENINGS[softening].id,
+                           wp.float64(1.0 / h if softening == "single" else 0.0), wp.float64(G), cut,
+                           int(accumulate), acceleration, phi, self.particle_counts])
+            return
         h_max = h if softening == "single" else largest(p.smoothing_length)
         g_single = wp.float64(1.0 / h if softening == "single" else 0.0)
         near = max(NEAR_SOFTENING_LENGTHS, cut[0])  # kernel softening: beyond its support q_max h
@@ -609,7 +737,9 @@ class GravityTree:
 
     def interactions_per_particle(self) -> float:
         """The nodes and particles each particle met in the last walk, averaged over the particles
-        (its group's list length; reads the counts back)."""
+        (its group's list length, or its own walk's; reads the counts back)."""
+        if self.walk_kind == "particle":
+            return float(self.particle_counts.numpy().mean())
         counts = self.counts.numpy()[: self.groups]
         sizes = np.diff(self.group_first.numpy()[: self.groups + 1])
         return float((counts * sizes).sum() / self.particles.count)
