@@ -24,7 +24,9 @@ grid: that time counts as 'grid build'):
 
 neighbours: the mean number of others within q_max h_i of each particle i (its own h) after the
 timed steps; h iterations: the mean Newton iterations a particle took in the timed steps' h solves
-(rule 'adaptive'). particle-steps/s = N x steps / (their wall time).
+(rule 'adaptive'). particle-steps/s = N x steps / (their time). `--clock process` times by this
+process's CPU seconds instead of the wall clock (Warp's CPU launches run on the calling thread):
+steadier where other programs share the cores.
 """
 
 import argparse
@@ -44,28 +46,31 @@ from warpsph.config import ConfigError, load_scene, parse_toml, resolve  # noqa:
 from warpsph.gather import neighbour_sum  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
+CLOCKS = {"wall": time.perf_counter, "process": time.process_time}
 PASSES = ["leapfrog", "re-sort", "h solve", "grid build", "density", "EOS", "div/curl v", "force",
           "tree build", "tree walk", "direct sum", "other"]
 
 
 class PassClock:
-    """Exclusive wall time per pass name: a wrapped call's time less that of the wrapped calls inside it."""
+    """Exclusive time per pass name: a wrapped call's time less that of the wrapped calls inside it,
+    by `now` (wall or process CPU seconds)."""
 
-    def __init__(self, device: str):
+    def __init__(self, device: str, now):
         self.device = device
+        self.now = now
         self.seconds = defaultdict(float)
         self._inner = []  # per open call: time spent in wrapped calls inside it
 
     def wrap(self, name: str, fn):
         def timed(*args, **kwargs):
             wp.synchronize_device(self.device)
-            start = time.perf_counter()
+            start = self.now()
             self._inner.append(0.0)
             try:
                 return fn(*args, **kwargs)
             finally:
                 wp.synchronize_device(self.device)
-                elapsed = time.perf_counter() - start
+                elapsed = self.now() - start
                 self.seconds[name] += elapsed - self._inner.pop()
                 if self._inner:
                     self._inner[-1] += elapsed
@@ -126,23 +131,23 @@ def scene_config(scene: dict, n: int, gravity: str, settings: list[tuple[str, st
     return resolve(data)
 
 
-def bench_case(config: dict, device: str, warmup: int, steps: int) -> dict:
+def bench_case(config: dict, device: str, warmup: int, steps: int, now) -> dict:
     sim = Simulation(config, device=device)
     step = sim.step
     end = sim.code["run"]["end_time"]
     step.evaluate_forces()  # as Simulation.run starts
     for _ in range(warmup):
         step.take(end)
-    clock = PassClock(device)
+    clock = PassClock(device, now)
     instrument(step, clock)
     adaptive = step.smoothing.adaptive
     iterations_before = adaptive.iterations() if adaptive is not None else None
     wp.synchronize_device(device)
-    start = time.perf_counter()
+    start = now()
     for _ in range(steps):
         step.take(end)
     wp.synchronize_device(device)
-    seconds = time.perf_counter() - start
+    seconds = now() - start
     n = step.particles.count
     row = {"N": n, "steps": steps, "seconds": seconds, "gravity": config["gravity"]["method"]
            if config["gravity"]["enabled"] else "none",
@@ -194,6 +199,8 @@ def main(argv=None) -> int:
                     help="a configuration value on top of the scene's (repeatable)")
     ap.add_argument("--steps", type=int, default=3, help="timed steps per case")
     ap.add_argument("--warmup", type=int, default=1, help="untimed steps first (compile the kernels)")
+    ap.add_argument("--clock", default="wall", choices=CLOCKS,
+                    help="wall seconds, or this process's CPU seconds (steadier on a shared machine)")
     ap.add_argument("--out", default=None, help="also write the report (markdown) to this file")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.warmup < 0:
@@ -219,11 +226,14 @@ def main(argv=None) -> int:
     except ValueError as e:
         raise SystemExit(f"bench_scene.py: {e}") from None
     name = runtime.device_name(device)
-    print(f"# {args.scene} on {name} ({device}), warp {wp.config.version}", flush=True)
+    import warpsph
+
+    print(f"# {args.scene} on {name} ({device}), warp {wp.config.version}, warpsph from "
+          f"{Path(warpsph.__file__).parent}", flush=True)
     rows = []
     for config in configs:
         start = time.perf_counter()
-        rows.append(bench_case(config, device, args.warmup, args.steps))
+        rows.append(bench_case(config, device, args.warmup, args.steps, CLOCKS[args.clock]))
         r = rows[-1]
         print(f"  N = {r['N']:,}, gravity {r['gravity']}: {1e3 * r['seconds'] / r['steps']:.1f} ms/step "
               f"({time.perf_counter() - start:.1f} s with set-up)", flush=True)
@@ -232,7 +242,8 @@ def main(argv=None) -> int:
             f"{c['run']['precision']}, kernel {c['sph']['kernel']}, h rule {c['smoothing_length']['rule']}"
             + (f", opening angle {c['gravity']['opening_angle']}" if c["gravity"]["enabled"] else "")
             + (f"; set: {', '.join(args.set)}" if args.set else "")
-            + f". {args.steps} steps timed after {args.warmup}; ms per step, each pass exclusive of those it calls.",
+            + f". {args.steps} steps timed after {args.warmup}, {args.clock} clock; ms per step, each pass exclusive "
+            "of those it calls.",
             "", report_table(rows)]
     report = "\n".join(text) + "\n"
     print()
