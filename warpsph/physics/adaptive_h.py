@@ -18,6 +18,12 @@ With them the symmetric force (physics/force_forms.py, 'gather') is the exact gr
 energy sum m (v^2/2 + U(rho)) + W, so momentum and that energy are conserved by construction
 (docs/physics.md, "Variable h"). The Newton sums run over q < q_max of each particle's own h,
 whatever radius the grid was built for (a query of a larger radius visits more rows).
+
+The cost of an iteration: one sum of rho and drho/dh over the neighbours, as a density pass. b,
+whose pair term is dearer than the density's, is needed at the root alone: a sum adds it only
+where the previous residual was within NEAR_ROOT (Newton's next step then all but surely lands
+on the root), and a solve that ends at a sum without it takes one more sum for it. Either way b
+is summed at the final h in the same order, so the results do not depend on where it was taken.
 """
 
 from typing import Any
@@ -33,6 +39,9 @@ from .gravity import FOUR_PI, kernel_potential_b
 ITERATIONS = 60
 # |rho - m (eta/h)^d| <= tolerance m (eta/h)^d at the root, reachable in each precision.
 TOLERANCE = {"float64": 1e-12, "float32": 2e-6}
+# Newton's error squares each step: from |f| <= 100 sqrt(tolerance) m (eta/h)^d the next h is all
+# but surely the root, so its sum takes b too (the gravity term, which only the root needs).
+NEAR_ROOT = {name: 100.0 * tol ** 0.5 for name, tol in TOLERANCE.items()}
 
 OwnHPairs = precision_struct("OwnHPairs", lambda s: {
     "m": wp.array(dtype=s),
@@ -43,14 +52,15 @@ OwnHPairs = precision_struct("OwnHPairs", lambda s: {
 
 @wp.func
 def own_h_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: Any):
-    """Neighbour j's terms of (rho_i(h), drho_i/dh, sum_(j != i) m_j B(r_ij/h)) at h = own (B: the
-    Gaussian's, 0 beyond its cut; only with gravity)."""
+    """Neighbour j's terms of (rho_i(h), drho_i/dh, sum_(j != i) m_j B(r_ij/h)) at h = own[0] (B: the
+    Gaussian's, 0 beyond its cut; only with gravity and where own[1] != 0)."""
     c = data.kernel
+    h = own[0]
     r = wp.sqrt(r2)
-    w, dw_dh = kernel_w_dh(c.kind, c.dim, c.q_max, c.norm, c.edge, r, own)
-    b = own - own
-    if data.gravity != 0 and j != i:
-        b = data.m[j] * kernel_potential_b(r / own, c.q_max, c.edge)
+    w, dw_dh = kernel_w_dh(c.kind, c.dim, c.q_max, c.norm, c.edge, r, h)
+    b = h - h
+    if data.gravity != 0 and own[1] != h - h and j != i:
+        b = data.m[j] * kernel_potential_b(r / h, c.q_max, c.edge)
     return acc + wp.vector(data.m[j] * w, data.m[j] * dw_dh, b)
 
 
@@ -58,17 +68,18 @@ own_h_neighbour_sum = neighbour_sum(own_h_pair)
 
 
 @wp.func
-def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any):
-    """rho_i(h), drho_i/dh and, with gravity, sum_(j != i) m_j B(r_ij/h) (0 without gravity),
+def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any, with_b: int):
+    """rho_i(h), drho_i/dh and, with gravity and `with_b`, sum_(j != i) m_j B(r_ij/h) (else 0),
     over the neighbours within q_max h of particle i."""
     zero = h - h
-    sums = own_h_neighbour_sum(cells, x, x[i], data.kernel.q_max * h, data, h, i, wp.vector(zero, zero, zero))
+    own = wp.vector(h, type(h)(with_b))
+    sums = own_h_neighbour_sum(cells, x, x[i], data.kernel.q_max * h, data, own, i, wp.vector(zero, zero, zero))
     return sums[0], sums[1], sums[2]
 
 
 @wp.kernel
 def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d: Any, iterations: int,
-                      tolerance: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any), omega: wp.array(dtype=Any),
+                      tolerance: Any, near_root: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any), omega: wp.array(dtype=Any),
                       zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
                       newton_steps: wp.array(dtype=wp.int64)):
     """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
@@ -82,7 +93,8 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d:
     low = zero
     high = zero  # 0: no upper bracket yet
     d = type(hi)(dim)
-    density, drho, b = own_h_sums(cells, x, data, i, hi)
+    with_b = int(0)  # whether b of the sums is at hi: computed only near the root (module docstring)
+    density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
     converged = int(0)
     taken = int(0)
     for _it in range(iterations):
@@ -91,6 +103,7 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d:
         if wp.abs(f) <= tolerance * target:
             converged = 1
             break
+        with_b = int(wp.abs(f) <= near_root * target)
         if f > zero:  # more mass than eta asks for: h is too large
             high = hi
         else:
@@ -106,8 +119,10 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d:
             else:
                 h_new = type(hi)(0.5) * (low + high)
         hi = h_new
-        density, drho, b = own_h_sums(cells, x, data, i, hi)
+        density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
         taken += 1
+    if data.gravity != 0 and with_b == 0:
+        _rho, _drho, b = own_h_sums(cells, x, data, i, hi, 1)
     if converged == 0:
         wp.atomic_add(failed, 0, 1)
     wp.atomic_add(newton_steps, 0, wp.int64(taken))
@@ -144,6 +159,7 @@ class AdaptiveH:
         data = fill(OwnHPairs(s), m=p.mass, kernel=kernel_constants(k, s), gravity=int(self.gravity))
         launch(adaptive_h_kernel, dim=p.gas_count, device=p.device,
                inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS, s(TOLERANCE[p.precision]),
+                       s(NEAR_ROOT[p.precision]),
                        p.smoothing_length, p.density, p.omega, p.zeta, self._failed, self._newton_steps])
 
     def iterations(self) -> int:
