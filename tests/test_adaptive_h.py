@@ -164,3 +164,24 @@ def test_relaxed_polytrope_stays_in_equilibrium():
     assert np.max(drift) < 2e-3, np.max(drift, axis=0)
     assert free["kinetic"] < 1e-3 * abs(free["gravitational"])
     assert abs(free["energy"] - settled["energy"]) < 1e-6 * abs(free["gravitational"])
+
+
+def test_solve_from_a_perturbed_h_finds_the_same_root_in_few_steps():
+    """From the root's h scaled per particle by 0.9-1.1 the solve comes back to the same root (h to
+    the tolerance's 1e-12 over d Omega ~ 3e-13; we ask 1e-12), and zeta with it (its b summed at the
+    final h whatever the iterations; both measured equal bit for bit), in at most 3.5 Newton steps a particle on
+    average: measured 2.95 with the step in logarithms (4.07 with Newton on f itself, the solve
+    before it, which this bound refuses)."""
+    sim = Simulation(cloud(gravity=True, n=300))
+    sim.step.evaluate_forces()
+    p, adaptive = sim.particles, sim.step.smoothing.adaptive
+    h_root, zeta_root = p.smoothing_length.numpy(), p.zeta.numpy()
+    scale = np.random.default_rng(7).uniform(0.9, 1.1, p.count)
+    p.smoothing_length.assign(h_root * scale)
+    before = adaptive.iterations()
+    adaptive.solve()
+    steps = (adaptive.iterations() - before) / p.count
+    assert adaptive.failures() == 0
+    np.testing.assert_allclose(p.smoothing_length.numpy(), h_root, rtol=1e-12)
+    np.testing.assert_allclose(p.zeta.numpy(), zeta_root, rtol=1e-12)
+    assert steps <= 3.5, steps
