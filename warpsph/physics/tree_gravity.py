@@ -56,7 +56,7 @@ largest h (node_h_kernel): max(h_k, h_node) for the kernel softening, which is N
 beyond q_max max(h_k, h_j), so its near field ends at q_max of them; sqrt(h_k^2 + h_node^2) for
 the per-particle softening, NEAR_SOFTENING_LENGTHS of them. On the CPU the GPU's walk is slower
 than the direct sum at N ~ 1e4 (its list machinery, and a group's box that opens more nodes for
-all its particles); this one is 2.5 times faster than it there. A particle's own distance accepts
+all its particles); this one is about 3 times faster than it there. A particle's own distance accepts
 more nodes than its group's box does, so at one theta its errors are larger: at 0.5 on the Evrard
 sphere a median 2.5e-4 against 2.7e-5 (N = 4000) and 2.9e-4 against 6.7e-5 (N = 10 659), within
 the target of 1e-3; at N = 10 659 theta 0.35 here gives the group walk's errors at 0.5, still
