@@ -12,7 +12,8 @@ eta^d)), whose slope dg/d ln h = d + (h/rho) drho/dh is d Omega (below), the ste
     h_new = h exp(-ln(rho/(m_i (eta/h)^d)) / (d + (h/rho) drho/dh)),
 
 exact in one step wherever rho is locally a power of h (as Newton on f itself is not, f being
-steep, ~h^-d, below the root and flat above it). Measured on the CPU: 2.0 Newton steps a particle a
+steep, ~h^-d, below the root and flat above it), and held within a factor 2 of h (a nearly lone
+particle, its density mostly its own kernel's, has Omega near 0 and would be sent far off). Measured on the CPU: 2.0 Newton steps a particle a
 step in place of 2.8 on the Evrard sphere, 15-30% fewer over the first steps of the other adaptive
 scenes, the roots the same to the tolerance. Each step stays inside a bracket that every
 evaluation narrows; one that would leave it bisects it instead (doubling or halving h while one
@@ -117,7 +118,8 @@ def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d:
         else:
             low = hi
         slope = d + hi * drho / density  # d ln f_rho/d ln h, f_rho = rho h^d/(m eta^d): d Omega
-        h_new = hi * wp.exp(-wp.log(density / target) / slope)
+        ln_2 = type(hi)(0.6931471805599453)
+        h_new = hi * wp.exp(wp.clamp(-wp.log(density / target) / slope, -ln_2, ln_2))
         inside = slope > zero and h_new > low and (high == zero or h_new < high)
         if not inside:
             if high == zero:
