@@ -209,3 +209,39 @@ def test_a_simulation_with_the_tree_follows_the_direct_sum():
     assert np.median(np.linalg.norm(a_t - a_d, axis=1)) < 1e-3 * scale
     assert abs(last_t["gravitational"] / last_d["gravitational"] - 1) < 1e-4
     assert np.max(np.abs(x_t - x_d)) < 1e-4 * np.max(np.abs(x_d))
+
+
+@pytest.mark.parametrize("method", ["direct", "particle"])
+def test_a_list_of_receivers_gets_the_whole_sums_own_values(method):
+    """Individual time steps sum gravity for the active particles only (block_steps.py): for every
+    third particle, listed in a shuffled order, the direct sum and the particle walk give exactly
+    the values the sum over all receivers gives them (the same sources in the same order: bit for
+    bit on this device), and leave every other entry as it was."""
+    p = cloud(500, seed=3)
+    receivers = np.random.default_rng(4).permutation(np.arange(0, 500, 3)).astype(np.int32)
+    fields = []
+    for listed in (None, wp.array(receivers, dtype=wp.int32, device=p.device)):
+        acc = wp.array(np.full((500, 3), 7.0), dtype=p.vector, device=p.device)
+        phi = wp.array(np.full(500, 7.0), dtype=p.scalar, device=p.device)
+        if method == "direct":
+            compute_gravity(p, acc, 1.0, "kernel", accumulate=False, potential=phi, include_self=False,
+                            kernel=KERNEL, receivers=listed)
+        else:
+            tree = GravityTree(p, 0.5, "particle")
+            tree.build()
+            tree.walk(acc, 1.0, "kernel", None, accumulate=False, potential=phi, kernel=KERNEL, receivers=listed)
+        fields.append((acc.numpy(), phi.numpy()))
+    (acc_all, phi_all), (acc_some, phi_some) = fields
+    others = np.setdiff1d(np.arange(500), receivers)
+    assert np.array_equal(acc_some[receivers], acc_all[receivers]) and np.array_equal(phi_some[receivers],
+                                                                                      phi_all[receivers])
+    assert np.all(acc_some[others] == 7.0) and np.all(phi_some[others] == 7.0)
+
+
+def test_the_group_walk_refuses_a_list_of_receivers():
+    p = cloud(50)
+    tree = GravityTree(p, 0.5, "group")
+    tree.build()
+    with pytest.raises(ValueError, match="needs the tree walk 'particle'"):
+        tree.walk(wp.zeros_like(p.acceleration), 1.0, "kernel", None, kernel=KERNEL,
+                  receivers=wp.array(np.arange(5, dtype=np.int32), device=p.device))

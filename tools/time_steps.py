@@ -5,7 +5,8 @@
 
 Each mode runs the scene to its end (`[run] time_steps` = 'global', then 'individual'; --set
 changes any key of the scene first, as `section.key=value` with a TOML value) into DIR/<mode>, and
-the table gives its wall time, the steps (blocks for individual steps), the particle steps (force
+the table gives its wall time (after an untimed two-step run that compiles the kernels), the steps
+(blocks for individual steps), the particle steps (force
 evaluations of a gas particle: N a step for global steps) and the largest |E - E0|/|E0| at the
 output times (where both modes are synchronised; the log's own rows differ in number). Timings
 taken on a shared machine are loose: run both modes in one sitting (tools/BENCH_NOTES.md).
@@ -46,7 +47,12 @@ def energy_error_at_outputs(folder: Path, times: list[float]) -> float:
 
 
 def run_mode(data: dict, mode: str, device: str, out: Path) -> dict:
-    config = resolve({**data, "run": {**data.get("run", {}), "time_steps": mode}})
+    """The scene run with `mode`'s time steps into out/<mode>, timed after an untimed two-step run
+    (into out/warmup) has compiled its kernels."""
+    run = {**data.get("run", {}), "time_steps": mode}
+    Simulation(resolve({**data, "run": {**run, "max_steps": 2}}), device=device, out=out / "warmup",
+               overwrite=True).run(figure=False)
+    config = resolve({**data, "run": run})
     sim = Simulation(config, device=device, out=out / mode, overwrite=True)
     start = time.perf_counter()
     sim.run(figure=False)

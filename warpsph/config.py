@@ -303,14 +303,13 @@ def _check_energy(out: dict) -> None:
 
 def _check_individual_steps(out: dict) -> None:
     """What individual time steps (warpsph/block_steps.py) are built for: the adiabatic gas with h
-    per particle from its density, undamped, and the direct sum for gravity."""
+    per particle from its density, undamped."""
     run = out["run"]
     if run["time_steps"] != "individual":
         return
     needs = [(out["eos"]["type"] == "adiabatic", "[eos] type = 'adiabatic'"),
              (out["smoothing_length"]["rule"] == "adaptive", "[smoothing_length] rule = 'adaptive'"),
              (run["damping"] == 0.0, "[run] damping = 0"),
-             (not out["gravity"]["enabled"] or out["gravity"]["method"] == "direct", "[gravity] method = 'direct'"),
              (run["graph"] != "on", "[run] graph = 'auto' or 'off'")]
     missing = [text for ok, text in needs if not ok]
     if missing:

@@ -80,7 +80,9 @@ class Step:
         if gravity["enabled"]:
             self.potential = wp.zeros(particles.count, dtype=particles.scalar, device=particles.device)
             if gravity["method"] == "tree":
-                self.tree = GravityTree(particles, gravity["opening_angle"])
+                # individual time steps walk for the active particles: the particle walk, on any device
+                self.tree = GravityTree(particles, gravity["opening_angle"],
+                                        "particle" if run["time_steps"] == "individual" else None)
         self.hydro = None
         if self.eos.evolves_energy:
             self.hydro = Hydro(particles, code["viscosity"], gravity["enabled"], fresh=grid_shape is None,
@@ -129,7 +131,7 @@ class Step:
             if self.tree is not None:
                 self.tree.build()
                 self.tree.walk(p.acceleration, 1.0, gravity["softening"], h_max, accumulate=True,
-                               potential=self.potential, kernel=k)
+                               potential=self.potential, kernel=k, receivers=receivers)
             else:
                 compute_gravity(p, p.acceleration, 1.0, gravity["softening"], h=h_max, accumulate=True,
                                 potential=self.potential, include_self=False, kernel=k, receivers=receivers)

@@ -306,8 +306,8 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
     n_receivers = n if receivers is None else len(receivers)
     width = TILE * -(-n_receivers // TILE)
     blocks = -(-n // TILE)
-    if slices is None:
-        slices = 1 if not wp.get_device(particles.device).is_cuda else THREADS_TO_FILL_A_GPU // width
+    if slices is None:  # from the sources alone, so a receiver's sum is the same in any list of receivers
+        slices = 1 if not wp.get_device(particles.device).is_cuda else THREADS_TO_FILL_A_GPU // (blocks * TILE)
     chunk = TILE * -(-blocks // max(1, min(slices, blocks)))  # whole tiles per slice
     slices = -(-n // chunk)
     parts = (slices, n_receivers) if slices > 1 else (0, 0)

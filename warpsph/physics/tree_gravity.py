@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ..launch import launch
+from ..launch import every, launch
 from ..registry import SOFTENINGS
 from .gravity import KERNEL, PER_PARTICLE, kernel_cut, softened_pair
 from .smoothing_length import largest
@@ -544,17 +544,29 @@ def node_h_kernel(hs: wp.array(dtype=wp.float64), first: wp.array(dtype=wp.int32
 
 
 @wp.kernel
+def sorted_of_kernel(index: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=wp.int32)):
+    """The inverse of the tree's order: sorted_of[index[k]] = k."""
+    k = wp.tid()
+    sorted_of[index[k]] = k
+
+
+@wp.kernel
 def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64),
                          hs: wp.array(dtype=wp.float64), index: wp.array(dtype=wp.int32), n: int,
                          nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record),
                          node_h: wp.array(dtype=wp.float64), after_split: wp.array(dtype=wp.int32),
                          near: wp.float64, softening: int, g_single: wp.float64, G: wp.float64, cut: wp.vec3d,
                          accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
-                         counts: wp.array(dtype=wp.int32)):
+                         counts: wp.array(dtype=wp.int32), receivers: wp.array(dtype=wp.int32),
+                         sorted_of: wp.array(dtype=wp.int32)):
     """The walk for one thread of a CPU (module docstring, "Walk, CPU"): sorted particle k walks
     the tree alone and sums as it goes, each decision taken at its own position, with the near
-    radius from its own h and the node's largest."""
+    radius from its own h and the node's largest. Thread t walks for particle receivers[t] where
+    that list is given (individual time steps; sorted_of: a particle's place in the tree's order),
+    else for sorted particle t."""
     k = wp.tid()
+    if receivers.shape[0] > 0:
+        k = sorted_of[receivers[k]]
     xk = xs[k]
     hk = hs[k]
     x32 = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
@@ -644,6 +656,7 @@ class GravityTree:
         particle_walk = walk == "particle"
         self.node_h = wp.zeros(internal if particle_walk else 0, dtype=wp.float64, device=dev)
         self.particle_counts = wp.zeros(n if particle_walk else 0, dtype=wp.int32, device=dev)
+        self.sorted_of = wp.zeros(n if particle_walk else 0, dtype=wp.int32, device=dev)
 
     def build(self) -> None:
         p = self.particles
@@ -665,8 +678,10 @@ class GravityTree:
                            wp.float64(self.theta), self.after_split, n, self.nodes, self.quad])
         if self.walk_kind == "group":
             self._find_groups()
-        elif n > 1:
-            launch(node_h_kernel, dim=n - 1, device=dev, inputs=[self.hs, self.first, self.last, self.node_h])
+        else:
+            launch(sorted_of_kernel, dim=n, device=dev, inputs=[self.index, self.sorted_of])
+            if n > 1:
+                launch(node_h_kernel, dim=n - 1, device=dev, inputs=[self.hs, self.first, self.last, self.node_h])
 
     def _find_groups(self) -> None:
         """The walk groups (group_start_kernel) in sorted order, with their boxes; one read back."""
@@ -684,15 +699,18 @@ class GravityTree:
                inputs=[self.xs, self.hs, n, self.group_start, self.group_offset, self.group_first, self.boxes])
 
     def walk(self, acceleration, G: float, softening: str, h: float | None, accumulate: bool = True,
-             potential=None, kernel=None) -> None:
+             potential=None, kernel=None, receivers=None) -> None:
         """Add (or write) the tree's gravity to `acceleration`; fill `potential` (pairs j != k) if given.
 
         Each group's interaction list is counted by one walk, then written by a second and summed,
         in batches of groups whose lists fit LIST_ENTRIES N entries, at most LIST_ENTRIES_MOST (one
-        read back: the offsets). The particle walk sums as it walks (nothing read back)."""
+        read back: the offsets). The particle walk sums as it walks (nothing read back), for every
+        particle or for the particles `receivers` lists (int32 indices: the particle walk only)."""
         p = self.particles
         if softening == "single" and (h is None or not h > 0.0):
             raise ValueError("softening 'single' needs the smoothing length h > 0")
+        if receivers is not None and self.walk_kind != "particle":
+            raise ValueError("a list of receivers needs the tree walk 'particle'")
         n, dev, groups = p.count, p.device, self.groups
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=dev)
         cut = kernel_cut(softening, kernel)
@@ -700,11 +718,12 @@ class GravityTree:
             # The kernel softening is Newton's exactly beyond q_max max(h_k, h_j): its near field
             # ends there; the Gaussian softenings' NEAR_SOFTENING_LENGTHS widths out (erfc(4)).
             near = cut[0] if softening == "kernel" else NEAR_SOFTENING_LENGTHS
-            launch(particle_walk_kernel, dim=n, device=dev,
+            launch(particle_walk_kernel, dim=n if receivers is None else len(receivers), device=dev,
                    inputs=[self.xs, self.ms, self.hs, self.index, n, self.nodes, self.quad, self.node_h,
                            self.after_split, wp.float64(near), SOFTENINGS[softening].id,
                            wp.float64(1.0 / h if softening == "single" else 0.0), wp.float64(G), cut,
-                           int(accumulate), acceleration, phi, self.particle_counts])
+                           int(accumulate), acceleration, phi, self.particle_counts, every(receivers, dev),
+                           self.sorted_of])
             return
         h_max = h if softening == "single" else largest(p.smoothing_length)
         g_single = wp.float64(1.0 / h if softening == "single" else 0.0)
