@@ -43,6 +43,7 @@ import warp as wp  # noqa: E402
 import warpsph.step as step_module  # noqa: E402
 from warpsph import runtime  # noqa: E402
 from warpsph.config import ConfigError, load_scene, parse_toml, resolve  # noqa: E402
+from warpsph.config import parse_setting as config_setting  # noqa: E402
 from warpsph.gather import neighbour_sum  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
@@ -178,15 +179,11 @@ def report_table(rows: list[dict]) -> str:
 
 
 def parse_setting(text: str) -> tuple[str, str, Any]:
-    """'section.key=value' (value in TOML) as (section, key, value), or a one-line exit."""
-    name, sep, value = text.partition("=")
-    section, dot, key = name.strip().partition(".")
-    if not sep or not dot or not section or not key:
-        raise SystemExit(f"bench_scene.py: --set {text!r}: give section.key=value (value in TOML)")
+    """config.parse_setting, or a one-line exit."""
     try:
-        return section, key.strip(), parse_toml(f"v = {value.strip()}")["v"]
-    except ConfigError:
-        raise SystemExit(f"bench_scene.py: --set {text!r}: the value is not TOML (strings in quotes)") from None
+        return config_setting(text)
+    except ConfigError as e:
+        raise SystemExit(f"bench_scene.py: {e}") from None
 
 
 def main(argv=None) -> int:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from warpsph.config import ConfigError, parse_toml, resolve  # noqa: E402
+from warpsph.config import ConfigError, parse_setting, parse_toml, resolve  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
 MODES = ("global", "individual")
@@ -29,12 +29,8 @@ MODES = ("global", "individual")
 def scene_data(path: Path, changes: list[str]) -> dict:
     """The scene file's TOML with each `section.key=value` change applied (value parsed as TOML)."""
     data = parse_toml(path.read_text())
-    for change in changes:
-        name, sep, value = change.partition("=")
-        section, dot, key = name.partition(".")
-        if not (sep and dot and section and key):
-            raise ConfigError(f"--set {change!r}: allowed: section.key=value")
-        data.setdefault(section, {})[key] = parse_toml(f"v = {value}")["v"]
+    for section, key, value in map(parse_setting, changes):
+        data.setdefault(section, {})[key] = value
     return data
 
 

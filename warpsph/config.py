@@ -376,6 +376,19 @@ def parse_toml(text: str) -> dict:
                           "booleans") from None
 
 
+def parse_setting(text: str) -> tuple[str, str, Any]:
+    """A tool's `--set section.key=value` (the value in TOML) as (section, key, value); anything else
+    a ConfigError naming it."""
+    name, sep, value = text.partition("=")
+    section, dot, key = name.strip().partition(".")
+    if not sep or not dot or not section or not key.strip():
+        raise ConfigError(f"--set {text!r}: give section.key=value (value in TOML)")
+    try:
+        return section, key.strip(), parse_toml(f"v = {value.strip()}")["v"]
+    except ConfigError:
+        raise ConfigError(f"--set {text!r}: the value is not TOML (strings in quotes)") from None
+
+
 def load_scene(path) -> dict:
     """Read (at most MAX_SCENE_BYTES) and resolve a scene file; every problem is a ConfigError
     naming the file."""
