@@ -26,6 +26,29 @@ MPIEXEC = shutil.which("mpiexec", path=f"{Path(sys.executable).parent}{os.pathse
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich, the test extra)")
 SHOCK = SCENES / "isothermal_shock.toml"
 FIELDS = ("position", "velocity", "acceleration", "density", "pressure", "smoothing_length", "mass", "id", "fixed")
+ENERGY_FIELDS = (*FIELDS, "internal_energy", "sound_speed", "alpha")
+
+
+def small_scene(tmp_path: Path, scene: Path, name: str, changes: dict) -> Path:
+    """A copy of `scene` with the lines `key = ...` of `changes` replaced (key -> new value text)."""
+    lines = []
+    for line in scene.read_text().splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(f"{key} = {changes[key]}" if "=" in line and key in changes else line)
+    path = tmp_path / f"{name}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def compare_logs(run: Path, reference: Path, columns: tuple, tolerance: float = 1e-12) -> None:
+    """The same steps, dt to `tolerance` relative (a minimum, but of the sums' rounding where h is
+    solved), the log's `columns` to `tolerance` of their largest |value|."""
+    log, log_reference = read_log(run), read_log(reference)
+    assert np.array_equal(log["step"], log_reference["step"])
+    assert np.max(np.abs(log["dt"] - log_reference["dt"])) <= tolerance * np.max(log_reference["dt"])
+    for column in columns:
+        scale = float(np.max(np.abs(log_reference[column])))
+        assert np.max(np.abs(log[column] - log_reference[column])) <= tolerance * scale, column
 
 
 def launch(ranks: int, *args, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -48,16 +71,16 @@ def shock_one_rank(tmp_path_factory) -> Path:
     return out
 
 
-def largest_difference(run: Path, reference: Path) -> float:
-    """The largest difference of any field of any snapshot, relative to that field's largest |value|,
-    after checking that both runs wrote the same snapshots at the same times and steps."""
+def largest_difference(run: Path, reference: Path, fields: tuple = FIELDS) -> float:
+    """The largest difference of any of `fields` of any snapshot, relative to that field's largest
+    |value|, after checking that both runs wrote the same snapshots at the same times and steps."""
     names = [p.name for p in sorted((reference / "snapshots").glob("snap_*.h5"))]
     assert [p.name for p in sorted((run / "snapshots").glob("snap_*.h5"))] == names
     worst = 0.0
     for name in names:
         a, b = load_snapshot(run / "snapshots" / name), load_snapshot(reference / "snapshots" / name)
         assert (a.time, a.step) == (b.time, b.step)
-        for field in FIELDS:
+        for field in fields:
             scale = float(np.max(np.abs(b.particles[field]))) or 1.0
             worst = max(worst, float(np.max(np.abs(a.particles[field] - b.particles[field]))) / scale)
     return worst
@@ -90,6 +113,33 @@ def test_shock_on_ranks_agrees_with_one_rank(shock_one_rank, tmp_path, ranks):
     # The momentum is zero to rounding: measured against sqrt(2 M K_max), as the shock's own report does.
     scale = np.sqrt(2.0 * reference.particles["mass"].sum() * np.max(log_reference["kinetic"]))
     assert np.max(np.abs(log["momentum_x"] - log_reference["momentum_x"])) <= 1e-12 * scale
+
+
+@pytest.fixture(scope="module")
+def sod_one_rank(tmp_path_factory) -> tuple[Path, Path]:
+    """Sod's tube (scenes/shock_tube_1d.toml: adiabatic gas, h rule 'adaptive', viscosity and
+    conductivity, periodic in x) with 80 + 10 particles, 60 steps to t = 0.1, on one rank, no split:
+    the scene file and the run folder."""
+    folder = tmp_path_factory.mktemp("sod")
+    scene = small_scene(folder, SCENES / "shock_tube_1d.toml", "sod_small", {"n_left": "80", "end_time": "0.1"})
+    Simulation.from_scene(scene, device="cpu", out=folder / "one").run(figure=False)
+    return scene, folder / "one"
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_sod_tube_on_ranks_agrees_with_one_rank(sod_one_rank, tmp_path, ranks):
+    """The adiabatic gas with the adaptive h (its solve's h, rho, Omega, the predicted u and v, alpha,
+    div v and curl v refreshed on the ghosts) on a periodic axis (the halo by the minimum image:
+    the wrap at x = +-1 joins the first and the last rank's ranges) split over 1, 2 and 3 ranks
+    against the unsplit run: every field of every snapshot to 1e-12 of its largest value (measured
+    1e-15 on 1 rank, 1e-13 on 2 and 3: the acceleration, whose sums cancel most), the steps the
+    same, dt and the log's energies to 1e-12 relative (measured 0 to 3e-16). Without the periodic
+    halo the 2-rank run differs by 1e-1 at t = 0."""
+    scene, reference = sod_one_rank
+    out = tmp_path / f"ranks{ranks}"
+    split_run(ranks, out, scene)
+    assert largest_difference(out, reference, ENERGY_FIELDS) <= 1e-12
+    compare_logs(out, reference, ("kinetic", "internal", "energy", "h_max"))
 
 
 def test_restart_of_a_three_rank_run_on_two_ranks(shock_one_rank, tmp_path):
@@ -142,14 +192,32 @@ def test_a_failing_rank_ends_the_run_with_one_line(shock_one_rank, tmp_path):
 
 
 def test_bad_input_is_one_line_from_rank_zero(tmp_path):
-    """A scene the split cannot run (the adaptive h rule): one line, status 2, nothing written."""
-    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse.toml", "--out", tmp_path / "x",
-                  "--quiet", "--device", "cpu", timeout=120)
+    """A scene the split cannot run (h per particle by (4.4)): one line, status 2, nothing written."""
+    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse_per_particle_h.toml", "--out",
+                  tmp_path / "x", "--quiet", "--device", "cpu", timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "warpsph: error: [smoothing_length] rule must be 'fixed' (other rules are not split yet); "
-        "allowed: this scene on one rank"]
+        "warpsph: error: [smoothing_length] rule 'per_particle' is not split (its solve is one sum over all "
+        "particles or reads its neighbours' h); allowed: 'fixed', 'adaptive', or this scene on one rank"]
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"method": '"tree"'}, "[gravity] method 'tree' is not split (no tree across ranks); allowed: 'direct', "
+                           "or this scene on one rank"),
+    ({"time_steps": '"individual"'}, "[run] time_steps 'individual' is not split; allowed: 'global', or this "
+                                     "scene on one rank")])
+def test_settings_not_split_are_one_line(tmp_path, change, message):
+    """The tree and individual time steps are refused by the split with one line each (status 2)."""
+    scene = (SCENES / "evrard_collapse.toml").read_text()
+    key = next(iter(change))
+    section = "[gravity]" if key == "method" else "[run]"
+    path = tmp_path / "scene.toml"
+    path.write_text(scene.replace(f"\n{section}\n", f"\n{section}\n{key} = {change[key]}\n", 1))
+    done = launch(2, "-m", "warpsph.parallel.run", path, "--out", tmp_path / "x", "--quiet", "--device", "cpu",
+                  timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [f"warpsph: error: {message}"]
 
 
 def test_one_rank_runs_import_no_mpi():

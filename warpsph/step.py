@@ -97,6 +97,9 @@ class Step:
         # The domain split's ghost exchange (warpsph/parallel/halo.py), None on one rank: called
         # with the name of each stage of `forces` whose results the ghost particles need.
         self.ghosts = None
+        # The domain split's direct-sum gravity over every rank's particles (warpsph/parallel/ring.py),
+        # None on one rank: called as ring(acceleration, potential, softening, h_max, kernel).
+        self.ring = None
 
     # ---- the passes ----------------------------------------------------------------------------
     def leapfrog(self) -> None:
@@ -109,15 +112,19 @@ class Step:
         particle or (individual time steps) of the gas particles `receivers` lists."""
         p, k, gravity = self.particles, self.kernel, self.code["gravity"]
         h_max = self.smoothing.solve(receivers)
-        self.grid.build(k.q_max * h_max)
         gather = self.smoothing.rule == "adaptive"  # the solve gathered the density itself
+        if gather:
+            self.refresh_ghosts("h")
+            h_max = self.smoothing.h_max  # the split's: the largest over every rank
+        self.grid.build(k.q_max * h_max)
         if not gather:
             compute_density(p, self.grid, k, h_max)
-        self.refresh_ghosts("density")
+            self.refresh_ghosts("density")
         compute_pressure(self.eos, p)
         if self.hydro is not None:
             if self.hydro.needs_gradient:
                 self.hydro.velocity_gradient(self.grid, k, h_max, receivers)
+                self.refresh_ghosts("gradient")
             self.hydro.forces(self.grid, k, h_max, receivers)
         else:
             compute_pressure_force(p, self.grid, k, self.code["sph"]["pressure_force"], h_max, gather)
@@ -130,6 +137,8 @@ class Step:
                 self.tree.build()
                 self.tree.walk(p.acceleration, 1.0, gravity["softening"], h_max, accumulate=True,
                                potential=self.potential, kernel=k)
+            elif self.ring is not None:
+                self.ring(p.acceleration, self.potential, gravity["softening"], h_max, k)
             else:
                 compute_gravity(p, p.acceleration, 1.0, gravity["softening"], h=h_max, accumulate=True,
                                 potential=self.potential, include_self=False, kernel=k, receivers=receivers)
@@ -138,8 +147,8 @@ class Step:
         self.refresh_ghosts("forces")
 
     def refresh_ghosts(self, stage: str) -> None:
-        """The ghosts' copies of what `stage` ("density", "forces") computed, from the ranks that
-        own them (nothing on one rank)."""
+        """The ghosts' copies of what `stage` ("h": the adaptive solve's, "density", "gradient": div v
+        and curl v, "forces") computed, from the ranks that own them (nothing on one rank)."""
         if self.ghosts is not None:
             self.ghosts.refresh(stage)
 
@@ -191,15 +200,15 @@ class Step:
         it.finish_block(t_target if blocks.block >= gap else it.time + blocks.block)
 
     # ---- what the driver reads -----------------------------------------------------------------
-    def synchronise(self, arrays: dict) -> None:
+    def synchronise(self, arrays: dict, du_dt=None) -> None:
         """Add v^n (and the adiabatic gas's u^n) to numpy copies of the particle arrays: the
         half-step values brought to the positions' time, v^(n-1/2) + (dt^n/2) a^n (fixed particles
-        keep theirs)."""
+        keep theirs). `du_dt`: the rows' du/dt (numpy; default this Step's particles')."""
         half = 0.5 * self.integrator.dt_previous
         moving = arrays["fixed"] == 0
         arrays["velocity"] = arrays["velocity_half_step"] + half * arrays["acceleration"] * moving[:, None]
         if self.particles.evolves_energy:
-            du = self.particles.du_dt.numpy()
+            du = self.particles.du_dt.numpy() if du_dt is None else du_dt
             arrays["internal_energy"] = arrays["internal_energy_half_step"] + half * du * moving
 
     def restart_state(self) -> dict:

@@ -1,35 +1,53 @@
 """One rank's share of the step: the Step of one rank over its owned particles and their ghosts.
 
 The local particle set is the rank's owned particles (sorted by Morton key, ids breaking ties)
-followed by its ghosts (halo.py). The local Step runs every pass over the whole set; the ghosts'
-own sums are incomplete (their neighbours lie partly outside the halo), but the ghosts' values
-are replaced by their owners' after each stage (Step.refresh_ghosts), and the log's sums and the
-snapshots take the owned particles only. The (A12) bound is reduced over the ranks before dt is
-chosen (Leapfrog.reduce_step), so every rank's clock steps alike.
+followed by its ghosts (halo.py). The local Step's passes that take a list of receivers (the h
+rule 'adaptive''s solve, the adiabatic gas's passes, gravity) run over the owned particles alone,
+the others over the whole set; the ghosts' own sums would be incomplete (their neighbours lie
+partly outside the halo), but the ghosts' values are replaced by their owners' after each stage
+(Step.refresh_ghosts; after the h solve the largest h of every rank becomes the step's h_max),
+and the log's sums and the snapshots take the owned particles only. Gravity is the direct sum
+over every rank's owned particles, passed round a ring (ring.py). The (A12) bound is reduced over
+the ranks before dt is chosen (Leapfrog.reduce_step), so every rank's clock steps alike.
 
 Every `sort_interval`-th step (10 where the scene's is 0), and earlier where the halo would
-become too thin (halo.py), the particles are shared out again: the key ranges rebalanced by the
-measured cost of the forces (decomposition.py), the particles moved to their owners (migrate.py),
-the ghosts selected again, and the local Particles and Step rebuilt from the same state a restart
-would take (the clock, dt^n, the h rule's constants, the grid's shape).
+become too thin (halo.py; for a solved h, were h_max to grow by H_GROWTH), the particles are
+shared out again: the key ranges rebalanced by the measured cost of the forces
+(decomposition.py), the particles moved to their owners (migrate.py), the ghosts selected again,
+and the local Particles and Step rebuilt from the same state a restart would take (the clock,
+dt^n, the h rule's constants, the grid's shape). Where the h solve's h_max outgrows the halo all
+the same (a first step from a scene's guess of h, a fast expansion), the forces are evaluated
+again from the h the solve started from, shared out with a halo for the solved h_max: the same
+solve, now with every neighbour.
 """
 
 import time as clock_time
 
 import numpy as np
+import warp as wp
 from mpi4py import MPI
 
 from ..kernels import kernel_spec
 from ..state import Particles
 from ..step import Step
 from . import decomposition
-from .halo import Halo
+from .halo import Halo, displacement
 from .migrate import exchange
 from .reduce import GlobalDiagnostics, global_minimum
+from .ring import Ring
 
 HALO_SKIN = 0.5  # halo width = (1 + HALO_SKIN) x the search radius
+H_GROWTH = 1.2  # re-share where h_max grown by this (rules other than 'fixed') would outgrow the halo
 DEFAULT_INTERVAL = 10  # steps between two re-shares where the scene does not re-sort
 BALANCES = ("time", "count")
+
+
+class HaloTooThin(Exception):
+    """Raised from the h solve's refresh (all ranks alike) where the solved h_max outgrew the halo."""
+
+    def __init__(self, h_max: float):
+        super().__init__(f"h_max {h_max:.6g} outgrew the halo")
+        self.h_max = h_max
 
 
 class RankStep:
@@ -48,6 +66,7 @@ class RankStep:
         self.shares = 0  # re-shares so far (migrations)
         self._seconds, self._evaluations, self._shared_at = 0.0, 0, None
         self.step = None
+        self._growth = 1.0 if code["smoothing_length"]["rule"] == "fixed" else H_GROWTH
         self._share(owned, integ, time, steps, grid_radius)
 
     # ---- the Step interface -------------------------------------------------------------------
@@ -72,15 +91,32 @@ class RankStep:
     def evaluate_forces(self) -> None:
         """The forces at the present positions, the particles first shared out again when due."""
         steps = self.integrator.steps
-        if self._shared_at != steps and (steps % self.interval == 0 or self._halo_too_thin()):
+        if self._shared_at != steps and (steps % self.interval == 0 or self._halo_too_thin(self._growth)):
             self._share(self.owned_arrays(), self._integ(), self.integrator.time, steps, self.step.grid.radius)
         start = clock_time.perf_counter()
-        self.step.forces()
+        solve_from = self.step.particles.smoothing_length.numpy()[: self.owned].copy()
+        try:
+            self.step.forces(self._receivers)
+        except HaloTooThin as thin:  # the same solve again, from the same h, in a halo as wide as it needs
+            owned = self.owned_arrays()
+            owned["smoothing_length"] = solve_from
+            self._share(owned, self._integ(), self.integrator.time, steps, self.step.grid.radius, thin.h_max)
+            self.step.forces(self._receivers)
         self._seconds += clock_time.perf_counter() - start
         self._evaluations += 1
 
-    def synchronise(self, arrays: dict) -> None:
-        self.step.synchronise(arrays)
+    def synchronise(self, arrays: dict, du_dt=None) -> None:
+        self.step.synchronise(arrays, du_dt)
+
+    def refresh(self, stage: str) -> None:
+        """The hook of Step.ghosts: the ghosts' values of `stage` from their owners; after the h
+        solve the step's h_max the largest h of every rank's owned particles (as on one rank)."""
+        self.halo.refresh(stage)
+        if stage == "h":
+            h = self.step.particles.smoothing_length.numpy()[: self.owned]
+            self.step.smoothing.h_max = self.comm.allreduce(float(np.max(h, initial=0.0)), op=MPI.MAX)
+            if self._halo_too_thin():
+                raise HaloTooThin(self.step.smoothing.h_max)
 
     def restart_state(self) -> dict:
         return self.step.restart_state()
@@ -88,7 +124,7 @@ class RankStep:
     def gas_gravitational_energy(self, gravitational: float, point_mass_potential: float) -> float:
         return gravitational  # no point masses in a split run (run.py refuses them)
 
-    blocks = None  # individual time steps need the adiabatic gas, which the split refuses (run.split_blocker)
+    blocks = None  # the split refuses individual time steps (run.split_blocker)
 
     @property
     def logged_dt(self) -> float:
@@ -103,7 +139,12 @@ class RankStep:
     # ---- the share ----------------------------------------------------------------------------
     @property
     def owned(self) -> int:
-        return self.step.ghosts.owned
+        return self.halo.owned
+
+    def owned_rates(self):
+        """du/dt of the owned particles (numpy; None unless the gas evolves its energy)."""
+        p = self.step.particles
+        return p.du_dt.numpy()[: self.owned].copy() if p.evolves_energy else None
 
     def owned_arrays(self) -> dict:
         """This rank's owned particles as numpy (Particles.numpy()'s names), in local order."""
@@ -120,15 +161,17 @@ class RankStep:
             return np.ones(count)
         return np.full(count, self._seconds / (self._evaluations * count))
 
-    def _halo_too_thin(self) -> bool:
-        """Whether a particle may have come within the search radius of a rank that has no ghost of it."""
-        moved = self.step.particles.position.numpy()[: self.owned] - self._selected_at
+    def _halo_too_thin(self, growth: float = 1.0) -> bool:
+        """Whether a particle may have come within the search radius (h_max grown by `growth`) of a
+        rank that has no ghost of it."""
+        moved = displacement(self.step.particles.position.numpy()[: self.owned] - self._selected_at, self.domain)
         largest = float(np.sqrt(np.max(np.einsum("ij,ij->i", moved, moved)))) if len(moved) else 0.0
         largest = self.comm.allreduce(largest, op=MPI.MAX)
-        return 2.0 * largest + self.step.kernel.q_max * self.smoothing.h_max >= self.halo.width
+        return 2.0 * largest + self.step.kernel.q_max * self.smoothing.h_max * growth >= self.halo.width
 
-    def _share(self, owned: dict, integ: dict, time: float, steps: int, grid_radius) -> None:
-        """Share the particles out by key range, select the ghosts and rebuild the local Step."""
+    def _share(self, owned: dict, integ: dict, time: float, steps: int, grid_radius, reach: float = 0.0) -> None:
+        """Share the particles out by key range, select the ghosts (for a search radius of q_max
+        times the larger of `reach` and the largest h) and rebuild the local Step."""
         comm, code = self.comm, self.code
         device = code["run"]["device"]
         lo, box = decomposition.global_cube(comm, owned["position"])
@@ -139,16 +182,19 @@ class RankStep:
         owned = {name: values[order] for name, values in owned.items()}
         keys = owned.pop("key")
         h_max = comm.allreduce(float(np.max(owned["smoothing_length"], initial=0.0)), op=MPI.MAX)
-        if code["smoothing_length"]["rule"] == "fixed":
+        if code["smoothing_length"]["rule"] == "fixed" or not integ.get("h_start"):
             integ = {**integ, "h_start": h_max}  # every rank's search radius the whole set's, as on one rank
         sph = code["sph"]
         q_max = kernel_spec(sph["kernel"], sph["dimension"], sph["gaussian_cutoff"]).q_max
-        self.halo = Halo(comm, owned["position"], keys, (1.0 + HALO_SKIN) * q_max * h_max)
+        self.halo = Halo(comm, owned["position"], keys, (1.0 + HALO_SKIN) * q_max * max(h_max, reach), self.domain)
         ghosts = self.halo.gather(owned)
         local = {name: np.concatenate([owned[name], ghosts[name]]) for name in owned}
         self.step = Step(code, self._particles(local), self.domain, integ, time, steps, self.grid_shape, grid_radius)
         self.step.ordering = None
-        self.step.ghosts, self.halo.particles = self.halo, self.step.particles
+        self.step.ghosts, self.halo.particles = self, self.step.particles
+        self._receivers = wp.array(np.arange(self.halo.owned, dtype=np.int32), dtype=wp.int32, device=device)
+        if code["gravity"]["enabled"]:
+            self.step.ring = Ring(comm, self.step.particles, self._receivers)
         self.step.integrator.reduce_step = global_minimum(comm)
         self.diagnostics = GlobalDiagnostics(comm, self.step.particles, self.halo.owned, self.step.eos,
                                              self.step.potential)

@@ -38,16 +38,19 @@ from .rank_step import BALANCES, RankStep
 ABORT_PAUSE = 1.0  # s between a failing rank's line and the Abort: without it a loaded machine lost the line
 
 
+SPLIT_H_RULES = ("fixed", "adaptive")
+
+
 def split_blocker(config: dict) -> str | None:
     """Why the split cannot run this configuration (None if it can)."""
-    if config["smoothing_length"]["rule"] != "fixed":
-        return "[smoothing_length] rule must be 'fixed' (other rules are not split yet)"
-    if config["gravity"]["enabled"]:
-        return "[gravity] enabled must be false (gravity is not split yet)"
-    if config["domain"]["periodic"]:
-        return "[domain] periodic must be empty (periodic boxes are not split yet)"
-    if config["eos"]["type"] == "adiabatic":
-        return "[eos] type must not be 'adiabatic' (the energy equation is not split yet)"
+    rule = config["smoothing_length"]["rule"]
+    if rule not in SPLIT_H_RULES:
+        return (f"[smoothing_length] rule {rule!r} is not split (its solve is one sum over all particles or "
+                f"reads its neighbours' h); allowed: {', '.join(map(repr, SPLIT_H_RULES))}")
+    if config["gravity"]["enabled"] and config["gravity"]["method"] == "tree":
+        return "[gravity] method 'tree' is not split (no tree across ranks); allowed: 'direct'"
+    if config["run"]["time_steps"] == "individual":
+        return "[run] time_steps 'individual' is not split; allowed: 'global'"
     return None
 
 
@@ -71,7 +74,7 @@ class RankSimulation(Simulation):
         try:
             blocker = split_blocker(config)
             if blocker is not None:
-                raise ConfigError(f"{blocker}; allowed: this scene on one rank")
+                raise ConfigError(f"{blocker}, or this scene on one rank")
             if balance not in BALANCES:
                 raise ConfigError(f"balance {balance!r} is not allowed; allowed: {', '.join(BALANCES)}")
             super().__init__(config, device, out, snapshot, overwrite)
@@ -99,7 +102,12 @@ class RankSimulation(Simulation):
             self.out, self.continuing = (None if out is None else RankFolder()), False
 
     def make_step(self, code, particles, domain, integ, time, steps, grid_shape, grid_radius):
-        """A RankStep over this rank's slice of the whole set, with the whole set's grid shape."""
+        """A RankStep over this rank's slice of the whole set, with the whole set's grid shape (a
+        new run's viscosity alpha set as a one-rank Step sets it)."""
+        if particles.gas_count != particles.count:
+            raise ConfigError("point masses are not split; allowed: a scene without point masses, or this scene "
+                              "on one rank")
+        fresh = grid_shape is None
         if grid_shape is None:
             sph, run = code["sph"], code["run"]
             domain.wrap(particles.position)
@@ -110,6 +118,8 @@ class RankSimulation(Simulation):
         n, ranks, rank = particles.count, self.comm.size, self.comm.rank
         first, last = rank * n // ranks, (rank + 1) * n // ranks
         owned = {name: values[first:last] for name, values in particles.numpy().items()}
+        if fresh and particles.evolves_energy:
+            owned["alpha"][:] = code["viscosity"]["alpha"]
         return RankStep(self.comm, code, domain, owned, integ, time, steps, grid_shape, grid_radius, self.balance)
 
     def _step_graph(self, setting: str):
@@ -125,12 +135,13 @@ class RankSimulation(Simulation):
     def state(self) -> dict | None:
         """Every rank's owned particles gathered on rank 0 (rank order, then each rank's order),
         with v^n; None on the other ranks. Collective."""
-        parts = self.comm.gather(self.step.owned_arrays(), root=0)
+        parts = self.comm.gather((self.step.owned_arrays(), self.step.owned_rates()), root=0)
         if parts is None:
             return None
-        arrays = {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
+        arrays = {name: np.concatenate([part[name] for part, _rates in parts]) for name in parts[0][0]}
         arrays["point_mass"] = np.zeros(len(arrays["id"]), np.int32)
-        self.step.synchronise(arrays)
+        rates = None if parts[0][1] is None else np.concatenate([r for _part, r in parts])
+        self.step.synchronise(arrays, rates)
         return arrays
 
     def snapshot_image(self) -> bytes:

@@ -205,13 +205,13 @@ def softened_pair(rkj: Any, mj: Any, hk: Any, hj: Any, softening: int, g_single:
 
 @wp.kernel
 def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any), n: int,
-                          G: Any, softening: int, g_single: Any, cut: wp.vec3d, accumulate: int, include_self: int,
+                          xr: wp.array(dtype=Any), hr: wp.array(dtype=Any), G: Any, softening: int, g_single: Any, cut: wp.vec3d, accumulate: int, include_self: int,
                           write_potential: int, width: int, chunk: int, slices: int,
                           acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
                           part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any),
                           receivers: wp.array(dtype=wp.int32), n_receivers: int):
-    """Receiver i (particle receivers[i] where that list is given, else particle i) summed over
-    the sources of its slice."""
+    """Receiver i (particle receivers[i] where that list is given, else particle i, at xr and hr)
+    summed over the sources (x, m, h; n of them) of its slice."""
     t = wp.tid()
     piece = t / width  # this thread's slice of the sources: [piece chunk, (piece + 1) chunk)
     i = t - piece * width
@@ -220,8 +220,8 @@ def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.
         k = receivers[k]
     first = piece * chunk
     end = wp.min(n, first + chunk)
-    xk = x[k]
-    hk = h[k]
+    xk = xr[k]
+    hk = hr[k]
     total = xk - xk
     potential = G - G
     for start in range(first, end, TILE):
@@ -276,7 +276,7 @@ THREADS_TO_FILL_A_GPU = 1 << 18
 
 def compute_gravity(particles, acceleration, G: float, softening: str = "per_particle", h: float | None = None,
                     accumulate: bool = True, potential=None, include_self: bool = True,
-                    slices: int | None = None, kernel=None, receivers=None) -> None:
+                    slices: int | None = None, kernel=None, receivers=None, sources=None) -> None:
     """Self-gravity of all particles on all particles by the direct sum (the reference for any N).
 
     acceleration: vec3 array (N) of the particles' precision; gravity is added to it when
@@ -292,18 +292,22 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
         for about 2^18 threads); any number gives the same sums up to their order.
     receivers: the int32 indices of the particles whose gravity is summed (the active particles of
         individual time steps; the others' entries are left as they are), or None for every one.
+    sources: the particles whose gravity is summed (position, mass, smoothing_length, count), where
+        they are not `particles` themselves (the domain split's blocks of other ranks'
+        particles, warpsph/parallel/ring.py); the self term is then source j = receiver k.
     """
     if softening not in SOFTENINGS:
         raise ValueError(f"softening '{softening}' is unknown; allowed: {', '.join(names(SOFTENINGS))}")
     if softening == "single" and (h is None or not h > 0.0):
         raise ValueError("softening 'single' needs the smoothing length h > 0")
     cut = kernel_cut(softening, kernel)
-    n = particles.count
-    if n == 0:
+    sources = particles if sources is None else sources
+    n = sources.count
+    if n == 0 or particles.count == 0:
         return
     s = particles.scalar
     phi = potential if potential is not None else wp.empty(0, dtype=s, device=particles.device)
-    n_receivers = n if receivers is None else len(receivers)
+    n_receivers = particles.count if receivers is None else len(receivers)
     width = TILE * -(-n_receivers // TILE)
     blocks = -(-n // TILE)
     if slices is None:
@@ -315,7 +319,8 @@ def compute_gravity(particles, acceleration, G: float, softening: str = "per_par
     part_phi = wp.empty(parts, dtype=s, device=particles.device)
     flags = [int(accumulate), int(include_self), int(potential is not None)]
     launch(gravity_direct_kernel, dim=slices * width, block_dim=TILE, device=particles.device,
-           inputs=[particles.position, particles.mass, particles.smoothing_length, n, s(G),
+           inputs=[sources.position, sources.mass, sources.smoothing_length, n, particles.position,
+                   particles.smoothing_length, s(G),
                    SOFTENINGS[softening].id, s(1.0 / h if softening == "single" else 0.0), cut, *flags,
                    width, chunk, slices, acceleration, phi, part_acc, part_phi, every(receivers, particles.device),
                    n_receivers])
