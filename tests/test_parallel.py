@@ -142,6 +142,58 @@ def test_sod_tube_on_ranks_agrees_with_one_rank(sod_one_rank, tmp_path, ranks):
     compare_logs(out, reference, ("kinetic", "internal", "energy", "h_max"))
 
 
+@pytest.fixture(scope="module")
+def evrard_one_rank(tmp_path_factory) -> tuple[Path, Path]:
+    """Evrard's collapse (scenes/evrard_collapse.toml: self-gravity by the direct sum with the
+    kernel's softening, the adaptive h with its zeta terms, the adiabatic gas with the switch)
+    with 250 particles, 21 steps to t = 0.5, on one rank, no split: the scene file and the run folder."""
+    folder = tmp_path_factory.mktemp("evrard")
+    scene = small_scene(folder, SCENES / "evrard_collapse.toml", "evrard_small",
+                        {"n_particles": "250", "end_time": "0.5", "output_interval": "0.25"})
+    Simulation.from_scene(scene, device="cpu", out=folder / "one").run(figure=False)
+    return scene, folder / "one"
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_self_gravitating_collapse_on_ranks_agrees_with_one_rank(evrard_one_rank, tmp_path, ranks):
+    """Gravity across ranks (the ring of blocks, ring.py) with the adaptive h and the adiabatic gas,
+    on 1, 2 and 3 ranks (re-shared at steps 10 and 20) against the unsplit run: every field of
+    every snapshot, positions and accelerations among them, to 1e-10 of its largest value
+    (measured: 3e-15, the acceleration; positions 3e-16), the steps the same, dt and the log's
+    kinetic, internal, gravitational and total energies to 1e-12 relative (measured 3e-16)."""
+    scene, reference = evrard_one_rank
+    out = tmp_path / f"ranks{ranks}"
+    split_run(ranks, out, scene)
+    assert largest_difference(out, reference, ENERGY_FIELDS) <= 1e-10
+    compare_logs(out, reference, ("kinetic", "internal", "gravitational", "energy", "h_max"))
+    momentum = np.sqrt(2.0 * 1.0 * np.max(read_log(reference)["kinetic"]))  # M = 1
+    for axis in "xyz":
+        assert np.max(np.abs(read_log(out)[f"momentum_{axis}"] - read_log(reference)[f"momentum_{axis}"])) \
+            <= 1e-12 * momentum
+
+
+def test_isothermal_collapse_from_a_guess_of_h_on_three_ranks(tmp_path):
+    """Sec. 5c's collapse (SI units, the isothermal gas's gather force with Omega and zeta, gravity)
+    with 200 particles, 10 steps to 1e12 s, whose first solve starts from the scene's guess of h
+    and outgrows the first halo (the forces evaluated again in a wider one): on 3 ranks against the
+    unsplit run, every field to 1e-10 (measured 3e-15) and the log's energies to 1e-12 (3e-16)."""
+    scene = small_scene(tmp_path, SCENES / "isothermal_collapse.toml", "collapse_small",
+                        {"n_particles": "200", "end_time": "1.0e12", "output_interval": "2.5e11"})
+    Simulation.from_scene(scene, device="cpu", out=tmp_path / "one").run(figure=False)
+    split_run(3, tmp_path / "three", scene)
+    assert largest_difference(tmp_path / "three", tmp_path / "one") <= 1e-10
+    compare_logs(tmp_path / "three", tmp_path / "one", ("kinetic", "internal", "gravitational", "energy"))
+
+
+def test_ring_gravity_against_the_whole_sum():
+    """The ring's sum (ring.py) for 130 particles of unequal masses and h over 3 ranks, the last
+    holding none, each softening: accelerations and potentials against compute_gravity over the
+    whole set to 1e-13 of their largest value (measured 1.1e-15 and 8e-16)."""
+    done = launch(3, ROOT / "tests" / "mpi" / "ring.py")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("ring 3 ") and done.stdout.strip().endswith("ok")
+
+
 def test_restart_of_a_three_rank_run_on_two_ranks(shock_one_rank, tmp_path):
     """A 3-rank run's snapshot at t = 8 continued on 2 ranks into a new folder: its snapshots from
     t = 8 on agree with the unsplit run's to 1e-12 (measured: as the uninterrupted split runs)."""
