@@ -133,8 +133,8 @@ def test_sod_tube_on_ranks_agrees_with_one_rank(sod_one_rank, tmp_path, ranks):
     the wrap at x = +-1 joins the first and the last rank's ranges) split over 1, 2 and 3 ranks
     against the unsplit run: every field of every snapshot to 1e-12 of its largest value (measured
     1e-15 on 1 rank, 1e-13 on 2 and 3: the acceleration, whose sums cancel most), the steps the
-    same, dt and the log's energies to 1e-12 relative (measured 0 to 3e-16). Without the periodic
-    halo the 2-rank run differs by 1e-1 at t = 0."""
+    same, dt and the log's energies to 1e-12 relative (measured: dt 0 to 2e-15, the energies 3e-16
+    to 5e-16). Without the periodic halo the 2-rank run differs by 1e-1 at t = 0."""
     scene, reference = sod_one_rank
     out = tmp_path / f"ranks{ranks}"
     split_run(ranks, out, scene)
@@ -160,7 +160,8 @@ def test_self_gravitating_collapse_on_ranks_agrees_with_one_rank(evrard_one_rank
     on 1, 2 and 3 ranks (re-shared at steps 10 and 20) against the unsplit run: every field of
     every snapshot, positions and accelerations among them, to 1e-10 of its largest value
     (measured: 3e-15, the acceleration; positions 3e-16), the steps the same, dt and the log's
-    kinetic, internal, gravitational and total energies to 1e-12 relative (measured 3e-16)."""
+    kinetic, internal, gravitational and total energies to 1e-12 relative (measured: dt 2e-16 to
+    9e-16, the energies 3e-16)."""
     scene, reference = evrard_one_rank
     out = tmp_path / f"ranks{ranks}"
     split_run(ranks, out, scene)
@@ -176,7 +177,8 @@ def test_isothermal_collapse_from_a_guess_of_h_on_three_ranks(tmp_path):
     """Sec. 5c's collapse (SI units, the isothermal gas's gather force with Omega and zeta, gravity)
     with 200 particles, 10 steps to 1e12 s, whose first solve starts from the scene's guess of h
     and outgrows the first halo (the forces evaluated again in a wider one): on 3 ranks against the
-    unsplit run, every field to 1e-10 (measured 3e-15) and the log's energies to 1e-12 (3e-16)."""
+    unsplit run, every field to 1e-10 (measured 4e-15; positions 3e-16) and dt and the log's
+    energies to 1e-12 (measured 1.5e-15 and 4e-16)."""
     scene = small_scene(tmp_path, SCENES / "isothermal_collapse.toml", "collapse_small",
                         {"n_particles": "200", "end_time": "1.0e12", "output_interval": "2.5e11"})
     Simulation.from_scene(scene, device="cpu", out=tmp_path / "one").run(figure=False)
@@ -249,8 +251,8 @@ def test_bad_input_is_one_line_from_rank_zero(tmp_path):
                   tmp_path / "x", "--quiet", "--device", "cpu", timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "warpsph: error: [smoothing_length] rule 'per_particle' is not split (its solve is one sum over all "
-        "particles or reads its neighbours' h); allowed: 'fixed', 'adaptive', or this scene on one rank"]
+        "warpsph: error: [smoothing_length] rule 'per_particle' is not split; allowed: 'fixed', 'adaptive', or "
+        "this scene on one rank"]
     assert not (tmp_path / "x").exists()
 
 

@@ -45,8 +45,7 @@ def split_blocker(config: dict) -> str | None:
     """Why the split cannot run this configuration (None if it can)."""
     rule = config["smoothing_length"]["rule"]
     if rule not in SPLIT_H_RULES:
-        return (f"[smoothing_length] rule {rule!r} is not split (its solve is one sum over all particles or "
-                f"reads its neighbours' h); allowed: {', '.join(map(repr, SPLIT_H_RULES))}")
+        return f"[smoothing_length] rule {rule!r} is not split; allowed: {', '.join(map(repr, SPLIT_H_RULES))}"
     if config["gravity"]["enabled"] and config["gravity"]["method"] == "tree":
         return "[gravity] method 'tree' is not split (no tree across ranks); allowed: 'direct'"
     if config["run"]["time_steps"] == "individual":

@@ -205,7 +205,8 @@ def softened_pair(rkj: Any, mj: Any, hk: Any, hj: Any, softening: int, g_single:
 
 @wp.kernel
 def gravity_direct_kernel(x: wp.array(dtype=Any), m: wp.array(dtype=Any), h: wp.array(dtype=Any), n: int,
-                          xr: wp.array(dtype=Any), hr: wp.array(dtype=Any), G: Any, softening: int, g_single: Any, cut: wp.vec3d, accumulate: int, include_self: int,
+                          xr: wp.array(dtype=Any), hr: wp.array(dtype=Any), G: Any, softening: int, g_single: Any,
+                          cut: wp.vec3d, accumulate: int, include_self: int,
                           write_potential: int, width: int, chunk: int, slices: int,
                           acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
                           part_acc: wp.array2d(dtype=Any), part_phi: wp.array2d(dtype=Any),
