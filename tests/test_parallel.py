@@ -142,6 +142,20 @@ def test_sod_tube_on_ranks_agrees_with_one_rank(sod_one_rank, tmp_path, ranks):
     compare_logs(out, reference, ("kinetic", "internal", "energy", "h_max"))
 
 
+def test_restart_of_the_sod_tube_on_another_number_of_ranks(sod_one_rank, tmp_path):
+    """The adiabatic gas's state (u, the predicted u and v, alpha; u^n from the gathered du/dt) through
+    a snapshot: a 3-rank run's snapshot at t = 0.05 continued on 2 ranks agrees with the unsplit
+    run's last snapshot to 1e-12 of each field's largest value (measured 4e-15)."""
+    scene, reference = sod_one_rank
+    split_run(3, tmp_path / "three", scene)
+    split_run(2, tmp_path / "two", "--restart", tmp_path / "three" / "snapshots" / "snap_00001.h5")
+    a, b = (load_snapshot(run / "snapshots" / "snap_00002.h5") for run in (tmp_path / "two", reference))
+    assert (a.time, a.step) == (b.time, b.step)
+    for field in ENERGY_FIELDS:
+        scale = float(np.max(np.abs(b.particles[field]))) or 1.0
+        assert np.max(np.abs(a.particles[field] - b.particles[field])) <= 1e-12 * scale, field
+
+
 @pytest.fixture(scope="module")
 def evrard_one_rank(tmp_path_factory) -> tuple[Path, Path]:
     """Evrard's collapse (scenes/evrard_collapse.toml: self-gravity by the direct sum with the

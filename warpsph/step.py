@@ -94,8 +94,8 @@ class Step:
                                   "point masses, or time_steps = 'global'")
             self.blocks = BlockSteps(particles, run["courant"], code["viscosity"], sph["dimension"],
                                      integ.get("shortest_step") or 0.0)
-        # The domain split's ghost exchange (warpsph/parallel/halo.py), None on one rank: called
-        # with the name of each stage of `forces` whose results the ghost particles need.
+        # The domain split's ghost exchange (warpsph/parallel/rank_step.py, RankStep.refresh), None on
+        # one rank: called with the name of each stage of `forces` whose results the ghosts need.
         self.ghosts = None
         # The domain split's direct-sum gravity over every rank's particles (warpsph/parallel/ring.py),
         # None on one rank: called as ring(acceleration, potential, softening, h_max, kernel).

@@ -8,7 +8,9 @@ partly outside the halo), but the ghosts' values are replaced by their owners' a
 (Step.refresh_ghosts; after the h solve the largest h of every rank becomes the step's h_max),
 and the log's sums and the snapshots take the owned particles only. Gravity is the direct sum
 over every rank's owned particles, passed round a ring (ring.py). The (A12) bound is reduced over
-the ranks before dt is chosen (Leapfrog.reduce_step), so every rank's clock steps alike.
+the ranks before dt is chosen (Leapfrog.reduce_step), so every rank's clock steps alike; the
+ghosts enter the bound with their owners' v, a and h and a signal speed of 0 (the adiabatic gas's
+force pass skips them), so they bound dt no tighter than their owners do.
 
 Every `sort_interval`-th step (10 where the scene's is 0), and earlier where the halo would
 become too thin (halo.py; for a solved h, were h_max to grow by H_GROWTH), the particles are
@@ -94,7 +96,7 @@ class RankStep:
         if self._shared_at != steps and (steps % self.interval == 0 or self._halo_too_thin(self._growth)):
             self._share(self.owned_arrays(), self._integ(), self.integrator.time, steps, self.step.grid.radius)
         start = clock_time.perf_counter()
-        solve_from = self.step.particles.smoothing_length.numpy()[: self.owned].copy()
+        solve_from = self.step.particles.smoothing_length.numpy()[: self.owned].copy() if self._growth > 1.0 else None
         try:
             self.step.forces(self._receivers)
         except HaloTooThin as thin:  # the same solve again, from the same h, in a halo as wide as it needs
