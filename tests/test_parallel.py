@@ -26,6 +26,29 @@ MPIEXEC = shutil.which("mpiexec", path=f"{Path(sys.executable).parent}{os.pathse
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich, the test extra)")
 SHOCK = SCENES / "isothermal_shock.toml"
 FIELDS = ("position", "velocity", "acceleration", "density", "pressure", "smoothing_length", "mass", "id", "fixed")
+ENERGY_FIELDS = (*FIELDS, "internal_energy", "sound_speed", "alpha")
+
+
+def small_scene(tmp_path: Path, scene: Path, name: str, changes: dict) -> Path:
+    """A copy of `scene` with the lines `key = ...` of `changes` replaced (key -> new value text)."""
+    lines = []
+    for line in scene.read_text().splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(f"{key} = {changes[key]}" if "=" in line and key in changes else line)
+    path = tmp_path / f"{name}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def compare_logs(run: Path, reference: Path, columns: tuple, tolerance: float = 1e-12) -> None:
+    """The same steps, dt to `tolerance` relative (a minimum, but of the sums' rounding where h is
+    solved), the log's `columns` to `tolerance` of their largest |value|."""
+    log, log_reference = read_log(run), read_log(reference)
+    assert np.array_equal(log["step"], log_reference["step"])
+    assert np.max(np.abs(log["dt"] - log_reference["dt"])) <= tolerance * np.max(log_reference["dt"])
+    for column in columns:
+        scale = float(np.max(np.abs(log_reference[column])))
+        assert np.max(np.abs(log[column] - log_reference[column])) <= tolerance * scale, column
 
 
 def launch(ranks: int, *args, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -48,16 +71,16 @@ def shock_one_rank(tmp_path_factory) -> Path:
     return out
 
 
-def largest_difference(run: Path, reference: Path) -> float:
-    """The largest difference of any field of any snapshot, relative to that field's largest |value|,
-    after checking that both runs wrote the same snapshots at the same times and steps."""
+def largest_difference(run: Path, reference: Path, fields: tuple = FIELDS) -> float:
+    """The largest difference of any of `fields` of any snapshot, relative to that field's largest
+    |value|, after checking that both runs wrote the same snapshots at the same times and steps."""
     names = [p.name for p in sorted((reference / "snapshots").glob("snap_*.h5"))]
     assert [p.name for p in sorted((run / "snapshots").glob("snap_*.h5"))] == names
     worst = 0.0
     for name in names:
         a, b = load_snapshot(run / "snapshots" / name), load_snapshot(reference / "snapshots" / name)
         assert (a.time, a.step) == (b.time, b.step)
-        for field in FIELDS:
+        for field in fields:
             scale = float(np.max(np.abs(b.particles[field]))) or 1.0
             worst = max(worst, float(np.max(np.abs(a.particles[field] - b.particles[field]))) / scale)
     return worst
@@ -90,6 +113,101 @@ def test_shock_on_ranks_agrees_with_one_rank(shock_one_rank, tmp_path, ranks):
     # The momentum is zero to rounding: measured against sqrt(2 M K_max), as the shock's own report does.
     scale = np.sqrt(2.0 * reference.particles["mass"].sum() * np.max(log_reference["kinetic"]))
     assert np.max(np.abs(log["momentum_x"] - log_reference["momentum_x"])) <= 1e-12 * scale
+
+
+@pytest.fixture(scope="module")
+def sod_one_rank(tmp_path_factory) -> tuple[Path, Path]:
+    """Sod's tube (scenes/shock_tube_1d.toml: adiabatic gas, h rule 'adaptive', viscosity and
+    conductivity, periodic in x) with 80 + 10 particles, 60 steps to t = 0.1, on one rank, no split:
+    the scene file and the run folder."""
+    folder = tmp_path_factory.mktemp("sod")
+    scene = small_scene(folder, SCENES / "shock_tube_1d.toml", "sod_small", {"n_left": "80", "end_time": "0.1"})
+    Simulation.from_scene(scene, device="cpu", out=folder / "one").run(figure=False)
+    return scene, folder / "one"
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_sod_tube_on_ranks_agrees_with_one_rank(sod_one_rank, tmp_path, ranks):
+    """The adiabatic gas with the adaptive h (its solve's h, rho, Omega, the predicted u and v, alpha,
+    div v and curl v refreshed on the ghosts) on a periodic axis (the halo by the minimum image:
+    the wrap at x = +-1 joins the first and the last rank's ranges) split over 1, 2 and 3 ranks
+    against the unsplit run: every field of every snapshot to 1e-12 of its largest value (measured
+    1e-15 on 1 rank, 1e-13 on 2 and 3: the acceleration, whose sums cancel most), the steps the
+    same, dt and the log's energies to 1e-12 relative (measured: dt 0 to 2e-15, the energies 3e-16
+    to 5e-16). Without the periodic halo the 2-rank run differs by 1e-1 at t = 0."""
+    scene, reference = sod_one_rank
+    out = tmp_path / f"ranks{ranks}"
+    split_run(ranks, out, scene)
+    assert largest_difference(out, reference, ENERGY_FIELDS) <= 1e-12
+    compare_logs(out, reference, ("kinetic", "internal", "energy", "h_max"))
+
+
+def test_restart_of_the_sod_tube_on_another_number_of_ranks(sod_one_rank, tmp_path):
+    """The adiabatic gas's state (u, the predicted u and v, alpha; u^n from the gathered du/dt) through
+    a snapshot: a 3-rank run's snapshot at t = 0.05 continued on 2 ranks agrees with the unsplit
+    run's last snapshot to 1e-12 of each field's largest value (measured 4e-15)."""
+    scene, reference = sod_one_rank
+    split_run(3, tmp_path / "three", scene)
+    split_run(2, tmp_path / "two", "--restart", tmp_path / "three" / "snapshots" / "snap_00001.h5")
+    a, b = (load_snapshot(run / "snapshots" / "snap_00002.h5") for run in (tmp_path / "two", reference))
+    assert (a.time, a.step) == (b.time, b.step)
+    for field in ENERGY_FIELDS:
+        scale = float(np.max(np.abs(b.particles[field]))) or 1.0
+        assert np.max(np.abs(a.particles[field] - b.particles[field])) <= 1e-12 * scale, field
+
+
+@pytest.fixture(scope="module")
+def evrard_one_rank(tmp_path_factory) -> tuple[Path, Path]:
+    """Evrard's collapse (scenes/evrard_collapse.toml: self-gravity by the direct sum with the
+    kernel's softening, the adaptive h with its zeta terms, the adiabatic gas with the switch)
+    with 250 particles, 21 steps to t = 0.5, on one rank, no split: the scene file and the run folder."""
+    folder = tmp_path_factory.mktemp("evrard")
+    scene = small_scene(folder, SCENES / "evrard_collapse.toml", "evrard_small",
+                        {"n_particles": "250", "end_time": "0.5", "output_interval": "0.25"})
+    Simulation.from_scene(scene, device="cpu", out=folder / "one").run(figure=False)
+    return scene, folder / "one"
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_self_gravitating_collapse_on_ranks_agrees_with_one_rank(evrard_one_rank, tmp_path, ranks):
+    """Gravity across ranks (the ring of blocks, ring.py) with the adaptive h and the adiabatic gas,
+    on 1, 2 and 3 ranks (re-shared at steps 10 and 20) against the unsplit run: every field of
+    every snapshot, positions and accelerations among them, to 1e-10 of its largest value
+    (measured: 3e-15, the acceleration; positions 3e-16), the steps the same, dt and the log's
+    kinetic, internal, gravitational and total energies to 1e-12 relative (measured: dt 2e-16 to
+    9e-16, the energies 3e-16)."""
+    scene, reference = evrard_one_rank
+    out = tmp_path / f"ranks{ranks}"
+    split_run(ranks, out, scene)
+    assert largest_difference(out, reference, ENERGY_FIELDS) <= 1e-10
+    compare_logs(out, reference, ("kinetic", "internal", "gravitational", "energy", "h_max"))
+    momentum = np.sqrt(2.0 * 1.0 * np.max(read_log(reference)["kinetic"]))  # M = 1
+    for axis in "xyz":
+        assert np.max(np.abs(read_log(out)[f"momentum_{axis}"] - read_log(reference)[f"momentum_{axis}"])) \
+            <= 1e-12 * momentum
+
+
+def test_isothermal_collapse_from_a_guess_of_h_on_three_ranks(tmp_path):
+    """Sec. 5c's collapse (SI units, the isothermal gas's gather force with Omega and zeta, gravity)
+    with 200 particles, 10 steps to 1e12 s, whose first solve starts from the scene's guess of h
+    and outgrows the first halo (the forces evaluated again in a wider one): on 3 ranks against the
+    unsplit run, every field to 1e-10 (measured 4e-15; positions 3e-16) and dt and the log's
+    energies to 1e-12 (measured 1.5e-15 and 4e-16)."""
+    scene = small_scene(tmp_path, SCENES / "isothermal_collapse.toml", "collapse_small",
+                        {"n_particles": "200", "end_time": "1.0e12", "output_interval": "2.5e11"})
+    Simulation.from_scene(scene, device="cpu", out=tmp_path / "one").run(figure=False)
+    split_run(3, tmp_path / "three", scene)
+    assert largest_difference(tmp_path / "three", tmp_path / "one") <= 1e-10
+    compare_logs(tmp_path / "three", tmp_path / "one", ("kinetic", "internal", "gravitational", "energy"))
+
+
+def test_ring_gravity_against_the_whole_sum():
+    """The ring's sum (ring.py) for 130 particles of unequal masses and h over 3 ranks, the last
+    holding none, each softening: accelerations and potentials against compute_gravity over the
+    whole set to 1e-13 of their largest value (measured 1.1e-15 and 8e-16)."""
+    done = launch(3, ROOT / "tests" / "mpi" / "ring.py")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("ring 3 ") and done.stdout.strip().endswith("ok")
 
 
 def test_restart_of_a_three_rank_run_on_two_ranks(shock_one_rank, tmp_path):
@@ -142,14 +260,32 @@ def test_a_failing_rank_ends_the_run_with_one_line(shock_one_rank, tmp_path):
 
 
 def test_bad_input_is_one_line_from_rank_zero(tmp_path):
-    """A scene the split cannot run (the adaptive h rule): one line, status 2, nothing written."""
-    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse.toml", "--out", tmp_path / "x",
-                  "--quiet", "--device", "cpu", timeout=120)
+    """A scene the split cannot run (h per particle by (4.4)): one line, status 2, nothing written."""
+    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse_per_particle_h.toml", "--out",
+                  tmp_path / "x", "--quiet", "--device", "cpu", timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "warpsph: error: [smoothing_length] rule must be 'fixed' (other rules are not split yet); "
-        "allowed: this scene on one rank"]
+        "warpsph: error: [smoothing_length] rule 'per_particle' is not split; allowed: 'fixed', 'adaptive', or "
+        "this scene on one rank"]
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"method": '"tree"'}, "[gravity] method 'tree' is not split (no tree across ranks); allowed: 'direct', "
+                           "or this scene on one rank"),
+    ({"time_steps": '"individual"'}, "[run] time_steps 'individual' is not split; allowed: 'global', or this "
+                                     "scene on one rank")])
+def test_settings_not_split_are_one_line(tmp_path, change, message):
+    """The tree and individual time steps are refused by the split with one line each (status 2)."""
+    scene = (SCENES / "evrard_collapse.toml").read_text()
+    key = next(iter(change))
+    section = "[gravity]" if key == "method" else "[run]"
+    path = tmp_path / "scene.toml"
+    path.write_text(scene.replace(f"\n{section}\n", f"\n{section}\n{key} = {change[key]}\n", 1))
+    done = launch(2, "-m", "warpsph.parallel.run", path, "--out", tmp_path / "x", "--quiet", "--device", "cpu",
+                  timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [f"warpsph: error: {message}"]
 
 
 def test_one_rank_runs_import_no_mpi():
