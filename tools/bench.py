@@ -482,12 +482,17 @@ def main(argv=None) -> int:
     if accuracy:
         text += ["", "Tree force error against the direct sum (Gaussian cloud as above, float64, every particle):",
                  "", accuracy_table(accuracy)]
-    report = "\n".join(text) + "\n"
+    print_report(text, args.out)
+    return 0
+
+
+def print_report(lines: list[str], out: str | None) -> None:
+    """A report's lines printed after a blank line, and written to `out` where given."""
+    report = "\n".join(lines) + "\n"
     print()
     print(report, end="")
-    if args.out:
-        Path(args.out).write_text(report)
-    return 0
+    if out:
+        Path(out).write_text(report)
 
 
 if __name__ == "__main__":

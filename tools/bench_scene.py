@@ -37,8 +37,10 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout's warpsph, installed or not
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench.py's report helpers
 
 import warp as wp  # noqa: E402
+from bench import markdown_table, print_report  # noqa: E402
 
 import warpsph.step as step_module  # noqa: E402
 from warpsph import runtime  # noqa: E402
@@ -161,13 +163,6 @@ def bench_case(config: dict, device: str, warmup: int, steps: int, now) -> dict:
     return row
 
 
-def markdown_table(header: list[str], lines: list[list[str]]) -> str:
-    widths = [max(len(h), *(len(line[c]) for line in lines)) for c, h in enumerate(header)]
-    fmt = lambda cells: "| " + " | ".join(s.rjust(w) for s, w in zip(cells, widths)) + " |"  # noqa: E731
-    return "\n".join([fmt(header), "|" + "|".join("-" * (w + 1) + ":" for w in widths) + "|",
-                      *(fmt(line) for line in lines)])
-
-
 def report_table(rows: list[dict]) -> str:
     shown = [name for name in PASSES if any(r["passes"][name] > 0.0 for r in rows) or name == "other"]
     header = ["N", "gravity", "neighbours", "h iterations", "particle-steps/s", "ms/step", *shown]
@@ -242,11 +237,7 @@ def main(argv=None) -> int:
             + f". {args.steps} steps timed after {args.warmup}, {args.clock} clock; ms per step, each pass exclusive "
             "of those it calls.",
             "", report_table(rows)]
-    report = "\n".join(text) + "\n"
-    print()
-    print(report, end="")
-    if args.out:
-        Path(args.out).write_text(report)
+    print_report(text, args.out)
     return 0
 
 

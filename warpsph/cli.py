@@ -130,6 +130,16 @@ def _info(args) -> int:
     return 0
 
 
+def add_run_arguments(run: argparse.ArgumentParser) -> None:
+    """The arguments of `warpsph run` (also those of the domain split's own entry, warpsph/parallel/run.py)."""
+    run.add_argument("scene", nargs="?", help="scene file (TOML)")
+    run.add_argument("--device", help="cpu, cuda or cuda:N (default: the scene's, else CUDA where present)")
+    run.add_argument("--out", help="run folder (default runs/<scene name>)")
+    run.add_argument("--restart", metavar="SNAPSHOT", help="continue the run that wrote SNAPSHOT")
+    run.add_argument("--overwrite", action="store_true", help="replace a run already in the run folder")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -137,12 +147,7 @@ def parser() -> argparse.ArgumentParser:
     top.add_argument("--version", action="version", version=f"warpsph {__version__}")
     sub = top.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene file to its end time")
-    run.add_argument("scene", nargs="?", help="scene file (TOML)")
-    run.add_argument("--device", help="cpu, cuda or cuda:N (default: the scene's, else CUDA where present)")
-    run.add_argument("--out", help="run folder (default runs/<scene name>)")
-    run.add_argument("--restart", metavar="SNAPSHOT", help="continue the run that wrote SNAPSHOT")
-    run.add_argument("--overwrite", action="store_true", help="replace a run already in the run folder")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_run_arguments(run)
     run.set_defaults(func=_run)
     compare = sub.add_parser("compare", help="compare a run with its exact or reference solution")
     compare.add_argument("run", help="run folder")

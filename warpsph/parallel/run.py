@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from ..cli import EXIT_BAD_INPUT, EXIT_MAX_STEPS, EXIT_RUN_FAILED, particle_count, say
+from ..cli import EXIT_BAD_INPUT, EXIT_MAX_STEPS, EXIT_RUN_FAILED, add_run_arguments, particle_count, say
 from ..config import ConfigError, load_scene
 from ..kernels import kernel_spec
 from ..neighbors import NeighbourGrid
@@ -157,13 +157,9 @@ class RankSimulation(Simulation):
 
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="python -m warpsph.parallel.run",
-                                  description="a scene run split over the ranks of an MPI launch")
-    top.add_argument("scene", nargs="?", help="scene file (TOML)")
-    top.add_argument("--device", help="cpu, cuda or cuda:N (default: the scene's); a GPU per rank: cuda:LOCAL_RANK")
-    top.add_argument("--out", help="run folder (default runs/<scene name>)")
-    top.add_argument("--restart", metavar="SNAPSHOT", help="continue the run that wrote SNAPSHOT, on any number of ranks")
-    top.add_argument("--overwrite", action="store_true", help="replace a run already in the run folder")
-    top.add_argument("--quiet", action="store_true", help="no progress bar")
+                                  description="a scene run split over the ranks of an MPI launch (any number of "
+                                              "ranks may continue a snapshot)")
+    add_run_arguments(top)
     top.add_argument("--balance", default="time", help="cost of a particle in the balance: time (measured, the "
                      "default) or count")
     return top
