@@ -6,7 +6,8 @@ Warp's CPU backend runs a launch on one thread, and releases Python's GIL while 
 passes that take a list of receivers (the adaptive h solve, the adiabatic gas's velocity gradient
 and force, the direct gravity sum and the tree's particle walk: the lists of individual time
 steps, warpsph/block_steps.py) can therefore be launched over the two halves of the gas at once
-from two Python threads. Each particle's sums are its own, so the result is the one-launch
+from two Python threads (what `[run] cpu_threads` does in a run: warpsph/launch.py's
+launch_receivers). Each particle's sums are its own, so the result is the one-launch
 result bit for bit (checked here). The scene is set up once (forces at t = 0), then each pass is
 timed (wall clock, median of --repeats) as one launch over every particle and as two threads of
 half the particles each. Timings are only worth reading on an otherwise idle machine.
@@ -30,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import warp as wp  # noqa: E402
 
 from warpsph.config import ConfigError, load_scene  # noqa: E402
+from warpsph.launch import set_cpu_threads  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
 
@@ -81,6 +83,7 @@ def main(argv=None) -> int:
     if args.gravity != "scene":
         config["gravity"]["method"] = args.gravity
     sim = Simulation(config, device="cpu")
+    set_cpu_threads(1)  # one launch a pass, whatever [run] cpu_threads: the two halves are this tool's own
     step = sim.step
     step.evaluate_forces()
     p = step.particles

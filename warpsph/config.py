@@ -105,6 +105,9 @@ SECTIONS = {
                    "allows it (h rule fixed, no tree); on = also on the CPU"),
         Key("damping", float, 0.0, "a number >= 0", lambda v: v >= 0 and math.isfinite(v), unit="rate",
             doc="gamma of a damping term -gamma v, to relax a star to equilibrium (Appendix b)"),
+        integer("cpu_threads", 0, 0, high=1024,
+                doc="CPU device: the threads the pair passes are split over, 0 for every core (the results "
+                    "are the same bit for bit; warpsph/launch.py)"),
         choice("time_steps", ("global", "individual"), "global",
                doc="global: every particle takes (A12)'s smallest step; individual: each its own, in "
                    "power-of-two fractions of a block (warpsph/block_steps.py; the log has one row a block)"),

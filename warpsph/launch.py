@@ -7,6 +7,11 @@ overload is looked up by a cheap key (each argument's type, and an array's dtype
 by Warp once per key, and launched directly. Everything else is `wp.launch`'s.
 """
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
 import warp as wp
 
 _OVERLOADS = {}
@@ -40,3 +45,61 @@ def every(receivers, device):
     if key not in _EVERY:
         _EVERY[key] = wp.empty(0, dtype=wp.int32, device=device)
     return _EVERY[key]
+
+
+# ---- both cores: a pass over its receivers, in parts, from worker threads ----------------------------
+#
+# Warp's CPU backend runs a launch on one thread and releases Python's GIL while it runs. The pair
+# passes that take a list of receivers (each particle's sums its own: the adaptive h solve, the
+# adiabatic gas's velocity gradient and force, the tree's particle walk) are launched over
+# contiguous parts of it from CPU_THREADS threads at once, the result the one launch's bit for bit
+# (tools/two_cores.py measured 1.4-1.95x on two cores at N = 2000-39 293). Not for tile kernels:
+# Warp's CPU tiles share one arena between launches (the direct gravity sum stays one launch).
+
+SPLIT_SMALLEST = 1024  # fewer receivers than this: one launch (measured no faster below ~500)
+_SPLIT = {"threads": 1, "pool": None}
+_LOCK = threading.Lock()
+_LOADED = set()
+
+
+def set_cpu_threads(threads: int) -> None:
+    """The threads the CPU passes are split over (1: one launch each); 0: every core."""
+    threads = (os.cpu_count() or 1) if threads == 0 else threads
+    if threads != _SPLIT["threads"]:
+        if _SPLIT["pool"] is not None:
+            _SPLIT["pool"].shutdown()
+        _SPLIT["threads"] = threads
+        _SPLIT["pool"] = ThreadPoolExecutor(threads - 1) if threads > 1 else None
+
+
+def _every_index(count: int, device) -> wp.array:
+    key = ("index", str(device), count)
+    if key not in _EVERY:
+        _EVERY[key] = wp.array(np.arange(count, dtype=np.int32), device=device)
+    return _EVERY[key]
+
+
+def launch_receivers(kernel, count: int, receivers, inputs, device) -> None:
+    """launch(kernel) of a pass whose last input is its list of receivers: over `receivers`, or over
+    every one of `count` particles for None; on the CPU split into parts launched at once from
+    worker threads where there are CPU_THREADS > 1 and enough receivers (every particle's result
+    the same, whatever the parts)."""
+    threads = _SPLIT["threads"]
+    n = count if receivers is None else len(receivers)
+    if threads < 2 or n < SPLIT_SMALLEST or wp.get_device(device).is_cuda:
+        launch(kernel, dim=n, inputs=[*inputs, every(receivers, device)], device=device)
+        return
+    listed = _every_index(count, device) if receivers is None else receivers
+    key = (kernel, str(device))
+    with _LOCK:
+        first = key not in _LOADED
+        _LOADED.add(key)
+    if first:  # the first launch alone: it loads (compiles) the kernel's module
+        launch(kernel, dim=n, inputs=[*inputs, listed], device=device)
+        return
+    bounds = [n * t // threads for t in range(threads + 1)]
+    parts = [listed[bounds[t]:bounds[t + 1]] for t in range(threads)]
+    others = [_SPLIT["pool"].submit(launch, kernel, len(part), [*inputs, part], device) for part in parts[1:]]
+    launch(kernel, dim=len(parts[0]), inputs=[*inputs, parts[0]], device=device)
+    for future in others:
+        future.result()

@@ -26,6 +26,7 @@ from .diagnostics import Diagnostics
 from .eos import EosSpec, compute_pressure
 from .integrate import Leapfrog
 from .kernels import kernel_spec
+from .launch import set_cpu_threads
 from .neighbors import NeighbourGrid
 from .ordering import CellOrder
 from .physics.adaptive_h import AdaptiveH
@@ -50,6 +51,7 @@ class Step:
     def __init__(self, code: dict, particles: Particles, domain, integ: dict, time: float, steps: int,
                  grid_shape=None, grid_radius=None):
         run, sph, hcfg, gravity = code["run"], code["sph"], code["smoothing_length"], code["gravity"]
+        set_cpu_threads(run["cpu_threads"])
         self.code, self.particles, self.domain = code, particles, domain
         self.kernel = kernel_spec(sph["kernel"], sph["dimension"], sph["gaussian_cutoff"])
         self.eos = EosSpec.from_config(code["eos"])

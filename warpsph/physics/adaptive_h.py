@@ -41,7 +41,7 @@ import warp as wp
 
 from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_w_dh
-from ..launch import every, launch
+from ..launch import launch_receivers
 from ..neighbors import CellGrid
 from .gravity import FOUR_PI, kernel_potential_b
 
@@ -171,11 +171,10 @@ class AdaptiveH:
         s = p.scalar
         self._failed.zero_()
         data = fill(OwnHPairs(s), m=p.mass, kernel=kernel_constants(k, s), gravity=int(self.gravity))
-        launch(adaptive_h_kernel, dim=p.gas_count if receivers is None else len(receivers), device=p.device,
-               inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS, s(TOLERANCE[p.precision]),
-                       s(NEAR_ROOT[p.precision]),
-                       p.smoothing_length, p.density, p.omega, p.zeta, self._failed, self._newton_steps,
-                       every(receivers, p.device)])
+        launch_receivers(adaptive_h_kernel, p.gas_count, receivers, device=p.device,
+                         inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS,
+                                 s(TOLERANCE[p.precision]), s(NEAR_ROOT[p.precision]), p.smoothing_length, p.density,
+                                 p.omega, p.zeta, self._failed, self._newton_steps])
 
     def iterations(self) -> int:
         """The Newton steps all particles have taken in all solves so far, each one more sum

@@ -33,7 +33,7 @@ import warp as wp
 
 from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, kernel_constants, kernel_grad_factor
-from ..launch import every, launch
+from ..launch import every, launch, launch_receivers
 from ..neighbors import CellGrid
 
 wp.set_module_options({"fast_math": True})  # CUDA float32 only, as in physics/density.py
@@ -196,9 +196,8 @@ class Hydro:
         s = p.scalar
         data = fill(GradientPairs(s), m=p.mass, h=p.smoothing_length, v=p.velocity_predicted,
                     kernel=kernel_constants(kernel, s))
-        launch(velocity_gradient_kernel, dim=p.gas_count if receivers is None else len(receivers), device=p.device,
-               inputs=[grid.cells, p.position, data, p.density, s(kernel.q_max * h_max), p.div_v, p.curl_v,
-                       every(receivers, p.device)])
+        launch_receivers(velocity_gradient_kernel, p.gas_count, receivers, device=p.device,
+                         inputs=[grid.cells, p.position, data, p.density, s(kernel.q_max * h_max), p.div_v, p.curl_v])
 
     def forces(self, grid, kernel, h_max: float, receivers=None) -> None:
         """particles.acceleration, du_dt and signal_speed (zero force on fixed particles and point
@@ -210,6 +209,9 @@ class Hydro:
                     alpha=p.alpha, div_v=p.div_v, curl_v=p.curl_v, kernel=kernel_constants(kernel, s),
                     viscosity=int(self.viscosity), balsara=int(self.balsara), conductivity=s(self.conductivity),
                     gravity=int(self.gravity))
-        launch(hydro_kernel, dim=p.count if receivers is None else len(receivers), device=p.device,
-               inputs=[grid.cells, p.position, data, p.fixed, s(kernel.q_max * h_max), p.gas_count,
-                       p.acceleration, p.du_dt, p.signal_speed, every(receivers, p.device)])
+        inputs = [grid.cells, p.position, data, p.fixed, s(kernel.q_max * h_max), p.gas_count, p.acceleration, p.du_dt,
+                  p.signal_speed]
+        if receivers is None and p.gas_count < p.count:  # the point masses' zero force too: one launch
+            launch(hydro_kernel, dim=p.count, device=p.device, inputs=[*inputs, every(None, p.device)])
+        else:
+            launch_receivers(hydro_kernel, p.gas_count, receivers, inputs, p.device)

@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ..launch import every, launch
+from ..launch import launch, launch_receivers
 from ..registry import SOFTENINGS
 from .gravity import KERNEL, PER_PARTICLE, kernel_cut, softened_pair
 from .smoothing_length import largest
@@ -557,8 +557,8 @@ def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.flo
                          node_h: wp.array(dtype=wp.float64), after_split: wp.array(dtype=wp.int32),
                          near: wp.float64, softening: int, g_single: wp.float64, G: wp.float64, cut: wp.vec3d,
                          accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
-                         counts: wp.array(dtype=wp.int32), receivers: wp.array(dtype=wp.int32),
-                         sorted_of: wp.array(dtype=wp.int32)):
+                         counts: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=wp.int32),
+                         receivers: wp.array(dtype=wp.int32)):
     """The walk for one thread of a CPU (module docstring, "Walk, CPU"): sorted particle k walks
     the tree alone and sums as it goes, each decision taken at its own position, with the near
     radius from its own h and the node's largest. Thread t walks for particle receivers[t] where
@@ -718,12 +718,11 @@ class GravityTree:
             # The kernel softening is Newton's exactly beyond q_max max(h_k, h_j): its near field
             # ends there; the Gaussian softenings' NEAR_SOFTENING_LENGTHS widths out (erfc(4)).
             near = cut[0] if softening == "kernel" else NEAR_SOFTENING_LENGTHS
-            launch(particle_walk_kernel, dim=n if receivers is None else len(receivers), device=dev,
-                   inputs=[self.xs, self.ms, self.hs, self.index, n, self.nodes, self.quad, self.node_h,
-                           self.after_split, wp.float64(near), SOFTENINGS[softening].id,
-                           wp.float64(1.0 / h if softening == "single" else 0.0), wp.float64(G), cut,
-                           int(accumulate), acceleration, phi, self.particle_counts, every(receivers, dev),
-                           self.sorted_of])
+            launch_receivers(particle_walk_kernel, n, receivers, device=dev,
+                             inputs=[self.xs, self.ms, self.hs, self.index, n, self.nodes, self.quad, self.node_h,
+                                     self.after_split, wp.float64(near), SOFTENINGS[softening].id,
+                                     wp.float64(1.0 / h if softening == "single" else 0.0), wp.float64(G), cut,
+                                     int(accumulate), acceleration, phi, self.particle_counts, self.sorted_of])
             return
         h_max = h if softening == "single" else largest(p.smoothing_length)
         g_single = wp.float64(1.0 / h if softening == "single" else 0.0)

@@ -1,0 +1,32 @@
+"""[run] cpu_threads: the CPU device's pair passes split over threads (warpsph/launch.py,
+launch_receivers) give the one-thread run bit for bit: each particle's sums are its own."""
+
+import numpy as np
+import pytest
+
+from warpsph.simulation import Simulation
+
+from conftest import device, scene
+
+CASES = {
+    # 1500 particles (above launch.SPLIT_SMALLEST): the adaptive h solve, div/curl v, force, tree walk
+    "evrard-tree": ("evrard_collapse", {"initial.n_particles": 1500, "gravity.method": "tree", "run.max_steps": 4}),
+    # individual time steps: the active lists split too
+    "sod-individual": ("shock_tube_1d", {"initial.n_left": 1280, "run.end_time": 0.004, "run.output_interval": 0.004,
+                                         "run.time_steps": "individual", "run.block_step": 0.001}),
+}
+
+
+@pytest.mark.skipif(device() != "cpu", reason="threads of the CPU device's launches")
+@pytest.mark.parametrize("case", CASES)
+def test_two_threads_repeat_one_bit_for_bit(case):
+    name, changes = CASES[case]
+    states = []
+    for threads in (1, 2):
+        sim = Simulation(scene(name, **changes, **{"run.cpu_threads": threads}), device=device())
+        sim.run(figure=False)
+        states.append(sim.state())
+    one, two = states
+    assert sim.step_count > 1
+    for key in one:
+        assert np.array_equal(one[key], two[key]), key
