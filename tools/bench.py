@@ -378,15 +378,24 @@ def gravity_table(rows: list[dict], device: str) -> str:
     return markdown_table(header, lines)
 
 
-def parse_counts(text: str, option: str, low: int) -> list[int]:
-    """Integers >= low separated by commas, or a one-line exit naming the option."""
+def parse_counts(text: str, option: str, low: int, program: str = "bench.py") -> list[int]:
+    """Integers >= low separated by commas, or a one-line exit naming the program and the option."""
     try:
         values = [int(s) for s in text.split(",") if s.strip()]
     except ValueError:
-        raise SystemExit(f"bench.py: {option} {text!r}: give integers separated by commas") from None
+        raise SystemExit(f"{program}: {option} {text!r}: give integers separated by commas") from None
     if not values or min(values) < low:
-        raise SystemExit(f"bench.py: {option} {text!r}: give integers >= {low}")
+        raise SystemExit(f"{program}: {option} {text!r}: give integers >= {low}")
     return values
+
+
+def chosen_device(text: str, program: str = "bench.py") -> str:
+    """Warp started and the device named by `text` (cpu, cuda, cuda:N, auto), or a one-line exit."""
+    runtime.init_warp()
+    try:
+        return runtime.check_device(text)
+    except ValueError as e:
+        raise SystemExit(f"{program}: {e}") from None
 
 
 def main(argv=None) -> int:
@@ -422,11 +431,7 @@ def main(argv=None) -> int:
         raise SystemExit("bench.py: --repeats must be >= 1 and --warmup >= 0")
     sizes = {"float32": parse_counts(args.sizes, "--sizes", 2),
              "float64": parse_counts(args.float64_sizes or args.sizes, "--float64-sizes", 2)}
-    runtime.init_warp()
-    try:
-        device = runtime.check_device(args.device)
-    except ValueError as e:
-        raise SystemExit(f"bench.py: {e}") from None
+    device = chosen_device(args.device)
     name = runtime.device_name(device)
     print(f"# warpsph benchmark on {name} ({device}), warp {wp.config.version}"
           + ("; Warp's CPU backend runs each launch on one thread" if device == "cpu" else ""), flush=True)

@@ -40,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout'
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench.py's report helpers
 
 import warp as wp  # noqa: E402
-from bench import markdown_table, print_report  # noqa: E402
+from bench import chosen_device, markdown_table, parse_counts, print_report  # noqa: E402
 
 import warpsph.step as step_module  # noqa: E402
 from warpsph import runtime  # noqa: E402
@@ -200,10 +200,7 @@ def main(argv=None) -> int:
     methods = [s.strip() for s in args.gravity.split(",") if s.strip()]
     if not methods or any(m not in ("scene", "tree", "direct") for m in methods):
         raise SystemExit(f"bench_scene.py: --gravity {args.gravity!r}: allowed: scene, tree, direct")
-    try:
-        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
-    except ValueError:
-        raise SystemExit(f"bench_scene.py: --sizes {args.sizes!r}: give integers separated by commas") from None
+    sizes = parse_counts(args.sizes, "--sizes", 1, "bench_scene.py") if args.sizes.strip() else []
     settings = [parse_setting(s) for s in args.set]
     try:
         load_scene(args.scene)  # every problem of the file itself as one line
@@ -212,11 +209,7 @@ def main(argv=None) -> int:
                    for n in sizes or [scene["initial"].get("n_particles")] for method in methods]
     except ConfigError as e:
         raise SystemExit(f"bench_scene.py: {e}") from None
-    runtime.init_warp()
-    try:
-        device = runtime.check_device(args.device)
-    except ValueError as e:
-        raise SystemExit(f"bench_scene.py: {e}") from None
+    device = chosen_device(args.device, "bench_scene.py")
     name = runtime.device_name(device)
     import warpsph
 

@@ -162,14 +162,10 @@ def main(argv=None) -> int:
     tasks = [sweeps.Task(f"the run of N = {n:,}", run_one, (args.scene, n),
                          {"out": out, "direct_limit": args.direct_limit}, log=out / f"n{n}.log" if on_workers else None)
              for n in sizes]
-    rows, failed = [], 0
+    rows, failures = [], []
     try:
         with engine.run(tasks) as finished:
-            for outcome in finished:
-                if outcome.error is not None:
-                    print(f"collapse_convergence: error: {outcome.error}", file=sys.stderr, flush=True)
-                    failed += 1
-                    continue
+            for outcome in sweeps.succeeded(finished, "collapse_convergence", failures):
                 row = outcome.value
                 if outcome.at_once > 1:  # up to this many shared the machine: their wall times are loose
                     row["at_once"] = outcome.at_once
@@ -182,7 +178,7 @@ def main(argv=None) -> int:
     text = (table if "pressureless" in args.scene else isothermal_table)(rows, name)
     (out / "convergence.md").write_text(text)
     print(text)
-    return 1 if failed else 0
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":

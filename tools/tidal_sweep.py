@@ -216,18 +216,14 @@ def sweep(n: int, args, engine) -> int:
                "h": relax["smoothing_length"]["h"], "rule": relax["smoothing_length"]["rule"],
                "grad_h_terms": relax["smoothing_length"]["grad_h_terms"],
                "encounters": kept_encounters(base / "results.json", relax, star, args)}
-    on_workers, failed = not engine.in_process(len(args.periastra)), 0
+    on_workers, failures = not engine.in_process(len(args.periastra)), []
     tasks = [sweeps.Task(f"the encounter delta0 = {delta0:g} of N = {n}", encounter_row,
                          (base, relax, star, delta0, args), log=base / f"delta{delta0:g}.log" if on_workers else None)
              for delta0 in args.periastra]
     for delta0 in args.periastra if on_workers else ():
         (base / f"delta{delta0:g}.row.json").unlink(missing_ok=True)
     with engine.run(tasks) as finished:
-        for outcome in finished:
-            if outcome.error is not None:
-                print(f"tidal_sweep: error: {outcome.error}", file=sys.stderr, flush=True)
-                failed += 1
-                continue
+        for outcome in sweeps.succeeded(finished, "tidal_sweep", failures):
             row, what = outcome.value
             delta0 = row["delta0"]
             if on_workers:
@@ -240,7 +236,7 @@ def sweep(n: int, args, engine) -> int:
                   flush=True)
             (base / "results.json").write_text(json.dumps(results, indent=1))
     (base / "results.json").write_text(json.dumps(results, indent=1))
-    return failed
+    return len(failures)
 
 
 def wall_cell(row: dict) -> str:

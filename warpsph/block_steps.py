@@ -44,7 +44,7 @@ import warp as wp
 
 from .gather import fill, neighbour_sum, precision_struct
 from .integrate import step_limit, switched_alpha
-from .launch import launch
+from .launch import every_index, launch
 from .neighbors import CellGrid
 from .state import permute
 
@@ -206,7 +206,7 @@ class BlockSteps:
         self.wanted = wp.zeros(n, dtype=wp.int32, device=device)
         self.last_ticks = wp.zeros(n, dtype=wp.int32, device=device)  # 0: synchronised (the block's start)
         self.begin = wp.zeros(n, dtype=wp.int32, device=device)
-        self.active = wp.array(np.arange(n, dtype=np.int32), device=device)
+        self.active = wp.clone(every_index(n, device))
         self._flags = wp.zeros(n, dtype=wp.int32, device=device)
         self._offsets = wp.zeros(n, dtype=wp.int32, device=device)
         self._next = wp.zeros(1, dtype=wp.int32, device=device)
@@ -231,8 +231,8 @@ class BlockSteps:
         self.block, self.tick = float(block), 0
         self._too_short.zero_()
         self.shortest = self.block
-        self.active.assign(wp.array(np.arange(self.particles.gas_count, dtype=np.int32), device=self.particles.device))
         self.active_count = self.particles.gas_count
+        wp.copy(self.active, every_index(self.active_count, self.particles.device))
 
     def kick(self, grid, kernel, h_max: float) -> None:
         """The active particles' new levels (wanted, limited by their neighbours') and their kicks."""

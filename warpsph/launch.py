@@ -8,7 +8,6 @@ by Warp once per key, and launched directly. Everything else is `wp.launch`'s.
 """
 
 import os
-import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -21,15 +20,19 @@ def _argument_key(value):
     return type(value), getattr(value, "dtype", None), getattr(value, "ndim", None)
 
 
+def _key(kernel, inputs):
+    return (kernel, tuple(_argument_key(value) for value in inputs)) if kernel.is_generic else kernel
+
+
 def launch(kernel, dim, inputs, device, **options) -> None:
-    """wp.launch(kernel, dim=dim, inputs=inputs, device=device, **options), overloads cached."""
-    if kernel.is_generic:
-        key = (kernel, tuple(_argument_key(value) for value in inputs))
-        overload = _OVERLOADS.get(key)
-        if overload is None:
-            overload = _OVERLOADS[key] = kernel.add_overload(kernel.infer_argument_types(inputs))
-        kernel = overload
-    wp.launch(kernel, dim=dim, inputs=inputs, device=device, **options)
+    """wp.launch(kernel, dim=dim, inputs=inputs, device=device, **options), overloads cached (every
+    kernel launched so far has its entry, so that launch_receivers knows which are loaded)."""
+    key = _key(kernel, inputs)
+    overload = _OVERLOADS.get(key)
+    if overload is None:
+        overload = _OVERLOADS[key] = (kernel.add_overload(kernel.infer_argument_types(inputs))
+                                      if kernel.is_generic else kernel)
+    wp.launch(overload, dim=dim, inputs=inputs, device=device, **options)
 
 
 _EVERY = {}
@@ -58,8 +61,6 @@ def every(receivers, device):
 
 SPLIT_SMALLEST = 1024  # fewer receivers than this: one launch (measured no faster below ~500)
 _SPLIT = {"threads": 1, "pool": None}
-_LOCK = threading.Lock()
-_LOADED = set()
 
 
 def set_cpu_threads(threads: int) -> None:
@@ -72,7 +73,8 @@ def set_cpu_threads(threads: int) -> None:
         _SPLIT["pool"] = ThreadPoolExecutor(threads - 1) if threads > 1 else None
 
 
-def _every_index(count: int, device) -> wp.array:
+def every_index(count: int, device) -> wp.array:
+    """0, 1, ..., count - 1 as an int32 array on `device` (made once; not to be written)."""
     key = ("index", str(device), count)
     if key not in _EVERY:
         _EVERY[key] = wp.array(np.arange(count, dtype=np.int32), device=device)
@@ -89,12 +91,8 @@ def launch_receivers(kernel, count: int, receivers, inputs, device) -> None:
     if threads < 2 or n < SPLIT_SMALLEST or wp.get_device(device).is_cuda:
         launch(kernel, dim=n, inputs=[*inputs, every(receivers, device)], device=device)
         return
-    listed = _every_index(count, device) if receivers is None else receivers
-    key = (kernel, str(device))
-    with _LOCK:
-        first = key not in _LOADED
-        _LOADED.add(key)
-    if first:  # the first launch alone: it loads (compiles) the kernel's module
+    listed = every_index(count, device) if receivers is None else receivers
+    if _key(kernel, [*inputs, listed]) not in _OVERLOADS:  # the first launch alone: it loads the module
         launch(kernel, dim=n, inputs=[*inputs, listed], device=device)
         return
     bounds = [n * t // threads for t in range(threads + 1)]

@@ -51,7 +51,7 @@ class Step:
     def __init__(self, code: dict, particles: Particles, domain, integ: dict, time: float, steps: int,
                  grid_shape=None, grid_radius=None):
         run, sph, hcfg, gravity = code["run"], code["sph"], code["smoothing_length"], code["gravity"]
-        set_cpu_threads(run["cpu_threads"])
+        set_cpu_threads(run["cpu_threads"] if not wp.get_device(particles.device).is_cuda else 1)
         self.code, self.particles, self.domain = code, particles, domain
         self.kernel = kernel_spec(sph["kernel"], sph["dimension"], sph["gaussian_cutoff"])
         self.eos = EosSpec.from_config(code["eos"])

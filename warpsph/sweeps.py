@@ -35,6 +35,7 @@ the other tasks go on, and their results are kept.
 """
 
 import signal
+import sys
 import threading
 import traceback
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
@@ -74,6 +75,17 @@ class Outcome:
     at_once: int
     value: Any = None
     error: str | None = None
+
+
+def succeeded(outcomes: Iterator[Outcome], program: str, failures: list) -> Iterator[Outcome]:
+    """The outcomes whose tasks succeeded, as they come; each failed one's error printed as one line
+    (`program: error: ...`, standard error) and added to `failures`."""
+    for outcome in outcomes:
+        if outcome.error is None:
+            yield outcome
+            continue
+        print(f"{program}: error: {outcome.error}", file=sys.stderr, flush=True)
+        failures.append(outcome)
 
 
 def add_options(parser, runs: str) -> None:
