@@ -53,7 +53,7 @@ def test_individual_time_steps_follow_the_global_step(resolutions, tmp_path):
     global step, L1(rho) against the exact solution within 2% of the global step's (measured 0.02%
     apart: 1.2968e-2 against 1.2971e-2), energy kept to 2e-4 (measured 6.3e-5 against the global
     step's 1.1e-5: a pair's two particles are kicked at different times) and momentum to 1e-13
-    (measured 1.2e-16: the tube's steps hardly differ, 4 levels of a block of output_interval/16)."""
+    (measured 1.3e-16: the tube's steps hardly differ; a block of output_interval/16)."""
     individual, _ = tube(tmp_path, 160, **{"run.time_steps": "individual", "run.block_step": 0.05 / 16})
     assert abs(individual["errors"]["rho"] / resolutions[160]["errors"]["rho"] - 1.0) < 0.02, individual["errors"]
     assert individual["energy_drift"] < 2e-4 and individual["momentum"] < 1e-13, individual
