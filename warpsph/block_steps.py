@@ -46,6 +46,7 @@ from .gather import fill, neighbour_sum, precision_struct
 from .integrate import step_limit, switched_alpha
 from .launch import every_index, launch
 from .neighbors import CellGrid
+from .reach import query_radius, search_radius
 from .state import permute
 
 LEVELS = 30
@@ -80,13 +81,13 @@ def wanted_level_kernel(active: wp.array(dtype=wp.int32), v: wp.array(dtype=Any)
 
 
 LevelPairs = precision_struct("LevelPairs", lambda s: {"level": wp.array(dtype=wp.int32), "h": wp.array(dtype=s),
-                                                       "q_max": s})
+                                                       "q_max": wp.float64})
 
 
 @wp.func
 def level_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: Any):
     """The largest level among the neighbours that i's pair sums reach (r < q_max max(h_i, h_j))."""
-    reach = data.q_max * wp.max(data.h[i], data.h[j])
+    reach = search_radius(data.q_max, wp.max(data.h[i], data.h[j]))
     if r2 < reach * reach:
         return wp.max(acc, data.level[j])
     return acc
@@ -97,12 +98,13 @@ level_max = neighbour_sum(level_pair)
 
 @wp.kernel
 def limited_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, active: wp.array(dtype=wp.int32),
-                         radius: Any, tick: int, limited: wp.array(dtype=wp.int32)):
+                         radius: Any, reach: wp.array(dtype=Any), tick: int, limited: wp.array(dtype=wp.int32)):
     """The level an active particle's new step takes (into `limited`): its wanted level (`data.level`
     holds it for the active particles, the present one for the others), raised to one below its
     neighbours' largest (the limiter), and raised until the step's length divides the present tick."""
     i = active[wp.tid()]
-    new = wp.max(data.level[i], level_max(cells, x, x[i], radius, data, 0, i, int(0)) - 1)
+    neighbours = level_max(cells, x, x[i], query_radius(reach, i, data.q_max, radius), data, 0, i, int(0))
+    new = wp.max(data.level[i], neighbours - 1)
     while tick % ticks_of(new) != 0:
         new += 1
     limited[i] = new
@@ -234,16 +236,18 @@ class BlockSteps:
         self.active_count = self.particles.gas_count
         wp.copy(self.active, every_index(self.active_count, self.particles.device))
 
-    def kick(self, grid, kernel, h_max: float) -> None:
-        """The active particles' new levels (wanted, limited by their neighbours') and their kicks."""
+    def kick(self, grid, kernel, h_max: float, reach) -> None:
+        """The active particles' new levels (wanted, limited by their neighbours', found within q_max
+        times the search `reach` of warpsph/reach.py, or q_max h_max for an empty one) and their kicks."""
         p, active, n = self.particles, self.receivers(), self.active_count
         launch(wanted_level_kernel, dim=n, device=p.device,
                inputs=[active, p.velocity_half_step, p.acceleration, p.smoothing_length, p.signal_speed, p.fixed,
                        wp.float64(self.courant), wp.float64(self.block), self.wanted, self._too_short])
         launch(scatter_active_kernel, dim=n, device=p.device, inputs=[active, self.wanted, self.level])
-        data = fill(LevelPairs(p.scalar), level=self.level, h=p.smoothing_length, q_max=p.scalar(kernel.q_max))
+        data = fill(LevelPairs(p.scalar), level=self.level, h=p.smoothing_length, q_max=wp.float64(kernel.q_max))
         launch(limited_level_kernel, dim=n, device=p.device,
-               inputs=[grid.cells, p.position, data, active, p.scalar(kernel.q_max * h_max), self.tick, self.wanted])
+               inputs=[grid.cells, p.position, data, active, p.scalar(kernel.q_max * h_max), reach, self.tick,
+                       self.wanted])
         launch(scatter_active_kernel, dim=n, device=p.device, inputs=[active, self.wanted, self.level])
         self._kick(closing=False)
 

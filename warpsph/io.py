@@ -14,8 +14,9 @@ docs/snapshot_format.md lists them all, written by warpsph.format_doc):
                       only, listed last), run_order (N,) int32 (each row's place in the run's memory)
     /config/<section> attrs: the resolved configuration, one attribute per key
     /integrator       attrs, in code units: time_code, dt_previous, next_output_index, grid_shape,
-                      grid_radius (the radius the neighbour grid was last built with, which a
-                      re-sort at the restart step uses), and the h rule's constants (NaN if unused)
+                      grid_radius and grid_cell_radius (the radius the neighbour grid was last built
+                      with and the one its cells were sized for, which a re-sort at the restart step
+                      uses), and the h rule's constants (NaN if unused)
     /restart/         (SI scenes only) position, velocity_half_step, smoothing_length, mass in
                       code units, exactly as the run held them
 
@@ -74,6 +75,7 @@ INTEGRATOR_DESCRIPTIONS = {
     "next_output_index": "the index of the next output time",
     "grid_shape": "buckets of the neighbour grid along each axis",
     "grid_radius": "the radius the neighbour grid was last built with (a restart at a re-sort step re-sorts with it)",
+    "grid_cell_radius": "the radius its cells were sized for (q_max times the median h where h varies; the re-sort's too)",
     "gamma": "the global h rule's constant of (A4)", "sigma": "the per-particle h rule's constant of (4.4)",
     "h_start": "the largest h, where the next h solve starts", "w_initial": "the gravitational h rule's initial W",
     "w_last": "the gravitational h rule's W that set the present h", "h_initial": "the gravitational h rule's h0",

@@ -1,6 +1,8 @@
 """Cell-list neighbour search: particles sorted by hashed cell, queried row by row.
 
-Space is cut into cubic cells of width w = (search radius) / `cells_per_radius`; cell (cx, cy, cz)
+Space is cut into cubic cells of width w = (cell radius) / `cells_per_radius`, the cell radius being
+the search radius of the build (the largest query's, q_max h_max) or a smaller length the build is
+given (the grid of unequal h: q_max times the median h, warpsph.reach); cell (cx, cy, cz)
 goes to bucket ((cz mod nz) ny + (cy mod ny)) nx + (cx mod nx) of a table of shape (nx, ny, nz),
 fixed when the grid is made from the particles' extent (one bucket on the unused axes of 1D and
 2D data, so that occupied cells do not collide). On a periodic axis of the domain (warpsph.domain)
@@ -15,6 +17,9 @@ Because x is the fastest-varying axis of the bucket index, the cells cx - s ... 
 start[first] ... start[last + 1]: a query walks (2s + 1)^(d-1) rows, each one or (where the row
 wraps round the table) two contiguous spans, not (2s + 1)^d separate cells. Smaller cells
 (cells_per_radius 2: candidates within a (5/2)^3 r^3 box instead of 3^3 r^3) cost only more rows.
+A query's radius need not be the cells': a point of small h queries few cells, one of large h
+walks more rows of them (each query passes its own radius, up to the build's search radius, which
+on a periodic axis is at most half the box).
 
 The loop over the neighbours of a point xi within `radius` (no more than the build's) is
 warpsph.gather.neighbour_sum, written once over these functions:
@@ -246,20 +251,22 @@ class NeighbourGrid:
     """The cell list of the first `count` points of one position array, rebuilt each step."""
 
     def __init__(self, positions: wp.array, dim: int, search_radius: float, shape=None, count=None,
-                 cells_per_radius: int = 2, domain=OPEN):
+                 cells_per_radius: int = 2, domain=OPEN, cell_radius=None):
         """`shape` restores a grid's shape (restarts); by default it follows the points' extent, and
         on the periodic axes of `domain` (warpsph.domain) it is the box's cells. `count` defaults to
-        every point; `cells_per_radius` (1 or more; scenes allow 1-4) sets the cell width."""
+        every point; `cells_per_radius` (1 or more; scenes allow 1-4) sets the cell width, that
+        many cells across `cell_radius` (default: the search radius)."""
         if cells_per_radius < 1:
             raise ValueError(f"cells_per_radius {cells_per_radius} is not allowed; allowed: 1, 2, 3, ...")
         self.positions = positions
         self.count = len(positions) if count is None else int(count)
         self.cells_per_radius = int(cells_per_radius)
+        cell_radius = cell_radius or search_radius
         if shape is None:
             points = positions.numpy()[: self.count]
             extent = points.max(axis=0) - points.min(axis=0) if self.count else np.zeros(3)
-            shape = domain.grid_shape(grid_shape(dim, extent, search_radius / self.cells_per_radius, self.count),
-                                      search_radius, self.cells_per_radius)
+            shape = domain.grid_shape(grid_shape(dim, extent, cell_radius / self.cells_per_radius, self.count),
+                                      cell_radius, self.cells_per_radius)
         self.domain = domain
         self.shape = tuple(int(n) for n in shape)
         device = positions.device
@@ -278,17 +285,20 @@ class NeighbourGrid:
         self.cells.period = wp.vec3d(*domain.size)
         self.cells.periodic = int(domain.is_periodic)
         self.radius = search_radius
+        self.cell_radius = cell_radius
 
     @property
     def order(self) -> wp.array:
         """Sorted slot -> point index, for the first `count` slots."""
         return self.cells.order[: self.count]
 
-    def build(self, search_radius: float) -> None:
-        """Sort the points by bucket for queries of radius up to `search_radius`."""
+    def build(self, search_radius: float, cell_radius=None) -> None:
+        """Sort the points by bucket for queries of radius up to `search_radius`, the cells sized for
+        `cell_radius` (default: the search radius; on periodic axes the shape's cells of the box)."""
         self.domain.check_radius(search_radius)
         self.radius = search_radius
-        self.cells.inv_width = self.domain.inverse_widths(self.shape, search_radius, self.cells_per_radius)
+        self.cell_radius = cell_radius or search_radius
+        self.cells.inv_width = self.domain.inverse_widths(self.shape, self.cell_radius, self.cells_per_radius)
         self._counts.zero_()
         if self.count:
             launch(_bucket_kernel, dim=self.count, device=self.positions.device,

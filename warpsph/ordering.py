@@ -22,7 +22,8 @@ class CellOrder:
         self.order = wp.array(np.arange(particles.count, dtype=np.int32), device=particles.device)
 
     def apply(self) -> None:
-        """Sort the gas particles by the bucket of their present position (grid at its last radius)."""
-        self.grid.build(self.grid.radius)
+        """Sort the gas particles by the bucket of their present position (grid at its last radius and
+        cells)."""
+        self.grid.build(self.grid.radius, self.grid.cell_radius)
         wp.copy(self.order, self.grid.order, count=self.particles.gas_count)
         reorder(self.particles, self.order)

@@ -85,16 +85,20 @@ FORCE_FORMS = {
 @dataclass(frozen=True)
 class HRule(Entry):
     """A smoothing-length rule (physics/smoothing_length.py). `restart`: the constants of the rule
-    that a snapshot must hold for a restart to continue it."""
+    that a snapshot must hold for a restart to continue it; `one_h`: every gas particle has the same
+    h (no search reach, warpsph/reach.py)."""
 
     restart: tuple = ()
+    one_h: bool = False
 
 
 H_RULES = {
     "fixed": HRule(0, "h never changes"),
-    "global": HRule(1, "one h for all from (4.1)/(A4), by Newton-Raphson or the (A5) update", restart=("gamma",)),
+    "global": HRule(1, "one h for all from (4.1)/(A4), by Newton-Raphson or the (A5) update", restart=("gamma",),
+                     one_h=True),
     "per_particle": HRule(2, "each particle's h from (4.4), by Newton-Raphson", restart=("sigma",)),
-    "gravitational": HRule(3, "one h for all, h = h0 W0/W from the gravitational energy W", restart=("w_initial",)),
+    "gravitational": HRule(3, "one h for all, h = h0 W0/W from the gravitational energy W", restart=("w_initial",),
+                            one_h=True),
     "adaptive": HRule(4, "h = eta (m/rho)^(1/d) solved with rho per particle, its grad-h terms in the force"),
 }
 

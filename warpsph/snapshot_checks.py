@@ -50,8 +50,8 @@ def restart_arrays(config: dict) -> tuple:
     return (*RESTART_ARRAYS, *(ENERGY_RESTART_ARRAYS if evolves_energy(config) else ()))
 POSITIVE = ("mass", "smoothing_length")
 NON_NEGATIVE = ("density", "pressure", "sound_speed", "alpha")
-INTEGRATOR_KEYS = ("time_code", "dt_previous", "next_output_index", "grid_shape", "grid_radius", "gamma", "sigma",
-                   "h_start", "w_initial", "w_last", "h_initial", "shortest_step")
+INTEGRATOR_KEYS = ("time_code", "dt_previous", "next_output_index", "grid_shape", "grid_radius", "grid_cell_radius",
+                   "gamma", "sigma", "h_start", "w_initial", "w_last", "h_initial", "shortest_step")
 _FLOATS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 
 
@@ -216,7 +216,8 @@ def check_snapshot(snap, has_restart: bool) -> None:
             and all(1 <= n <= cap for n in shape[:dim]) and all(n == 1 for n in shape[dim:])):
         raise ConfigError(f"/integrator grid_shape = {shape!r}; allowed: {dim} integers in 1 ... {cap}, then "
                           f"{3 - dim} ones")
-    _real(state, "grid_radius", 0.0, math.inf, optional=True, positive=True)
+    for key in ("grid_radius", "grid_cell_radius"):
+        _real(state, key, 0.0, math.inf, optional=True, positive=True)
     for key in ("gamma", "sigma", "h_start", "h_initial"):
         _real(state, key, 0.0, math.inf, optional=True, positive=True)
     _real(state, "shortest_step", 0.0, run["end_time"], optional=True)

@@ -38,6 +38,8 @@ from .physics.pressure import compute_pressure_force
 from .physics.smoothing import compute_smoothed_velocity
 from .physics.smoothing_length import SmoothingLength
 from .physics.tree_gravity import GravityTree
+from .reach import SearchReach, no_reach
+from .registry import H_RULES
 from .state import Particles
 
 
@@ -57,15 +59,18 @@ class Step:
         self.eos = EosSpec.from_config(code["eos"])
         domain.wrap(particles.position)
         h_max = float(np.max(particles.smoothing_length.numpy()))
+        # h unequal: each particle's search reach, the cells sized for the median h (warpsph/reach.py)
+        self.reach = None if H_RULES[hcfg["rule"]].one_h else SearchReach(particles, self.kernel.q_max)
         try:
             self.grid = NeighbourGrid(particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
-                                      particles.gas_count, run["cells_per_radius"], domain)
+                                      particles.gas_count, run["cells_per_radius"], domain, self.cell_radius())
             domain.check_radius(self.kernel.q_max * h_max)
         except ValueError as e:
             raise ConfigError(f"[domain] {e}") from None
-        if grid_radius is not None:  # the radius the interrupted run's next re-sort builds with
+        if grid_radius is not None:  # the radius (and cells) the interrupted run's next re-sort builds with
             self.grid.radius = grid_radius
-        self.entry_radius = self.grid.radius  # what a restart at this state must re-sort with
+            self.grid.cell_radius = integ.get("grid_cell_radius") or grid_radius
+        self.entry_grid = (self.grid.radius, self.grid.cell_radius)  # what a restart at this state re-sorts with
         adaptive = None
         if hcfg["rule"] == "adaptive":
             try:
@@ -105,6 +110,11 @@ class Step:
         # None on one rank: called as ring(acceleration, potential, softening, h_max, kernel).
         self.ring = None
 
+    def cell_radius(self):
+        """The radius the grid's cells are sized for: q_max times the median h where h varies
+        (warpsph/reach.py), None (the search radius) for the rules of one h."""
+        return self.reach.cell_radius() if self.reach is not None else None
+
     # ---- the passes ----------------------------------------------------------------------------
     def leapfrog(self) -> None:
         """x^n -> x^(n+1) on the device, no read back: dt^(n+1), kick, the (A5) h update, drift, clock."""
@@ -120,18 +130,19 @@ class Step:
         if gather:
             self.refresh_ghosts("h")
             h_max = self.smoothing.h_max  # the split's: the largest over every rank
-        self.grid.build(k.q_max * h_max)
+        self.grid.build(k.q_max * h_max, self.cell_radius())
+        reach = self.reach.compute(self.grid) if self.reach is not None else no_reach(p)
         if not gather:
-            compute_density(p, self.grid, k, h_max)
+            compute_density(p, self.grid, k, h_max, reach)
             self.refresh_ghosts("density")
         compute_pressure(self.eos, p)
         if self.hydro is not None:
             if self.hydro.needs_gradient:
-                self.hydro.velocity_gradient(self.grid, k, h_max, receivers)
+                self.hydro.velocity_gradient(self.grid, k, h_max, receivers, reach)
                 self.refresh_ghosts("gradient")
-            self.hydro.forces(self.grid, k, h_max, receivers)
+            self.hydro.forces(self.grid, k, h_max, receivers, reach)
         else:
-            compute_pressure_force(p, self.grid, k, self.code["sph"]["pressure_force"], h_max, gather)
+            compute_pressure_force(p, self.grid, k, self.code["sph"]["pressure_force"], h_max, gather, reach)
         if self.grad_h is not None:
             self.grad_h.add(self.grid, k, self.smoothing, gravity["enabled"] and gravity["softening"] == "single")
             self.grid.build(k.q_max * h_max)
@@ -147,7 +158,7 @@ class Step:
                 compute_gravity(p, p.acceleration, 1.0, gravity["softening"], h=h_max, accumulate=True,
                                 potential=self.potential, include_self=False, kernel=k, receivers=receivers)
         if self.code["sph"]["lax_alpha"] < 1.0:
-            compute_smoothed_velocity(p, self.grid, k, h_max)
+            compute_smoothed_velocity(p, self.grid, k, h_max, reach)
         self.refresh_ghosts("forces")
 
     def refresh_ghosts(self, stage: str) -> None:
@@ -176,7 +187,7 @@ class Step:
             self.take_block(t_target)
             return
         self.advance(t_target)
-        self.entry_radius = self.grid.radius
+        self.entry_grid = (self.grid.radius, self.grid.cell_radius)
         self.evaluate_forces()
 
     def take_block(self, t_target: float) -> None:
@@ -189,13 +200,14 @@ class Step:
         if gap <= 0.0:
             return
         blocks.open(block_length(gap, run["block_step"]))
+        reach = self.reach.reach if self.reach is not None else no_reach(self.particles)  # the last forces'
         while True:
-            blocks.kick(self.grid, self.kernel, self.smoothing.h_max)
+            blocks.kick(self.grid, self.kernel, self.smoothing.h_max, reach)
             blocks.drift(self.domain)
             if blocks.ended:
                 break
             self.forces(blocks.receivers())
-        self.entry_radius = self.grid.radius
+        self.entry_grid = (self.grid.radius, self.grid.cell_radius)
         if self.ordering is not None and (it.steps + 1) % run["sort_interval"] == 0:
             self.ordering.apply()
             blocks.reorder(self.ordering.order)
@@ -218,7 +230,8 @@ class Step:
     def restart_state(self) -> dict:
         """What a restart from the present state needs beyond the particles (snapshots keep it)."""
         return {"time_code": self.integrator.time, "dt_previous": self.integrator.dt_previous,
-                "grid_shape": list(self.grid.shape), "grid_radius": self.entry_radius, **self.smoothing.constants(),
+                "grid_shape": list(self.grid.shape), "grid_radius": self.entry_grid[0],
+                "grid_cell_radius": self.entry_grid[1], **self.smoothing.constants(),
                 "shortest_step": self.blocks.shortest if self.blocks is not None else None}
 
     def gas_gravitational_energy(self, gravitational: float, point_mass_potential: float) -> float:

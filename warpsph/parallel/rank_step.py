@@ -87,7 +87,7 @@ class RankStep:
     def take(self, t_target: float) -> None:
         """One whole step toward t_target, as Step.take, the particles shared out again when due."""
         self.step.advance(t_target)
-        self.step.entry_radius = self.step.grid.radius
+        self.step.entry_grid = (self.step.grid.radius, self.step.grid.cell_radius)
         self.evaluate_forces()
 
     def evaluate_forces(self) -> None:
@@ -154,7 +154,8 @@ class RankStep:
 
     def _integ(self) -> dict:
         """What a Step rebuilt at the present state needs beyond the particles (as a restart)."""
-        return {"dt_previous": self.integrator.dt_previous, **self.smoothing.constants()}
+        return {"dt_previous": self.integrator.dt_previous, "grid_cell_radius": self.step.grid.cell_radius,
+                **self.smoothing.constants()}
 
     def _cost(self, count: int) -> np.ndarray:
         """Each owned particle's cost for the balance: 1, or the measured seconds of the forces per

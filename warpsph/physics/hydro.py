@@ -35,6 +35,7 @@ from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, kernel_constants, kernel_grad_factor
 from ..launch import every, launch, launch_receivers
 from ..neighbors import CellGrid
+from ..reach import no_reach, own_radius, query_radius, search_radius
 
 wp.set_module_options({"fast_math": True})  # CUDA float32 only, as in physics/density.py
 
@@ -44,7 +45,7 @@ def _hydro_fields(s):
             "cs": wp.array(dtype=s), "omega": wp.array(dtype=s), "zeta": wp.array(dtype=s),
             "u": wp.array(dtype=s), "v": wp.array(dtype=wp.types.vector(3, s)), "alpha": wp.array(dtype=s),
             "div_v": wp.array(dtype=s), "curl_v": wp.array(dtype=s), "kernel": KernelConstants(s),
-            "viscosity": int, "balsara": int, "conductivity": s, "gravity": int}
+            "viscosity": int, "balsara": int, "conductivity": s, "gravity": int, "q_max": wp.float64}
 
 
 HydroPairs = precision_struct("HydroPairs", _hydro_fields)
@@ -73,7 +74,11 @@ def pressure_side(data: Any, i: int, w: Any):
 @wp.func
 def hydro_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: Any):
     """Pair ij's (force (x, y, z), du_i/dt, signal speed) of the module docstring; acc[4] keeps the largest
-    signal speed."""
+    signal speed. Only the pairs with r < q_max max(h_i, h_j) (the others add nothing to the sums,
+    and are no pair for the signal speed)."""
+    support = search_radius(data.q_max, wp.max(data.h[i], data.h[j]))
+    if r2 >= support * support:
+        return acc
     c = data.kernel
     r = wp.sqrt(r2)
     zero = r - r
@@ -107,10 +112,11 @@ hydro_sum = neighbour_sum(hydro_pair)
 
 @wp.kernel
 def hydro_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, fixed: wp.array(dtype=wp.int32),
-                 radius: Any, n_gas: int, acc: wp.array(dtype=Any), du_dt: wp.array(dtype=Any),
-                 signal_speed: wp.array(dtype=Any), receivers: wp.array(dtype=wp.int32)):
+                 radius: Any, reach: wp.array(dtype=Any), n_gas: int, acc: wp.array(dtype=Any),
+                 du_dt: wp.array(dtype=Any), signal_speed: wp.array(dtype=Any), receivers: wp.array(dtype=wp.int32)):
     """Thread t: gas particle receivers[t] where that list is given (individual time steps), else
-    the grid's t-th gas particle, point masses (zero force) past the gas."""
+    the grid's t-th gas particle, point masses (zero force) past the gas; each queried within q_max
+    times its reach (warpsph/reach.py), or `radius` for an empty `reach`."""
     i = wp.tid()
     if receivers.shape[0] > 0:
         i = receivers[i]
@@ -120,7 +126,8 @@ def hydro_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, fixed: wp.a
     force = xi - xi
     if i < n_gas:
         zero = data.h[i] - data.h[i]
-        sums = hydro_sum(cells, x, xi, radius, data, 0, i, wp.vector(zero, zero, zero, zero, zero))
+        sums = hydro_sum(cells, x, xi, query_radius(reach, i, data.q_max, radius), data, 0, i,
+                         wp.vector(zero, zero, zero, zero, zero))
         signal_speed[i] = sums[4]
         du_dt[i] = zero
         if fixed[i] == 0:
@@ -131,7 +138,7 @@ def hydro_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, fixed: wp.a
 
 def _gradient_fields(s):
     return {"m": wp.array(dtype=s), "h": wp.array(dtype=s), "v": wp.array(dtype=wp.types.vector(3, s)),
-            "kernel": KernelConstants(s)}
+            "kernel": KernelConstants(s), "q_max": wp.float64}
 
 
 GradientPairs = precision_struct("GradientPairs", _gradient_fields)
@@ -152,13 +159,16 @@ gradient_sum = neighbour_sum(gradient_pair)
 
 @wp.kernel
 def velocity_gradient_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, rho: wp.array(dtype=Any),
-                             radius: Any, div_v: wp.array(dtype=Any), curl_v: wp.array(dtype=Any),
-                             receivers: wp.array(dtype=wp.int32)):
+                             radius: Any, reach: wp.array(dtype=Any), div_v: wp.array(dtype=Any),
+                             curl_v: wp.array(dtype=Any), receivers: wp.array(dtype=wp.int32)):
+    """Particle i's sums over q_max h_i (its own sphere: the pair needs h_i alone) where h varies (a
+    non-empty `reach`), else over `radius`."""
     i = wp.tid()
     if receivers.shape[0] > 0:
         i = receivers[i]
     zero = rho[i] - rho[i]
-    sums = gradient_sum(cells, x, x[i], radius, data, 0, i, wp.vector(zero, zero, zero, zero))
+    sums = gradient_sum(cells, x, x[i], own_radius(reach, i, data.q_max, data.h[i], radius), data, 0, i,
+                        wp.vector(zero, zero, zero, zero))
     div_v[i] = -sums[0] / rho[i]
     curl_v[i] = wp.length(type(x[i])(sums[1], sums[2], sums[3])) / rho[i]
 
@@ -189,28 +199,31 @@ class Hydro:
         """Whether the switch, the limiter or individual time steps read div v and curl v."""
         return self.gradient or (self.viscosity and (self.switch or self.balsara))
 
-    def velocity_gradient(self, grid, kernel, h_max: float, receivers=None) -> None:
+    def velocity_gradient(self, grid, kernel, h_max: float, receivers=None, reach=None) -> None:
         """div v and |curl v| of the gas (or of the particles `receivers` lists) at the present
-        positions, from the predicted velocities."""
+        positions, from the predicted velocities; with a `reach` (h varies, warpsph/reach.py) each
+        particle queries its own sphere, else q_max h_max."""
         p = self.particles
         s = p.scalar
         data = fill(GradientPairs(s), m=p.mass, h=p.smoothing_length, v=p.velocity_predicted,
-                    kernel=kernel_constants(kernel, s))
+                    kernel=kernel_constants(kernel, s), q_max=wp.float64(kernel.q_max))
         launch_receivers(velocity_gradient_kernel, p.gas_count, receivers, device=p.device,
-                         inputs=[grid.cells, p.position, data, p.density, s(kernel.q_max * h_max), p.div_v, p.curl_v])
+                         inputs=[grid.cells, p.position, data, p.density, s(kernel.q_max * h_max),
+                                 no_reach(p) if reach is None else reach, p.div_v, p.curl_v])
 
-    def forces(self, grid, kernel, h_max: float, receivers=None) -> None:
+    def forces(self, grid, kernel, h_max: float, receivers=None, reach=None) -> None:
         """particles.acceleration, du_dt and signal_speed (zero force on fixed particles and point
-        masses) of every particle, or of the gas particles `receivers` lists."""
+        masses) of every particle, or of the gas particles `receivers` lists; each particle queried
+        within q_max times its `reach` (warpsph/reach.py), or q_max h_max without one."""
         p = self.particles
         s = p.scalar
         data = fill(HydroPairs(s), m=p.mass, h=p.smoothing_length, rho=p.density, p=p.pressure, cs=p.sound_speed,
                     omega=p.omega, zeta=p.zeta, u=p.internal_energy_predicted, v=p.velocity_predicted,
                     alpha=p.alpha, div_v=p.div_v, curl_v=p.curl_v, kernel=kernel_constants(kernel, s),
                     viscosity=int(self.viscosity), balsara=int(self.balsara), conductivity=s(self.conductivity),
-                    gravity=int(self.gravity))
-        inputs = [grid.cells, p.position, data, p.fixed, s(kernel.q_max * h_max), p.gas_count, p.acceleration, p.du_dt,
-                  p.signal_speed]
+                    gravity=int(self.gravity), q_max=wp.float64(kernel.q_max))
+        inputs = [grid.cells, p.position, data, p.fixed, s(kernel.q_max * h_max), no_reach(p) if reach is None else reach,
+                  p.gas_count, p.acceleration, p.du_dt, p.signal_speed]
         if receivers is None and p.gas_count < p.count:  # the point masses' zero force too: one launch
             launch(hydro_kernel, dim=p.count, device=p.device, inputs=[*inputs, every(None, p.device)])
         else:

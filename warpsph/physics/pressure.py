@@ -18,6 +18,7 @@ from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, kernel_constants, kernel_grad_factor
 from ..launch import launch
 from ..neighbors import CellGrid
+from ..reach import no_reach, query_radius
 from ..registry import FORCE_FORMS
 from .force_forms import GATHER, SQRT, SYMMETRIC, pressure_term
 from .slot_data import slot_data
@@ -69,7 +70,9 @@ pressure_sum = neighbour_sum(pressure_pair, by_slot=True)
 def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any),
                           rho: wp.array(dtype=Any), p: wp.array(dtype=Any), omega: wp.array(dtype=Any),
                           zeta: wp.array(dtype=Any), position_h: wp.array(dtype=Any), data: Any,
-                          fixed: wp.array(dtype=wp.int32), radius: Any, n_gas: int, acc: wp.array(dtype=Any)):
+                          fixed: wp.array(dtype=wp.int32), radius: Any, reach: wp.array(dtype=Any), q_max: wp.float64,
+                          n_gas: int, acc: wp.array(dtype=Any)):
+    """Particle i's force over the j within q_max H_i (warpsph/reach.py), or `radius` for an empty `reach`."""
     i = wp.tid()
     if i < n_gas:
         i = cells.work[i]
@@ -79,7 +82,8 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(d
     if fixed[i] == 0 and i < n_gas:
         hi = h[i]
         ti = pressure_term(form, p[i], rho[i], omega, zeta, i)
-        total = pressure_sum(cells, position_h, xi, radius, data, wp.vector(hi, ti), i, total)
+        total = pressure_sum(cells, position_h, xi, query_radius(reach, i, q_max, radius), data, wp.vector(hi, ti),
+                             i, total)
         if form == SYMMETRIC or form == GATHER:
             total = -total
         elif form == SQRT:
@@ -89,10 +93,12 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(d
     acc[i] = total
 
 
-def compute_pressure_force(particles, grid, kernel, form: str, h_max: float, gather: bool = False) -> None:
+def compute_pressure_force(particles, grid, kernel, form: str, h_max: float, gather: bool = False,
+                           reach=None) -> None:
     """Fill particles.acceleration with the pressure acceleration (zero on fixed particles and
     point masses); `gather`: the density was gathered with each particle's own h (h rule
-    'adaptive', form 'symmetric' only), so the force is the gather form with Omega and zeta."""
+    'adaptive', form 'symmetric' only), so the force is the gather form with Omega and zeta;
+    `reach`: the search reach (warpsph/reach.py; None: every query of radius q_max h_max)."""
     s = particles.scalar
     form_id = FORCE_FORMS["gather" if gather else form].id
     slots = slot_data(particles, grid)
@@ -101,4 +107,5 @@ def compute_pressure_force(particles, grid, kernel, form: str, h_max: float, gat
     launch(pressure_force_kernel, dim=particles.count, device=particles.device,
            inputs=[grid.cells, particles.position, particles.smoothing_length, particles.density,
                    particles.pressure, particles.omega, particles.zeta, slots.position_h, data, particles.fixed,
-                   s(kernel.q_max * h_max), particles.gas_count, particles.acceleration])
+                   s(kernel.q_max * h_max), no_reach(particles) if reach is None else reach, wp.float64(kernel.q_max),
+                   particles.gas_count, particles.acceleration])

@@ -240,11 +240,13 @@ class SmoothingLength:
             self.h_max = self.h_initial * self.w_initial / self.w_last
             p.smoothing_length[: p.gas_count].fill_(p.scalar(self.h_max))
         elif self.rule == "adaptive":
-            self.grid.build(self.adaptive.kernel.q_max * self.h_max)
+            # the cells of the last build (a restart's are the snapshot's): the solve's sums, hence
+            # its h, depend on the state alone
+            self.grid.build(self.adaptive.kernel.q_max * self.h_max, self.grid.cell_radius)
             self.adaptive.solve(receivers)
             self.h_max = largest(p.smoothing_length[: p.gas_count])
         elif self.rule == "per_particle":
-            self.grid.build(self.q_max * self.h_max)
+            self.grid.build(self.q_max * self.h_max, self.grid.cell_radius)
             launch(per_particle_h_kernel, dim=p.gas_count, device=p.device,
                    inputs=[self.grid.cells, p.position, self._pairs(), p.scalar(self.sigma), _NEWTON_ITERATIONS,
                            p.scalar(_TOLERANCE[p.precision]), p.smoothing_length])

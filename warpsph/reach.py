@@ -1,0 +1,136 @@
+"""Each particle's search reach, and the cell size of a grid for particles of unequal h.
+
+A pair pass whose pair needs both smoothing lengths (the force of the adiabatic gas, (2.19)-(2.23)
+of the pressure force, the density (4.5) and smoothed velocity (A11) that spread j's mass with h_j,
+the block steps' limiter) sums over the j with |r_ij| < q_max max(h_i, h_j). A query of radius
+q_max h_max finds them all, but visits every candidate of the largest sphere for every particle.
+The reach
+
+    H_i = max{h_j : |r_ij| < q_max h_j}         (i lies in j's sphere; H_i >= h_i, j = i included)
+
+is enough: either h_j <= h_i <= H_i, or i lies in j's sphere and h_j <= H_i, so every such j lies
+within q_max H_i of i. `SearchReach.compute` finds H_i with one gather pass: thread j loops over
+the i within its own q_max h_j and raises reach[i] to h_j by wp.atomic_max. A maximum does not
+depend on the order of the updates, so the result is the same on every device and every run; the
+pass is one launch (Warp's CPU atomics are not atomic between launches from several threads, so
+it is never split as launch.launch_receivers splits the pair passes), over every gas particle
+with the h it has (individual time steps: the inactive ones' too; the domain split: the owned
+particles and their ghosts, whose spheres reach the owned ones). The test "i lies in j's sphere"
+is the neighbour loop's own, |r_ij|^2 < (q_max h_j)^2.
+
+A pass queries particle i with `query_radius`: q_max H_i, formed in float64 and rounded once to
+the particles' precision, as the host forms q_max h_max. The pairs it finds are those of the
+q_max h_max query, visited in the same order of slots (a query of fewer cells walks a subset of
+the same rows, each in the same direction), so its sums are those of that query wherever the
+grid's cells are the same. Where every h is equal, H_i = h and the radius is the h_max query's
+bit for bit; the rules with one h for all (global, gravitational) skip the pass and query with
+q_max h as before.
+
+The cells: with h varying, cells of width q_max h_max / cells_per_radius leave a small-h particle
+many candidates per neighbour. `cell_radius` gives q_max times the median h of the gas, the length
+the grid's cells are then sized for (width = cell_radius / cells_per_radius; a big-h particle walks
+more rows). The median is an element of h (a sort of h on the device, one value read back), so
+with every h equal it is that h, and the cells are the h_max grid's exactly.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .gather import neighbour_sum
+from .launch import launch
+from .neighbors import CellGrid
+
+
+@wp.func
+def search_radius(q_max: wp.float64, h: Any):
+    """q_max h in float64, rounded once to h's precision (the host's s(q_max h) bit for bit)."""
+    return type(h)(q_max * wp.float64(h))
+
+
+@wp.func
+def query_radius(reach: wp.array(dtype=Any), i: int, q_max: wp.float64, radius: Any):
+    """The radius to query particle i with: q_max H_i where the reach is given (a non-empty
+    array), else `radius` (q_max h_max)."""
+    if reach.shape[0] > 0:
+        return type(radius)(search_radius(q_max, reach[i]))
+    return radius
+
+
+@wp.func
+def own_radius(reach: wp.array(dtype=Any), i: int, q_max: wp.float64, h: Any, radius: Any):
+    """The radius of a pass that needs h_i alone (a gather: div v and curl v): q_max h_i where the
+    reach is given (h varies), else `radius` (q_max h, every h equal)."""
+    if reach.shape[0] > 0:
+        return type(radius)(search_radius(q_max, h))
+    return radius
+
+
+@wp.func
+def reach_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: Any):
+    """Candidate j lies in the sphere of the thread's particle i (own = h_i): reach[j] raised to h_i."""
+    wp.atomic_max(data, j, own)
+    return acc
+
+
+reach_sum = neighbour_sum(reach_pair)
+
+
+@wp.kernel
+def reach_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: wp.float64,
+                 reach: wp.array(dtype=Any)):
+    """Thread j: reach[i] = max(reach[i], h_j) for every i within q_max h_j of particle j."""
+    j = wp.tid()
+    hj = h[j]
+    reach_sum(cells, x, x[j], search_radius(q_max, hj), reach, hj, j, int(0))
+
+
+@wp.kernel
+def _copy_kernel(h: wp.array(dtype=Any), keys: wp.array(dtype=Any), values: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    keys[i] = h[i]
+    values[i] = i
+
+
+_EMPTY = {}
+
+
+def no_reach(particles) -> wp.array:
+    """The empty array a pass reads as 'no reach: query with q_max h_max'."""
+    key = (str(particles.device), particles.scalar)
+    if key not in _EMPTY:
+        _EMPTY[key] = wp.empty(0, dtype=particles.scalar, device=particles.device)
+    return _EMPTY[key]
+
+
+class SearchReach:
+    """The reach H_i of the gas of one Particles set (module docstring) and the median-h cell size."""
+
+    def __init__(self, particles, q_max: float):
+        self.particles, self.q_max = particles, float(q_max)
+        n = max(particles.gas_count, 1)
+        self.reach = wp.zeros(n, dtype=particles.scalar, device=particles.device)
+        self._keys = wp.zeros(2 * n, dtype=particles.scalar, device=particles.device)
+        self._values = wp.zeros(2 * n, dtype=wp.int32, device=particles.device)
+
+    def cell_radius(self) -> float:
+        """q_max times the median h of the gas (the upper median for an even count): the radius the
+        grid's cells are sized for."""
+        p = self.particles
+        n = p.gas_count
+        if n == 0:
+            return 0.0
+        launch(_copy_kernel, dim=n, device=p.device, inputs=[p.smoothing_length, self._keys, self._values])
+        wp.utils.radix_sort_pairs(self._keys, self._values, n)
+        return self.q_max * float(self._keys[n // 2: n // 2 + 1].numpy()[0])
+
+    def compute(self, grid) -> wp.array:
+        """H_i of every gas particle at the present positions and h (`grid` built over them, for
+        queries up to q_max h_max); returns the reach array."""
+        p = self.particles
+        self.reach.zero_()
+        if p.gas_count:
+            launch(reach_kernel, dim=p.gas_count, device=p.device,
+                   inputs=[grid.cells, p.position, p.smoothing_length, wp.float64(self.q_max), self.reach])
+        return self.reach
+
