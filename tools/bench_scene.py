@@ -16,14 +16,18 @@ grid: that time counts as 'grid build'):
 
     leapfrog    dt (A12), kick, drift, clock read back        h solve     the h rule (under
     re-sort     the gas into grid order (sort_interval)                   'adaptive' the density too)
-    grid build  the neighbour grid(s)                          density     the density pass
+    grid build  the neighbour grid(s), the median h            density     the density pass
+    reach       the search reach (warpsph/reach.py)
     EOS         pressure and sound speed                       div/curl v  the viscosity switch's pass
     force       pressure force (or the adiabatic gas's force, du/dt, viscosity, conductivity)
     tree build  Morton sort, radix tree, moments, groups       tree walk   interaction lists and sums
     direct sum  the tiled O(N^2) gravity                       other       the rest of Step.take
 
 neighbours: the mean number of others within q_max h_i of each particle i (its own h) after the
-timed steps; h iterations: the mean Newton iterations a particle took in the timed steps' h solves
+timed steps; candidates: the mean points a particle's query visits per sum (neighbors.query_candidates,
+each a distance test), in the gather sums (radius q_max h_i: the h solve, div/curl v) and in the
+sums over pairs (radius q_max H_i, the search reach of warpsph/reach.py, or q_max h_max for the
+rules of one h: the force); h iterations: the mean Newton iterations a particle took in the timed steps' h solves
 (rule 'adaptive'). particle-steps/s = N x steps / (their time). `--clock process` times by this
 process's CPU seconds instead of the wall clock (Warp's CPU launches run on the calling thread):
 steadier where other programs share the cores.
@@ -47,10 +51,12 @@ from warpsph import runtime  # noqa: E402
 from warpsph.config import ConfigError, load_scene, parse_toml, resolve  # noqa: E402
 from warpsph.config import parse_setting as config_setting  # noqa: E402
 from warpsph.gather import neighbour_sum  # noqa: E402
+from warpsph.neighbors import query_candidates  # noqa: E402
+from warpsph.reach import no_reach, query_radius, search_radius  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
 CLOCKS = {"wall": time.perf_counter, "process": time.process_time}
-PASSES = ["leapfrog", "re-sort", "h solve", "grid build", "density", "EOS", "div/curl v", "force",
+PASSES = ["leapfrog", "re-sort", "h solve", "grid build", "reach", "density", "EOS", "div/curl v", "force",
           "tree build", "tree walk", "direct sum", "other"]
 
 
@@ -85,6 +91,7 @@ def instrument(step, clock: PassClock) -> None:
     """Put the clock round every pass of `step` (module docstring's list)."""
     for name, owner, attribute in [("h solve", step.smoothing, "solve"), ("grid build", step.grid, "build"),
                                    ("leapfrog", step, "leapfrog"), ("re-sort", step.ordering, "apply"),
+                                   ("reach", step.reach, "compute"), ("grid build", step.reach, "cell_radius"),
                                    ("div/curl v", step.hydro, "velocity_gradient"), ("force", step.hydro, "forces"),
                                    ("tree build", step.tree, "build"), ("tree walk", step.tree, "walk")]:
         if owner is not None:
@@ -106,21 +113,36 @@ own_h_count_sum = neighbour_sum(own_h_count_pair)
 
 
 @wp.kernel
+def candidates_kernel(cells: Any, x: wp.array(dtype=Any), h: wp.array(dtype=Any), reach: wp.array(dtype=Any),
+                      q_max: wp.float64, radius: Any, count: wp.array2d(dtype=wp.int32)):
+    """Candidates of particle i's query of radius q_max h_i (column 0) and of its pair sums (column 1)."""
+    i = wp.tid()
+    count[i, 0] = query_candidates(cells, x[i], search_radius(q_max, h[i]))
+    count[i, 1] = query_candidates(cells, x[i], query_radius(reach, i, q_max, radius))
+
+
+@wp.kernel
 def own_h_count_kernel(cells: Any, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: Any, radius: Any,
                        count: wp.array(dtype=wp.int32)):
     i = wp.tid()
     count[i] = own_h_count_sum(cells, x, x[i], radius, 0, q_max * h[i], i, int(0))
 
 
-def mean_neighbours(step) -> float:
-    """Mean others within q_max h_i of each gas particle, over the grid of the largest h."""
+def mean_neighbours(step) -> tuple[float, float, float]:
+    """Mean others within q_max h_i of each gas particle, and the mean candidates of its gather and
+    pair sums (module docstring), over the step's grid and reach as its last forces left them."""
     p, q_max = step.particles, step.kernel.q_max
-    step.grid.build(q_max * step.smoothing.h_max)
+    radius = q_max * step.smoothing.h_max
     count = wp.zeros(p.gas_count, dtype=wp.int32, device=p.device)
     wp.launch(own_h_count_kernel, dim=p.gas_count, device=p.device,
-              inputs=[step.grid.cells, p.position, p.smoothing_length, p.scalar(q_max),
-                      p.scalar(q_max * step.smoothing.h_max), count])
-    return float(count.numpy().mean())
+              inputs=[step.grid.cells, p.position, p.smoothing_length, p.scalar(q_max), p.scalar(radius), count])
+    candidates = wp.zeros((p.gas_count, 2), dtype=wp.int32, device=p.device)
+    reach = step.reach.reach if step.reach is not None else no_reach(p)
+    wp.launch(candidates_kernel, dim=p.gas_count, device=p.device,
+              inputs=[step.grid.cells, p.position, p.smoothing_length, reach, wp.float64(q_max), p.scalar(radius),
+                      candidates])
+    gather, pairs = candidates.numpy().mean(axis=0)
+    return float(count.numpy().mean()), float(gather), float(pairs)
 
 
 def scene_config(scene: dict, n: int, gravity: str, settings: list[tuple[str, str, Any]]) -> dict:
@@ -159,14 +181,16 @@ def bench_case(config: dict, device: str, warmup: int, steps: int, now) -> dict:
     row["h iterations"] = None
     if adaptive is not None:
         row["h iterations"] = (adaptive.iterations() - iterations_before) / (steps * step.particles.gas_count)
-    row["neighbours"] = mean_neighbours(step)
+    row["neighbours"], row["candidates (h_i)"], row["candidates (pairs)"] = mean_neighbours(step)
     return row
 
 
 def report_table(rows: list[dict]) -> str:
     shown = [name for name in PASSES if any(r["passes"][name] > 0.0 for r in rows) or name == "other"]
-    header = ["N", "gravity", "neighbours", "h iterations", "particle-steps/s", "ms/step", *shown]
-    lines = [[f"{r['N']:,}", r["gravity"], f"{r['neighbours']:.1f}",
+    header = ["N", "gravity", "neighbours", "candidates (h_i)", "candidates (pairs)", "h iterations",
+              "particle-steps/s", "ms/step", *shown]
+    lines = [[f"{r['N']:,}", r["gravity"], f"{r['neighbours']:.1f}", f"{r['candidates (h_i)']:.0f}",
+              f"{r['candidates (pairs)']:.0f}",
               "-" if r["h iterations"] is None else f"{r['h iterations']:.2f}",
               f"{r['N'] * r['steps'] / r['seconds']:.3g}", f"{1e3 * r['seconds'] / r['steps']:.1f}",
               *(f"{1e3 * r['passes'][name]:.1f}" for name in shown)] for r in rows]

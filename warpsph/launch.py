@@ -81,23 +81,44 @@ def every_index(count: int, device) -> wp.array:
     return _EVERY[key]
 
 
+def loaded(kernel, inputs) -> bool:
+    """Whether `kernel` was launched with arguments of these types before (its module is loaded, so
+    that launches from several threads at once load nothing)."""
+    return _key(kernel, inputs) in _OVERLOADS
+
+
+def cpu_parts(count: int, receivers, device):
+    """The list of receivers (every one of `count` particles for None) in CPU_THREADS contiguous
+    parts, where a CPU pass is split: more than one thread, enough receivers, not a GPU; else None."""
+    threads = _SPLIT["threads"]
+    n = count if receivers is None else len(receivers)
+    if threads < 2 or n < SPLIT_SMALLEST or wp.get_device(device).is_cuda:
+        return None
+    listed = every_index(count, device) if receivers is None else receivers
+    bounds = [n * t // threads for t in range(threads + 1)]
+    return [listed[bounds[t]:bounds[t + 1]] for t in range(threads)]
+
+
+def run_parts(calls) -> None:
+    """Call each of `calls` (one per part), the first on this thread, the others on the pool's at once."""
+    others = [_SPLIT["pool"].submit(call) for call in calls[1:]]
+    calls[0]()
+    for future in others:
+        future.result()
+
+
 def launch_receivers(kernel, count: int, receivers, inputs, device) -> None:
     """launch(kernel) of a pass whose last input is its list of receivers: over `receivers`, or over
     every one of `count` particles for None; on the CPU split into parts launched at once from
     worker threads where there are CPU_THREADS > 1 and enough receivers (every particle's result
     the same, whatever the parts)."""
-    threads = _SPLIT["threads"]
-    n = count if receivers is None else len(receivers)
-    if threads < 2 or n < SPLIT_SMALLEST or wp.get_device(device).is_cuda:
+    parts = cpu_parts(count, receivers, device)
+    if parts is None:
+        n = count if receivers is None else len(receivers)
         launch(kernel, dim=n, inputs=[*inputs, every(receivers, device)], device=device)
         return
     listed = every_index(count, device) if receivers is None else receivers
-    if _key(kernel, [*inputs, listed]) not in _OVERLOADS:  # the first launch alone: it loads the module
-        launch(kernel, dim=n, inputs=[*inputs, listed], device=device)
+    if not loaded(kernel, [*inputs, listed]):  # the first launch alone: it loads the module
+        launch(kernel, dim=len(listed), inputs=[*inputs, listed], device=device)
         return
-    bounds = [n * t // threads for t in range(threads + 1)]
-    parts = [listed[bounds[t]:bounds[t + 1]] for t in range(threads)]
-    others = [_SPLIT["pool"].submit(launch, kernel, len(part), [*inputs, part], device) for part in parts[1:]]
-    launch(kernel, dim=len(parts[0]), inputs=[*inputs, parts[0]], device=device)
-    for future in others:
-        future.result()
+    run_parts([lambda part=part: launch(kernel, len(part), [*inputs, part], device) for part in parts])

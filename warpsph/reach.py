@@ -38,7 +38,7 @@ from typing import Any
 import warp as wp
 
 from .gather import neighbour_sum
-from .launch import launch
+from .launch import cpu_parts, every, launch, loaded, run_parts
 from .neighbors import CellGrid
 
 
@@ -78,11 +78,20 @@ reach_sum = neighbour_sum(reach_pair)
 
 @wp.kernel
 def reach_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: wp.float64,
-                 reach: wp.array(dtype=Any)):
-    """Thread j: reach[i] = max(reach[i], h_j) for every i within q_max h_j of particle j."""
+                 reach: wp.array(dtype=Any), sources: wp.array(dtype=wp.int32)):
+    """Thread t, particle j = sources[t] (t for an empty list): reach[i] = max(reach[i], h_j) for
+    every i within q_max h_j of j."""
     j = wp.tid()
+    if sources.shape[0] > 0:
+        j = sources[j]
     hj = h[j]
     reach_sum(cells, x, x[j], search_radius(q_max, hj), reach, hj, j, int(0))
+
+
+@wp.kernel
+def _raise_kernel(reach: wp.array(dtype=Any), part: wp.array(dtype=Any)):
+    i = wp.tid()
+    reach[i] = wp.max(reach[i], part[i])
 
 
 @wp.kernel
@@ -112,6 +121,7 @@ class SearchReach:
         self.reach = wp.zeros(n, dtype=particles.scalar, device=particles.device)
         self._keys = wp.zeros(2 * n, dtype=particles.scalar, device=particles.device)
         self._values = wp.zeros(2 * n, dtype=wp.int32, device=particles.device)
+        self._parts = []  # a reach array per further CPU thread
 
     def cell_radius(self) -> float:
         """q_max times the median h of the gas (the upper median for an even count): the radius the
@@ -126,11 +136,28 @@ class SearchReach:
 
     def compute(self, grid) -> wp.array:
         """H_i of every gas particle at the present positions and h (`grid` built over them, for
-        queries up to q_max h_max); returns the reach array."""
-        p = self.particles
+        queries up to q_max h_max); returns the reach array.
+
+        One launch over every particle j; on a CPU with [run] cpu_threads > 1 the j are split in
+        parts launched at once from threads, each part raising its own array (no update shared
+        between threads), and the arrays are then combined by their maximum, the one launch's
+        result bit for bit."""
+        p, n = self.particles, self.particles.gas_count
+        inputs = [grid.cells, p.position, p.smoothing_length, wp.float64(self.q_max)]
         self.reach.zero_()
-        if p.gas_count:
-            launch(reach_kernel, dim=p.gas_count, device=p.device,
-                   inputs=[grid.cells, p.position, p.smoothing_length, wp.float64(self.q_max), self.reach])
+        parts = cpu_parts(n, None, p.device)
+        if parts is None or not loaded(reach_kernel, [*inputs, self.reach, parts[0]]):
+            if n:
+                launch(reach_kernel, dim=n, device=p.device, inputs=[*inputs, self.reach, every(None, p.device)])
+            return self.reach
+        while len(self._parts) < len(parts) - 1:
+            self._parts.append(wp.zeros_like(self.reach))
+        targets = [self.reach, *self._parts[: len(parts) - 1]]
+        for target in targets[1:]:
+            target.zero_()
+        run_parts([lambda part=part, target=target: launch(reach_kernel, len(part), [*inputs, target, part], p.device)
+                   for part, target in zip(parts, targets)])
+        for target in targets[1:]:
+            launch(_raise_kernel, dim=n, device=p.device, inputs=[self.reach, target])
         return self.reach
 
