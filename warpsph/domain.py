@@ -3,7 +3,8 @@
 An open axis is unbounded: the neighbour grid hashes its cells into a table (warpsph.neighbors)
 and walls, where a scene wants them, are fixed particles (the builders' `fixed_per_side`). A
 periodic axis has a box, lower corner `lower` and size L: the grid's buckets along it are the box's
-cells themselves, n = floor(L cells_per_radius / radius) of them (at least 1) of width L/n, so a
+cells themselves, n = floor(L cells_per_radius / cell radius) of them (at least 1) of width L/n
+(the cell radius: the search radius, or q_max times the median h where h varies), so a
 query that runs off one face continues at the other; the separation r_ij of every pair pass is
 the minimum image (neighbors.separation); and the step wraps positions back into the box after each
 drift. The minimum image is the only image only while the search radius is at most L/2, which
@@ -61,13 +62,14 @@ class Domain:
 
     def grid_shape(self, shape, radius: float, cells_per_radius: int) -> tuple[int, int, int]:
         """`shape` (an open grid's buckets per axis) with each periodic axis's count replaced by its
-        cells across the box: n = floor(L cells_per_radius / radius), at least 1."""
+        cells across the box: n = floor(L cells_per_radius / radius), at least 1 (`radius`: the
+        cell radius the grid is sized for)."""
         return tuple(max(1, int(math.floor(self.size[a] * cells_per_radius / radius))) if self.periodic[a]
                      else int(shape[a]) for a in range(3))
 
     def inverse_widths(self, shape, radius: float, cells_per_radius: int) -> wp.vec3d:
-        """1/w per axis for a grid of `shape` built for `radius`: n/L on periodic axes (the cells
-        tile the box), (cells per radius)/radius elsewhere."""
+        """1/w per axis for a grid of `shape` built with cells for `radius` (the cell radius): n/L on
+        periodic axes (the cells tile the box), (cells per radius)/radius elsewhere."""
         open_width = cells_per_radius / radius
         return wp.vec3d(*[shape[a] / self.size[a] if self.periodic[a] else open_width for a in range(3)])
 

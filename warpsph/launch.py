@@ -89,10 +89,13 @@ def loaded(kernel, inputs) -> bool:
 
 def cpu_parts(count: int, receivers, device):
     """The list of receivers (every one of `count` particles for None) in CPU_THREADS contiguous
-    parts, where a CPU pass is split: more than one thread, enough receivers, not a GPU; else None."""
+    parts, where a CPU pass is split: more than one thread, enough receivers, not a GPU, and no
+    capture under way (a captured step, step_graph.py, records the launches of this thread alone:
+    measured, a launch from a worker thread runs at once and is missing from the replays); else None."""
     threads = _SPLIT["threads"]
     n = count if receivers is None else len(receivers)
-    if threads < 2 or n < SPLIT_SMALLEST or wp.get_device(device).is_cuda:
+    target = wp.get_device(device)
+    if threads < 2 or n < SPLIT_SMALLEST or target.is_cuda or target.is_capturing:
         return None
     listed = every_index(count, device) if receivers is None else receivers
     bounds = [n * t // threads for t in range(threads + 1)]

@@ -98,7 +98,7 @@ def cell_index(cells: CellGrid, coordinate: Any, axis: int):
 
 
 @wp.func
-def reach(cells: CellGrid, radius: Any, axis: int):
+def side_cells(cells: CellGrid, radius: Any, axis: int):
     """Cells on each side of a point's own cell along `axis` that a query of `radius` must visit."""
     return int(wp.ceil(wp.float64(radius) * cells.inv_width[axis]))
 
@@ -128,7 +128,7 @@ def separation(cells: CellGrid, xi: Any, xj: Any):
 
 @wp.func
 def axis_cells(n: int, s: int):
-    """Distinct buckets visited along an axis of n buckets for reach s."""
+    """Distinct buckets visited along an axis of n buckets for s cells each side."""
     return wp.min(2 * s + 1, n)
 
 
@@ -146,7 +146,7 @@ class CellQuery:
 
 @wp.func
 def axis_first(c: int, n: int, s: int):
-    """The first bucket visited along an axis of n buckets around cell c for reach s."""
+    """The first bucket visited along an axis of n buckets around cell c for s cells each side."""
     if 2 * s + 1 >= n:
         return 0
     return wrap(c - s, n)
@@ -156,9 +156,9 @@ def axis_first(c: int, n: int, s: int):
 def cell_query(cells: CellGrid, xi: Any, radius: Any):
     """The query of the points within `radius` of xi: (2s + 1)^2 rows (fewer where an axis is covered),
     two spans per row (the second empty unless the row wraps round the table)."""
-    sx = reach(cells, radius, 0)
-    sy = reach(cells, radius, 1)
-    sz = reach(cells, radius, 2)
+    sx = side_cells(cells, radius, 0)
+    sy = side_cells(cells, radius, 1)
+    sz = side_cells(cells, radius, 2)
     nx = cells.shape[0]
     q = CellQuery()
     q.x_first = axis_first(cell_index(cells, xi[0], 0), nx, sx)

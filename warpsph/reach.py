@@ -113,19 +113,26 @@ def no_reach(particles) -> wp.array:
 
 
 class SearchReach:
-    """The reach H_i of the gas of one Particles set (module docstring) and the median-h cell size."""
+    """The reach H_i of the gas of one Particles set (module docstring) and the median-h cell size;
+    `h_fixed`: h never changes (rule 'fixed'), so the median is taken once, and a captured step
+    (step_graph.py) reads nothing back."""
 
-    def __init__(self, particles, q_max: float):
+    def __init__(self, particles, q_max: float, h_fixed: bool = False):
         self.particles, self.q_max = particles, float(q_max)
+        self._fixed_radius = None
         n = max(particles.gas_count, 1)
         self.reach = wp.zeros(n, dtype=particles.scalar, device=particles.device)
         self._keys = wp.zeros(2 * n, dtype=particles.scalar, device=particles.device)
         self._values = wp.zeros(2 * n, dtype=wp.int32, device=particles.device)
         self._parts = []  # a reach array per further CPU thread
+        if h_fixed:
+            self._fixed_radius = self.cell_radius()
 
     def cell_radius(self) -> float:
         """q_max times the median h of the gas (the upper median for an even count): the radius the
         grid's cells are sized for."""
+        if self._fixed_radius is not None:
+            return self._fixed_radius
         p = self.particles
         n = p.gas_count
         if n == 0:

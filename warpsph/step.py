@@ -60,7 +60,8 @@ class Step:
         domain.wrap(particles.position)
         h_max = float(np.max(particles.smoothing_length.numpy()))
         # h unequal: each particle's search reach, the cells sized for the median h (warpsph/reach.py)
-        self.reach = None if H_RULES[hcfg["rule"]].one_h else SearchReach(particles, self.kernel.q_max)
+        self.reach = None if H_RULES[hcfg["rule"]].one_h else SearchReach(particles, self.kernel.q_max,
+                                                                           hcfg["rule"] == "fixed")
         try:
             self.grid = NeighbourGrid(particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
                                       particles.gas_count, run["cells_per_radius"], domain, self.cell_radius())

@@ -21,10 +21,14 @@ grad W = F r_ab/|r_ab|. Every term is antisymmetric in the pair or heats exactly
 so momentum and E = sum m (v^2/2 + u) (+ W) are conserved by the sums (to the step's order in
 time). The velocities and u are those predicted for the present positions (integrate.py).
 
-The same pass keeps each particle's largest pair signal speed c_a + c_b - 2 min(w, 0) for the time
-step, and the velocity-gradient pass gives div v and |curl v| (for the switch and the limiter):
+The same pass keeps each particle's largest pair signal speed c_a + c_b - 2 min(w, 0) over its
+pairs, |r_ab| < q_max max(h_a, h_b), for the time step, and the velocity-gradient pass gives div v
+and |curl v| (for the switch and the limiter), over each particle's own sphere q_max h_a:
 
     div v_a = -(1/rho_a) sum_b m_b v_ab . grad_a W(r_ab, h_a),   curl v_a = -(1/rho_a) sum_b m_b v_ab x grad_a W.
+
+Where h varies the force pass queries each particle within q_max times its search reach
+(warpsph/reach.py), which holds every such pair; with one h for all, within q_max h.
 """
 
 from typing import Any
