@@ -30,3 +30,21 @@ def test_two_threads_repeat_one_bit_for_bit(case):
     assert sim.step_count > 1
     for key in one:
         assert np.array_equal(one[key], two[key]), key
+
+
+@pytest.mark.skipif(device() != "cpu", reason="threads of the CPU device's launches")
+def test_captured_step_is_not_split():
+    """A captured step (run.graph = 'on', replayed on the CPU) records the launches of the calling
+    thread alone, so no pass is split while it is captured: the replayed run of 1100 particles (the
+    reach pass and density of the fixed rule above launch.SPLIT_SMALLEST) is the eager two-thread
+    run bit for bit (measured: with the split inside the capture the replayed run went non-finite at
+    step 5)."""
+    changes = {"initial.n_particles": 1100, "run.max_steps": 6, "run.cpu_threads": 2}
+    states = []
+    for graph in ("off", "on"):
+        sim = Simulation(scene("random_blob_cloud", **changes, **{"run.graph": graph}), device=device())
+        sim.run(figure=False)
+        states.append(sim.state())
+    assert sim.graph is not None and sim.step_count == 6
+    for key in states[0]:
+        assert np.array_equal(states[0][key], states[1][key]), key
