@@ -40,8 +40,10 @@ def passes(step) -> dict:
     p, k, grid, h_max = step.particles, step.kernel, step.grid, step.smoothing.h_max
     out = {"h solve": (lambda r: step.smoothing.adaptive.solve(r), (p.smoothing_length, p.density, p.omega, p.zeta))}
     if step.hydro is not None:
-        out["div/curl v"] = (lambda r: step.hydro.velocity_gradient(grid, k, h_max, r), (p.div_v, p.curl_v))
-        out["force"] = (lambda r: step.hydro.forces(grid, k, h_max, r), (p.acceleration, p.du_dt, p.signal_speed))
+        reach = step.reach.reach if step.reach is not None else None  # the search reach of the last forces
+        out["div/curl v"] = (lambda r: step.hydro.velocity_gradient(grid, k, h_max, r, reach), (p.div_v, p.curl_v))
+        out["force"] = (lambda r: step.hydro.forces(grid, k, h_max, r, reach),
+                        (p.acceleration, p.du_dt, p.signal_speed))
     gravity = step.code["gravity"]
     if gravity["enabled"]:
         softening = gravity["softening"]
