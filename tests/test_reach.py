@@ -124,7 +124,7 @@ def test_hydro_with_the_reach_is_the_h_max_query():
 def test_fewer_candidates_with_the_reach():
     """The point of it (Evrard, N = 2000): the pair sums' queries of q_max H_i on the median-h grid
     visit fewer candidates than those of q_max h_max on the h_max grid (measured 405 against 477 a
-    particle; 438 against 606 at N = 10 659, tools/BENCH_NOTES.md), finding the same pairs."""
+    particle; 437 against 621 at N = 10 659, tools/BENCH_NOTES.md), finding the same pairs."""
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
