@@ -11,20 +11,25 @@ The reach
 is enough: either h_j <= h_i <= H_i, or i lies in j's sphere and h_j <= H_i, so every such j lies
 within q_max H_i of i. `SearchReach.compute` finds H_i with one gather pass: thread j loops over
 the i within its own q_max h_j and raises reach[i] to h_j by wp.atomic_max. A maximum does not
-depend on the order of the updates, so the result is the same on every device and every run; the
-pass is one launch (Warp's CPU atomics are not atomic between launches from several threads, so
-it is never split as launch.launch_receivers splits the pair passes), over every gas particle
-with the h it has (individual time steps: the inactive ones' too; the domain split: the owned
-particles and their ghosts, whose spheres reach the owned ones). The test "i lies in j's sphere"
-is the neighbour loop's own, |r_ij|^2 < (q_max h_j)^2.
+depend on the order of the updates, so the result is the same on every device and every run. The
+pass runs over every gas particle with the h it has (individual time steps: the inactive ones'
+too; the domain split: the owned particles and their ghosts, whose spheres reach the owned ones),
+as one launch; on the CPU's threads (Warp's CPU atomics are plain read-modify-writes, not atomic
+between launches from two threads) each thread's part raises an array of its own, and the arrays
+are then combined by their maximum. The test "i lies in j's sphere" is the neighbour loop's own,
+|r_ij|^2 < (q_max h_j)^2.
 
 A pass queries particle i with `query_radius`: q_max H_i, formed in float64 and rounded once to
 the particles' precision, as the host forms q_max h_max. The pairs it finds are those of the
 q_max h_max query, visited in the same order of slots (a query of fewer cells walks a subset of
-the same rows, each in the same direction), so its sums are those of that query wherever the
-grid's cells are the same. Where every h is equal, H_i = h and the radius is the h_max query's
-bit for bit; the rules with one h for all (global, gravitational) skip the pass and query with
-q_max h as before.
+the same rows, each in the same direction; unless the larger query covers a whole axis of the
+table and the smaller one wraps round it), so on the same cells its sums are that query's; on
+other cells the order of the candidates changes, and the sums with it by rounding (measured
+4e-16 of the largest force on the Evrard sphere, tests/test_reach.py). Where every h is equal,
+H_i = h and the radius is the h_max query's bit for bit; the rules with one h for all (global,
+gravitational) skip the pass and query with q_max h as before. A pair of two spheres just
+touching at rounding level (|r_ij| within an ulp of q_max h_j) may fall on either side of the
+loop's test and the kernel's q < q_max alike; the kernels vanish there.
 
 The cells: with h varying, cells of width q_max h_max / cells_per_radius leave a small-h particle
 many candidates per neighbour. `cell_radius` gives q_max times the median h of the gas, the length
