@@ -124,9 +124,11 @@ def mean_neighbours(step) -> float:
 
 
 def scene_config(scene: dict, n: int, gravity: str, settings: list[tuple[str, str, Any]]) -> dict:
-    """The scene's raw tables with N, the gravity method and the --set values, resolved again."""
+    """The scene's raw tables with N (None: the scene's own count), the gravity method and the --set
+    values, resolved again."""
     data = {section: dict(table) for section, table in scene.items()}
-    data["initial"]["n_particles"] = n
+    if n is not None:
+        data["initial"]["n_particles"] = n
     if gravity != "scene":
         data["gravity"]["method"] = gravity
     for section, key, value in settings:

@@ -279,6 +279,31 @@ def shock_tube_1d(ctx: Context) -> dict:
     }
 
 
+@measurement("shock_tube_3d", expensive=True)
+def shock_tube_3d(ctx: Context) -> dict:
+    """Sod's tube in 3D (beyond the paper): scenes/shock_tube.toml at 128 particles a unit length of
+    the left state (82 944 particles) and at 64 (18 432: the box 0.25 wide, as the search radius
+    must stay below half its width) to t = 0.2 (about half an hour on a 2-core CPU)."""
+    from warpsph.analysis.shock_tube import measure
+
+    def edit(config, n_left):
+        if n_left != 128:
+            config["initial"]["n_left"] = n_left
+            config["initial"]["cross_section"] = 8
+            config["domain"]["size"] = [2.0, 0.25, 0.25]
+
+    runs = [measure(_run_scene("scenes/shock_tube.toml", ctx, lambda c, n=n: edit(c, n), folder=f"shock_tube_{n}"))
+            for n in (64, 128)]
+    counts = [r["n_particles"] for r in runs]
+    return {
+        "shock_tube_3d.l1_density": Figure([r["errors"]["rho"] for r in runs],
+                                           listed(sci(2), after=" at " + ", ".join(f"{n:,}".replace(",", " ")
+                                                                                  for n in counts) + " particles")),
+        "shock_tube_3d.energy_drift": Figure([r["energy_drift"] for r in runs], listed(sci(2), "energy kept to ")),
+        "shock_tube_3d.momentum": Figure(max(r["momentum"] for r in runs), "{:.0e}".format),
+    }
+
+
 @measurement("sedov_blast_2d")
 def sedov_blast_2d(ctx: Context) -> dict:
     """The Sedov-Taylor blast (beyond the paper), 2D: scenes/sedov_blast_2d.toml at 32^2 and 64^2
@@ -324,6 +349,29 @@ def evrard_collapse(ctx: Context) -> dict:
                                                listed("{:.3f}".format, "kinetic energy peaks at ")),
         "evrard_collapse.gravitational_min": Figure([r["gravitational_min"] for r in runs],
                                                     listed("{:.3f}".format, "W reaches ")),
+    }
+
+
+@measurement("evrard_collapse_tree", expensive=True)
+def evrard_collapse_tree(ctx: Context) -> dict:
+    """Evrard's collapse at Phantom's size: scenes/evrard_collapse.toml at N = 1332 and 10 659 (8x)
+    to t = 3 with tree gravity (theta 0.5) and individual time steps (about an hour on a 2-core CPU)."""
+    from warpsph.analysis.evrard_collapse import measure
+
+    def edit(config, n):
+        config["initial"]["n_particles"] = n
+        config["gravity"]["method"] = "tree"
+        config["run"]["time_steps"] = "individual"
+
+    runs = [measure(_run_scene("scenes/evrard_collapse.toml", ctx, lambda c, n=n: edit(c, n),
+                               folder=f"evrard_collapse_tree_{n}")) for n in (1332, 10659)]
+    return {
+        "evrard_collapse_tree.energy_error": Figure([r["energy_error_max"] for r in runs],
+                                                    listed(sci(2), "|E - E0|/|E0| at most ")),
+        "evrard_collapse_tree.kinetic_peak": Figure([r["kinetic_peak"] for r in runs],
+                                                    listed("{:.3f}".format, "kinetic energy peaks at ")),
+        "evrard_collapse_tree.gravitational_min": Figure([r["gravitational_min"] for r in runs],
+                                                         listed("{:.3f}".format, "W reaches ")),
     }
 
 
