@@ -91,3 +91,26 @@ def test_the_box_must_be_the_unit_box():
     with pytest.raises(ConfigError, match=r"lower = \[-0.5, -0.5\], size = \[1.0, 1.0\]") as error:
         build(config["initial"], config)
     assert "\n" not in str(error.value)
+
+
+def test_individual_steps_wake_the_gas_the_blast_reaches(tmp_path):
+    """Individual time steps with a block as long as the output interval (0.02): the cold gas takes
+    steps of up to 0.02 while the blast's take ~1e-4, so the shock reaches particles in the middle
+    of long steps. Durier & Dalla Vecchia's wake-up (block_steps.py) cuts their steps short; the
+    shock radius then follows the global step's at every output: measured at 48^2 within 1e-4 of
+    the radius (errors +7.48%, +4.85%, +5.09%, +3.69%, +3.57% against the global step's +7.48%,
+    +4.84%, +5.08%, +3.70%, +3.57%); without the wake-up the shock runs ahead (+8.2% at t = 0.1)
+    and 12% of the energy is lost. The energy with individual steps: measured 1.35e-3 (global
+    1.3e-4; the pair sums conserve it exactly only where both particles are kicked together)."""
+    runs = {}
+    for mode in ("global", "individual"):
+        folder = tmp_path / mode
+        config = scene("sedov_blast_2d", **{"initial.n": 48, "run.time_steps": mode, "run.block_step": 0.02})
+        Simulation(config, device=device(), out=folder).run(figure=False)
+        runs[mode] = measure(folder)
+    glob, ind = runs["global"]["radii"], runs["individual"]["radii"]
+    assert len(glob) == len(ind) == 5
+    for g, i in zip(glob, ind):
+        assert abs(g["time"] - i["time"]) < 1e-12
+        assert abs(i["error"] - g["error"]) < 2e-3, (g, i)
+    assert runs["individual"]["energy_drift"] < 3e-3, runs["individual"]["energy_drift"]

@@ -28,8 +28,9 @@ see the state of a global step (dt^n = 0).
 A particle's new step may shrink at any of its step ends, and grow only to a length that the
 present tick is a multiple of. Saitoh & Makino (2009)'s limiter keeps neighbours within a factor
 2: a particle starting a step takes k_i >= max_j k_j - 1 over its neighbours j, so that a quiet
-particle next to a shock is not left behind for a long step. (Inactive particles are not woken
-mid-step, as Durier & Dalla Vecchia (2012)'s limiter would.)
+particle next to a shock is not left behind for a long step, and Durier & Dalla Vecchia (2012)'s
+wake-up cuts short the step of a particle in mid-step whose active neighbour's new step is more
+than twice shorter (wake_up_kernel; docs/physics.md, "Individual time steps").
 
 Momentum and energy are conserved by the pair sums only when both particles of a pair are kicked
 together; with individual steps they are kept to the steps' accuracy (docs/physics.md,
@@ -80,7 +81,7 @@ def wanted_level_kernel(active: wp.array(dtype=wp.int32), v: wp.array(dtype=Any)
 
 
 LevelPairs = precision_struct("LevelPairs", lambda s: {"level": wp.array(dtype=wp.int32), "h": wp.array(dtype=s),
-                                                       "q_max": s})
+                                                       "q_max": s, "wake": wp.array(dtype=wp.int32)})
 
 
 @wp.func
@@ -95,6 +96,18 @@ def level_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: An
 level_max = neighbour_sum(level_pair)
 
 
+@wp.func
+def wake_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: Any):
+    """Neighbour j (r < q_max max(h_i, h_j)) of active particle i is to take level_i - 1 at least."""
+    reach = data.q_max * wp.max(data.h[i], data.h[j])
+    if r2 < reach * reach:
+        wp.atomic_max(data.wake, j, data.level[i] - 1)
+    return acc
+
+
+wake_neighbours = neighbour_sum(wake_pair)
+
+
 @wp.kernel
 def limited_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, active: wp.array(dtype=wp.int32),
                          radius: Any, tick: int, limited: wp.array(dtype=wp.int32)):
@@ -106,6 +119,39 @@ def limited_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, act
     while tick % ticks_of(new) != 0:
         new += 1
     limited[i] = new
+
+
+@wp.kernel
+def wake_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, active: wp.array(dtype=wp.int32),
+                      radius: Any, wake: wp.array(dtype=wp.int32)):
+    """Each active particle i raises the least level of the neighbours its pair sums reach to
+    level_i - 1 (wake: an atomic maximum, so the result does not depend on the order)."""
+    i = active[wp.tid()]
+    wake_neighbours(cells, x, x[i], radius, data, 0, i, int(0))
+
+
+@wp.kernel
+def wake_up_kernel(wake: wp.array(dtype=wp.int32), level: wp.array(dtype=wp.int32),
+                   begin: wp.array(dtype=wp.int32), last_ticks: wp.array(dtype=wp.int32), tick: int,
+                   tick_dt: wp.float64, v: wp.array(dtype=Any), acc: wp.array(dtype=Any), u: wp.array(dtype=Any),
+                   du: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32)):
+    """Durier & Dalla Vecchia (2012)'s wake-up: a particle in the middle of a step more than twice
+    as long as an active neighbour's new one has its step cut to end at the first tick past the
+    present one that its neighbour's level allows (a multiple of B / 2^wake), and the part of its
+    opening kick that belonged to the cut-off time taken back, (dt - dt')/2 of a and du/dt, so that
+    its velocity and u are again those of its (shorter) step's midpoint."""
+    j = wp.tid()
+    if begin[j] != tick and wake[j] > level[j]:
+        length = ticks_of(wake[j])
+        end = (tick / length + 1) * length
+        if end < begin[j] + last_ticks[j]:
+            cut = end - begin[j]
+            if fixed[j] == 0:
+                dt_back = type(u[j])(wp.float64(0.5) * wp.float64(last_ticks[j] - cut) * tick_dt)
+                v[j] = v[j] - dt_back * acc[j]
+                u[j] = u[j] - dt_back * du[j]
+            last_ticks[j] = cut
+            level[j] = wake[j]
 
 
 @wp.kernel
@@ -204,6 +250,7 @@ class BlockSteps:
         n, device = p.gas_count, p.device
         self.level = wp.zeros(n, dtype=wp.int32, device=device)
         self.wanted = wp.zeros(n, dtype=wp.int32, device=device)
+        self._wake = wp.zeros(n, dtype=wp.int32, device=device)
         self.last_ticks = wp.zeros(n, dtype=wp.int32, device=device)  # 0: synchronised (the block's start)
         self.begin = wp.zeros(n, dtype=wp.int32, device=device)
         self.active = wp.clone(every_index(n, device))
@@ -241,11 +288,21 @@ class BlockSteps:
                inputs=[active, p.velocity_half_step, p.acceleration, p.smoothing_length, p.signal_speed, p.fixed,
                        wp.float64(self.courant), wp.float64(self.block), self.wanted, self._too_short])
         launch(scatter_active_kernel, dim=n, device=p.device, inputs=[active, self.wanted, self.level])
-        data = fill(LevelPairs(p.scalar), level=self.level, h=p.smoothing_length, q_max=p.scalar(kernel.q_max))
+        data = fill(LevelPairs(p.scalar), level=self.level, h=p.smoothing_length, q_max=p.scalar(kernel.q_max),
+                    wake=self._wake)
+        radius = p.scalar(kernel.q_max * h_max)
         launch(limited_level_kernel, dim=n, device=p.device,
-               inputs=[grid.cells, p.position, data, active, p.scalar(kernel.q_max * h_max), self.tick, self.wanted])
+               inputs=[grid.cells, p.position, data, active, radius, self.tick, self.wanted])
         launch(scatter_active_kernel, dim=n, device=p.device, inputs=[active, self.wanted, self.level])
         self._kick(closing=False)
+        if n < p.gas_count:  # some particles are mid-step: wake those too far behind (one launch: atomics)
+            self._wake.zero_()
+            launch(wake_level_kernel, dim=n, device=p.device, inputs=[grid.cells, p.position, data, active, radius,
+                                                                      self._wake])
+            launch(wake_up_kernel, dim=p.gas_count, device=p.device,
+                   inputs=[self._wake, self.level, self.begin, self.last_ticks, self.tick,
+                           wp.float64(self.block / TICKS), p.velocity_half_step, p.acceleration,
+                           p.internal_energy_half_step, p.du_dt, p.fixed])
 
     def _kick(self, closing: bool) -> None:
         p, v = self.particles, self.viscosity
