@@ -187,6 +187,46 @@ def test_self_gravitating_collapse_on_ranks_agrees_with_one_rank(evrard_one_rank
             <= 1e-12 * momentum
 
 
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_essential_trees_against_the_direct_sum(ranks):
+    """The tree across ranks (essential_trees.py) for the Evrard sphere of 3000 particles shared by
+    Morton ranges over 2 ranks, and over 3 with the last holding none: the force against the
+    one-rank direct sum within the tree's target (median 1e-3, 99th percentile 1.5e-3, as
+    tests/test_tree_gravity.py asks of one rank) and no worse than twice the one-rank tree's median
+    (measured: median 1.21e-4, 99th percentile 2.5e-4, the one-rank particle walk 1.55e-4 and
+    3.8e-4: the boxes' test is the stricter); potentials within 1e-4 (measured 1.2e-5)."""
+    done = launch(ranks, ROOT / "tests" / "mpi" / "essential_trees.py")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f"essential trees {ranks} ") and done.stdout.strip().endswith("ok")
+
+
+@pytest.fixture(scope="module")
+def evrard_tree_one_rank(evrard_one_rank) -> tuple[Path, Path]:
+    """The collapse of evrard_one_rank with tree gravity (theta 0.5), on one rank, no split."""
+    scene, reference = evrard_one_rank
+    tree_scene = scene.with_name("evrard_tree.toml")
+    tree_scene.write_text(with_line(scene.read_text(), "[gravity]", 'method = "tree"'))
+    out = reference.with_name("one_tree")
+    Simulation.from_scene(tree_scene, device="cpu", out=out).run(figure=False)
+    return tree_scene, out
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_tree_collapse_on_ranks_agrees_with_one_rank(evrard_tree_one_rank, tmp_path, ranks):
+    """The collapse with the tree across ranks (essential_trees.py) on 2 and 3 ranks against the
+    unsplit tree run: the steps the same; every field of every snapshot within 1e-4 of its largest
+    value (the tree's own force error, ~1e-4, over 21 steps; measured 1.5e-6 and 1.2e-6), dt and the
+    log's energies within 1e-6 (measured: dt 6e-8 and 7e-8, the energies 3.8e-8 and 4.5e-8), and the
+    total energy kept as on one rank (1.13e-4 over the run on 1, 2 and 3 ranks)."""
+    scene, reference = evrard_tree_one_rank
+    out = tmp_path / f"ranks{ranks}"
+    split_run(ranks, out, scene)
+    assert largest_difference(out, reference, ENERGY_FIELDS) <= 1e-4
+    compare_logs(out, reference, ("kinetic", "internal", "gravitational", "energy"), tolerance=1e-6)
+    energy = read_log(out)["energy"]
+    assert np.max(np.abs(energy - energy[0])) / abs(energy[0]) < 2e-4
+
+
 def test_isothermal_collapse_from_a_guess_of_h_on_three_ranks(tmp_path):
     """Sec. 5c's collapse (SI units, the isothermal gas's gather force with Omega and zeta, gravity)
     with 200 particles, 10 steps to 1e12 s, whose first solve starts from the scene's guess of h
@@ -270,18 +310,17 @@ def test_bad_input_is_one_line_from_rank_zero(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"method": '"tree"'}, "[gravity] method 'tree' is not split (no tree across ranks); allowed: 'direct', "
-                           "or this scene on one rank"),
-    ({"time_steps": '"individual"'}, "[run] time_steps 'individual' is not split; allowed: 'global', or this "
-                                     "scene on one rank")])
-def test_settings_not_split_are_one_line(tmp_path, change, message):
-    """The tree and individual time steps are refused by the split with one line each (status 2)."""
-    scene = (SCENES / "evrard_collapse.toml").read_text()
-    key = next(iter(change))
-    section = "[gravity]" if key == "method" else "[run]"
+def with_line(scene: str, section: str, line: str) -> str:
+    """A scene file's text with `line` added at the top of its `section` (e.g. "[gravity]")."""
+    assert f"\n{section}\n" in scene
+    return scene.replace(f"\n{section}\n", f"\n{section}\n{line}\n", 1)
+
+
+def test_settings_not_split_are_one_line(tmp_path):
+    """Individual time steps are refused by the split with one line (status 2)."""
+    message = "[run] time_steps 'individual' is not split; allowed: 'global', or this scene on one rank"
     path = tmp_path / "scene.toml"
-    path.write_text(scene.replace(f"\n{section}\n", f"\n{section}\n{key} = {change[key]}\n", 1))
+    path.write_text(with_line((SCENES / "evrard_collapse.toml").read_text(), "[run]", 'time_steps = "individual"'))
     done = launch(2, "-m", "warpsph.parallel.run", path, "--out", tmp_path / "x", "--quiet", "--device", "cpu",
                   timeout=120)
     assert done.returncode == 2

@@ -7,6 +7,8 @@ ranges of a space-filling curve, ghosts exchanged before the passes that read th
     halo.py           the ghosts: other ranks' particles within the halo width of a rank's region,
                       appended after the owned particles; their values refreshed by stage
     reduce.py         the global minimum of dt's bound and sums in a fixed (rank) order
+    ring.py           self-gravity by the direct sum: the ranks' particles passed round a ring
+    essential_trees.py  self-gravity by the tree: each rank's locally essential tree for the others
     rank_step.py      one rank's Step over owned + ghost particles, rebuilt at each re-sort
     run.py            the run driver (a Simulation) and the command `python -m warpsph.parallel.run`
 

@@ -7,7 +7,8 @@ the others over the whole set; the ghosts' own sums would be incomplete (their n
 partly outside the halo), but the ghosts' values are replaced by their owners' after each stage
 (Step.refresh_ghosts; after the h solve the largest h of every rank becomes the step's h_max),
 and the log's sums and the snapshots take the owned particles only. Gravity is the direct sum
-over every rank's owned particles, passed round a ring (ring.py). The (A12) bound is reduced over
+over every rank's owned particles, passed round a ring (ring.py), or the tree: each rank's own,
+and the parts of the other ranks' trees that its particles need (essential_trees.py). The (A12) bound is reduced over
 the ranks before dt is chosen (Leapfrog.reduce_step), so every rank's clock steps alike; the
 ghosts enter the bound with their owners' v, a and h and a signal speed of 0 (the adiabatic gas's
 force pass skips them), so they bound dt no tighter than their owners do.
@@ -36,6 +37,7 @@ from . import decomposition
 from .halo import Halo, displacement
 from .migrate import exchange
 from .reduce import GlobalDiagnostics, global_minimum
+from .essential_trees import EssentialTrees
 from .ring import Ring
 
 HALO_SKIN = 0.5  # halo width = (1 + HALO_SKIN) x the search radius
@@ -195,7 +197,11 @@ class RankStep:
         self.step.ordering = None
         self.step.ghosts, self.halo.particles = self, self.step.particles
         self._receivers = wp.array(np.arange(self.halo.owned, dtype=np.int32), dtype=wp.int32, device=device)
-        if code["gravity"]["enabled"]:
+        if code["gravity"]["enabled"] and code["gravity"]["method"] == "tree":
+            self.step.tree = None  # each rank's tree is of its owned particles, walked in essential_trees
+            self.step.ring = EssentialTrees(comm, self.step.particles, self.halo.owned,
+                                            code["gravity"]["opening_angle"])
+        elif code["gravity"]["enabled"]:
             self.step.ring = Ring(comm, self.step.particles, self._receivers)
         self.step.integrator.reduce_step = global_minimum(comm)
         self.diagnostics = GlobalDiagnostics(comm, self.step.particles, self.halo.owned, self.step.eos,

@@ -46,8 +46,6 @@ def split_blocker(config: dict) -> str | None:
     rule = config["smoothing_length"]["rule"]
     if rule not in SPLIT_H_RULES:
         return f"[smoothing_length] rule {rule!r} is not split; allowed: {', '.join(map(repr, SPLIT_H_RULES))}"
-    if config["gravity"]["enabled"] and config["gravity"]["method"] == "tree":
-        return "[gravity] method 'tree' is not split (no tree across ranks); allowed: 'direct'"
     if config["run"]["time_steps"] == "individual":
         return "[run] time_steps 'individual' is not split; allowed: 'global'"
     return None

@@ -612,6 +612,71 @@ def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.flo
     write_field(index[k], a_k, phi_k, accumulate, acc, phi)
 
 
+@wp.kernel
+def essential_nodes_kernel(ids: wp.array(dtype=wp.int32), nodes: wp.array(dtype=WalkNode),
+                           quad: wp.array(dtype=far_record), centre: wp.vec3d, com: wp.array(dtype=wp.vec3d),
+                           mass: wp.array(dtype=wp.float64), moments: wp.array(dtype=far_record)):
+    """The listed nodes' centres of mass (from the origin, no longer the tree's centre), masses
+    and quadrupoles, for another rank (GravityTree.essential)."""
+    t = wp.tid()
+    node = nodes[ids[t]]
+    com[t] = wp.vec3d(wp.float64(node.com[0]), wp.float64(node.com[1]), wp.float64(node.com[2])) + centre
+    mass[t] = wp.float64(node.mass)
+    moments[t] = quad[ids[t]]
+
+
+@wp.kernel
+def essential_field_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), origin: wp.vec3d,
+                           com: wp.array(dtype=wp.vec3d), mass: wp.array(dtype=wp.float64),
+                           moments: wp.array(dtype=far_record), xs: wp.array(dtype=wp.vec3d),
+                           ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64), G: wp.float64,
+                           softening: int, g_single: wp.float64, cut: wp.vec3d, acc: wp.array(dtype=Any),
+                           phi: wp.array(dtype=Any)):
+    """Particle k's acceleration and potential from another rank's essential tree (its accepted
+    nodes, then its leaves' particles: the fields of the walks, node_field and leaf_field), added
+    to acc[k] and phi[k]; node distances taken in float32 from `origin` (a point near the receivers)."""
+    k = wp.tid()
+    xk = wp.vec3d(wp.float64(x[k][0]), wp.float64(x[k][1]), wp.float64(x[k][2]))
+    near = xk - origin
+    x32 = wp.vec3f(wp.float32(near[0]), wp.float32(near[1]), wp.float32(near[2]))
+    G32 = wp.float32(G)
+    a_k = wp.vec3f()
+    phi_k = wp.float32(0.0)
+    for i in range(com.shape[0]):
+        record = WalkNode()
+        d = com[i] - origin
+        record.com = wp.vec3f(wp.float32(d[0]), wp.float32(d[1]), wp.float32(d[2]))
+        record.mass = wp.float32(mass[i])
+        a_n, phi_n = node_field(record, moments[i], x32, G32)
+        a_k += a_n
+        phi_k += phi_n
+    hk = wp.float32(h[k])
+    for j in range(xs.shape[0]):
+        a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk, hs[j], softening, wp.float32(g_single), G32, cut)
+        a_k += a_kj
+        phi_k += phi_kj
+    out = acc[k]
+    acc[k] = out + type(out)(type(out[0])(a_k[0]), type(out[0])(a_k[1]), type(out[0])(a_k[2]))
+    phi[k] = phi[k] + type(phi[k])(phi_k)
+
+
+def essential_field(x, h, essential: dict, acceleration, potential, G: float, softening: str, h_single: float,
+                    kernel=None) -> None:
+    """Add the field of another rank's essential tree (GravityTree.essential's dict) to the
+    acceleration and potential of the particles at x with smoothing lengths h (Warp arrays)."""
+    if len(x) == 0 or len(essential["com"]) + len(essential["position"]) == 0:
+        return
+    dev = x.device
+    as_array = lambda values, dtype: wp.array(values, dtype=dtype, device=dev)
+    origin = wp.vec3d(*np.asarray(x.numpy(), dtype=np.float64).mean(axis=0))
+    launch(essential_field_kernel, dim=len(x), device=dev,
+           inputs=[x, h, origin, as_array(essential["com"], wp.vec3d), as_array(essential["mass"], wp.float64),
+                   as_array(essential["moments"], far_record), as_array(essential["position"], wp.vec3d),
+                   as_array(essential["particle_mass"], wp.float64), as_array(essential["particle_h"], wp.float64),
+                   wp.float64(G), SOFTENINGS[softening].id, wp.float64(1.0 / h_single if softening == "single" else 0.0),
+                   kernel_cut(softening, kernel), acceleration, potential])
+
+
 class GravityTree:
     """Barnes-Hut gravity for one Particles set: build() then walk() each evaluation.
 
@@ -747,6 +812,40 @@ class GravityTree:
                    inputs=[self.xs, self.ms, self.hs, self.index, self.group_first, g0, self.offsets, wp.int64(base),
                            self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
                            SOFTENINGS[softening].id, g_single, cut, int(accumulate), acceleration, phi])
+
+    def essential(self, lower, upper, h_top: float, h_max: float, softening: str, kernel=None) -> dict:
+        """This tree's part that every point of the box [lower, upper] needs (its locally essential
+        tree, for another rank whose particles' largest h is h_top): the nodes the group walk's test
+        accepts for the whole box, as centre of mass, mass and quadrupole, and the particles of the
+        leaves it reaches, as position, mass and h (numpy, positions from the origin). h_max: the
+        largest h of any particle, for the near field's reach (and the softening 'single's h)."""
+        p = self.particles
+        n, dev = p.count, p.device
+        centre = np.array([float(c) for c in self.centre])
+        lower, upper = np.asarray(lower, dtype=np.float64) - centre, np.asarray(upper, dtype=np.float64) - centre
+        box = np.concatenate([0.5 * (lower + upper), 0.5 * (upper - lower), [h_top, 0.0]])
+        cut = kernel_cut(softening, kernel)
+        counts = wp.zeros(1, dtype=wp.int64, device=dev)
+        far_counts = wp.zeros(1, dtype=wp.int32, device=dev)
+        offsets = wp.zeros(2, dtype=wp.int64, device=dev)
+        inputs = [n, wp.array([box], dtype=node_record, device=dev), self.nodes, self.after_split,
+                  wp.float64(max(NEAR_SOFTENING_LENGTHS, cut[0])), wp.float64(h_max), SOFTENINGS[softening].id,
+                  wp.float64(1.0 / h_max if softening == "single" else 0.0), 0, offsets, wp.int64(0)]
+        launch(group_list_kernel, dim=1, device=dev, inputs=[*inputs, 0, counts, far_counts, wp.zeros(1, dtype=wp.int32, device=dev)])
+        total, far = int(counts.numpy()[0]), int(far_counts.numpy()[0])
+        entries = wp.zeros(max(total, 1), dtype=wp.int32, device=dev)
+        launch(group_list_kernel, dim=1, device=dev, inputs=[*inputs, 1, counts, far_counts, entries])
+        ids = entries.numpy()[:total]
+        com = wp.zeros(far, dtype=wp.vec3d, device=dev)
+        mass = wp.zeros(far, dtype=wp.float64, device=dev)
+        moments = wp.zeros(far, dtype=far_record, device=dev)
+        if far:
+            launch(essential_nodes_kernel, dim=far, device=dev,
+                   inputs=[entries, self.nodes, self.quad, self.centre, com, mass, moments])
+        leaves = ids[far:]
+        return {"com": com.numpy(), "mass": mass.numpy(), "moments": moments.numpy(),
+                "position": self.xs.numpy()[leaves] + centre, "particle_mass": self.ms.numpy()[leaves],
+                "particle_h": self.hs.numpy()[leaves]}
 
     def bytes(self) -> int:
         """Device memory the tree's arrays hold (build and walk scratch included)."""
