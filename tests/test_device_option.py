@@ -25,3 +25,16 @@ def test_scenes_run_on_the_session_device(request):
     assert device() == check_device(request.config.getoption("--device"))
     sim = Simulation(scene("isothermal_shock"))  # no device argument: the scene's [run] device decides
     assert sim.device == sim.particles.device == device()
+
+
+def test_each_rank_of_a_launch_takes_its_own_card():
+    """The MPI split's device per rank (runtime.device_of_rank): 'cuda' and 'auto' go round the
+    node's cards by the rank's place on its node; 'cpu', a named card, or 'auto' without cards stay."""
+    from warpsph.runtime import device_of_rank
+
+    assert [device_of_rank("cuda", r, 4) for r in range(6)] == ["cuda:0", "cuda:1", "cuda:2", "cuda:3",
+                                                                 "cuda:0", "cuda:1"]
+    assert device_of_rank("auto", 3, 2) == "cuda:1"
+    assert device_of_rank("auto", 3, 0) == "auto"
+    assert device_of_rank("cpu", 1, 8) == "cpu"
+    assert device_of_rank("cuda:2", 0, 8) == "cuda:2"

@@ -55,6 +55,15 @@ def check_device(name: str) -> str:
     raise ValueError(f"device '{name}' is unknown; allowed: auto, cpu, cuda, cuda:N")
 
 
+def device_of_rank(name: str, local_rank: int, cards: int) -> str:
+    """The device of the process `local_rank` of its node in a launch of several (the MPI split):
+    'cuda' and 'auto' (where the node has cards) become cuda:(local_rank mod cards), one card a rank
+    round the node's cards; any other name ('cpu', 'cuda:N', 'auto' without cards) is kept."""
+    if cards > 0 and name in ("cuda", "auto"):
+        return f"cuda:{local_rank % cards}"
+    return name
+
+
 def scalar_type(precision: str):
     """Warp scalar and vector types for a precision name."""
     return (wp.float64, wp.vec3d) if precision == "float64" else (wp.float32, wp.vec3f)

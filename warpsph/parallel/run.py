@@ -25,8 +25,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+import warp as wp
 from mpi4py import MPI
 
+from .. import runtime
 from ..cli import EXIT_BAD_INPUT, EXIT_MAX_STEPS, EXIT_RUN_FAILED, add_run_arguments, particle_count, say
 from ..config import ConfigError, load_scene
 from ..kernels import kernel_spec
@@ -74,6 +76,10 @@ class RankSimulation(Simulation):
                 raise ConfigError(f"{blocker}, or this scene on one rank")
             if balance not in BALANCES:
                 raise ConfigError(f"balance {balance!r} is not allowed; allowed: {', '.join(BALANCES)}")
+            local_rank = self.comm.Split_type(MPI.COMM_TYPE_SHARED).rank
+            runtime.init_warp()
+            device = runtime.device_of_rank(device if device is not None else config["run"]["device"], local_rank,
+                                            wp.get_cuda_device_count())
             super().__init__(config, device, out, snapshot, overwrite)
         except ConfigError as e:
             error = str(e)
@@ -187,8 +193,9 @@ def run_split(args) -> int:
             say(f"warpsph: error: {' '.join(str(e).split())}", sys.stderr)
         return EXIT_BAD_INPUT
     kinds = sim.particle_kinds()
+    devices = ", ".join(dict.fromkeys(comm.allgather(sim.device)))  # each rank's card where there are several
     if first:
-        say(f"warpsph: {sim.config['scene']['name']}: {particle_count(kinds)} on {comm.size} ranks ({sim.device}), "
+        say(f"warpsph: {sim.config['scene']['name']}: {particle_count(kinds)} on {comm.size} ranks ({devices}), "
             f"{sim.config['run']['precision']}, to t = {sim.config['run']['end_time']:g} -> {sim.out.path}")
     try:
         sim.run(progress=not args.quiet)
