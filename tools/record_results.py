@@ -335,6 +335,21 @@ def kelvin_helmholtz_small(ctx: Context) -> dict:
     }
 
 
+@measurement("kelvin_helmholtz_128", expensive=True)
+def kelvin_helmholtz_128(ctx: Context) -> dict:
+    """The Kelvin-Helmholtz instability at 128 particles a row (24 576 particles; the production
+    scene scenes/kelvin_helmholtz.toml has 256) to t = 1.1 (about 15 minutes on a 2-core CPU)."""
+    from warpsph.analysis.kelvin_helmholtz import measure
+    from warpsph.config import load_scene
+
+    run = _at_sizes("scenes/kelvin_helmholtz.toml", "n_x", (128,), ctx, {"end_time": 1.1})[0]
+    m = measure(run, load_scene(run / "config.toml"))
+    return {
+        "kelvin_helmholtz_128.rate": Figure(m["growth_rate"], "growth rate {:.3f} at 128 particles a row"),
+        "kelvin_helmholtz_128.error": Figure(m["error"], "{:+.1%} of linear theory's sigma"),
+    }
+
+
 @measurement("evrard_collapse", expensive=True)
 def evrard_collapse(ctx: Context) -> dict:
     """Evrard's adiabatic collapse (beyond the paper): scenes/evrard_collapse.toml at N = 500 and 2000
