@@ -599,13 +599,15 @@ def main(argv=None) -> int:
             ctx = Context(args.device, Path(scratch), command)
             print(f"{name}: {m.about}", flush=True)
             figures = m.func(ctx)
+        results = load_results()  # as it is now: a measurement's entries are saved as soon as they are made
         for key, figure in figures.items():
             if isinstance(figure, tuple):
                 figure = Figure(figure[0], lambda _v, q=figure[1]: q)
             results[key] = entry(figure, m.doc, command, commit, where, date)
-            print(f"  {key} = {figure.value!r}: {figure.quote!r}")
-    save_results(results)
-    print(f"wrote {RESULTS.relative_to(ROOT)} ({len(results)} entries; machine: {where}; commit {commit})")
+            print(f"  {key} = {figure.value!r}: {figure.quote!r}", flush=True)
+        save_results(results)
+        print(f"wrote {RESULTS.relative_to(ROOT)} ({len(results)} entries; machine: {where}; commit {commit})",
+              flush=True)
     return 0
 
 
