@@ -318,6 +318,19 @@ def sedov_blast_2d(ctx: Context) -> dict:
     }
 
 
+@measurement("sedov_blast_3d", expensive=True)
+def sedov_blast_3d(ctx: Context) -> dict:
+    """The Sedov-Taylor blast in 3D: scenes/sedov_blast.toml at 32^3 particles (the scene has 64^3)
+    to t = 0.08 (about 20 minutes on a 2-core CPU)."""
+    from warpsph.analysis.sedov_blast import measure
+
+    m = measure(_at_sizes("scenes/sedov_blast.toml", "n", (32,), ctx)[0])
+    return {
+        "sedov_blast_3d.radius_error": Figure(m["radii"][-1]["error"], "shock radius {:+.2%} at 32^3 particles"),
+        "sedov_blast_3d.energy_drift": Figure(m["energy_drift"], "energy kept to {:.1e} in 3D"),
+    }
+
+
 @measurement("kelvin_helmholtz_small")
 def kelvin_helmholtz_small(ctx: Context) -> dict:
     """The Kelvin-Helmholtz instability (beyond the paper): scenes/kelvin_helmholtz_small.toml at 32
