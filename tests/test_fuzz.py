@@ -109,11 +109,23 @@ def test_fuzzed_snapshot_attribute_is_refused_or_restarts(snapshot, tmp_path, wh
 
 
 @FUZZ
-@given(description=st.text(max_size=200))
+@given(description=st.text(st.characters(blacklist_characters="\x00"), max_size=200))
 def test_any_description_round_trips_through_the_written_configuration(description):
     """tomli-w writes every string back as it was (the hand-written quoting it replaced did not:
-    a newline made config.toml invalid)."""
+    a newline made config.toml invalid); a NUL is refused (test below)."""
     from warpsph.config import from_toml, to_toml
 
     config = scene("isothermal_shock", **{"scene.description": description})
     assert from_toml(to_toml(config)) == config
+
+
+def test_a_nul_in_a_string_is_one_line(tmp_path):
+    """A NUL character in any string value is refused with one line: HDF5's text attributes, where
+    the configuration is copied in every snapshot, cannot hold one (h5py raised ValueError)."""
+    text = tomllib.loads((SCENES / "isothermal_shock.toml").read_text())
+    text["scene"]["description"] = "a\x00b"
+    path = tmp_path / "nul.toml"
+    path.write_text(tomli_w.dumps(text))
+    with pytest.raises(ConfigError, match=r"\[scene\] description holds a NUL character; allowed") as error:
+        load_scene(path)
+    assert "\n" not in str(error.value)

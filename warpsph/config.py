@@ -194,6 +194,8 @@ def _check_value(section: str, key: Key, value):
         raise ConfigError(f"{where} = {value!r} has the wrong type; allowed: {key.allowed}")
     if isinstance(value, str) and len(value) > MAX_STRING:
         raise ConfigError(f"{where} is a string of {len(value)} characters; allowed: at most {MAX_STRING}")
+    if isinstance(value, str) and "\x00" in value:  # every string is copied into the snapshots' HDF5 text
+        raise ConfigError(f"{where} holds a NUL character; allowed: text without NUL (HDF5 text cannot hold one)")
     if key.kind is list and key.check is not None and key.check(value):
         value = [float(v) if isinstance(v, int) else v for v in value]
     if isinstance(value, float) and not math.isfinite(value):
