@@ -108,3 +108,44 @@ def test_3d_tube_matches_the_1d_one(tmp_path):
     assert three["n_particles"] == 32 * 12 ** 2 + 16 * 6 ** 2
     assert three["errors"]["rho"] < one["errors"]["rho"], (three["errors"], one["errors"])
     assert three["energy_drift"] < 1e-4 and three["momentum"] < 1e-13
+
+
+def stretched_lattice_force(monkeypatch, tmp_path, eta: float, stretch: int = 2) -> tuple[float, float]:
+    """The 3D tube's sums on a cubic lattice stretched `stretch` times along x (as the rarefaction
+    stretches it), u = 2.5 (1 + 0.01 sin(pi x)): the mean SPH density over the nominal one, and the
+    x-acceleration at t = 0 projected on the exact -grad P/rho = -(gamma - 1) 2.5 0.01 pi cos(pi x)."""
+    import warpsph.scenes.shock_tube as builder
+
+    n, across = 32, 12
+    dx = 1.0 / n
+
+    def build(initial, config):
+        x = builder.lattice(np.array([-1.0, 0.0, 0.0]), [2 * n // stretch, across, across], dx)
+        x[:, 0] = -1.0 + (x[:, 0] + 1.0) * stretch
+        m = np.full(len(x), dx ** 3)
+        u = 2.5 * (1.0 + 0.01 * np.sin(np.pi * x[:, 0]))
+        return {"position": x, "velocity": np.zeros_like(x), "mass": m,
+                "smoothing_length": np.full(len(x), eta * dx * stretch ** (1 / 3)), "internal_energy": u}
+
+    monkeypatch.setattr(builder, "build", build)
+    config = scene("shock_tube", **{"initial.n_left": n, "domain.size": [2.0, across * dx, across * dx],
+                                    "smoothing_length.eta": eta, "run.end_time": 1e-9, "run.output_interval": 1e-9})
+    out = tmp_path / f"stretched_{eta}"
+    Simulation(config, device=device(), out=out).run(figure=False)
+    p = load_snapshot(RunFolder(out).snapshot_paths()[0]).particles
+    exact = -0.4 * 2.5 * 0.01 * np.pi * np.cos(np.pi * p["position"][:, 0])
+    a = p["acceleration"][:, 0]
+    return float(p["density"].mean() * stretch), float(np.sum(a * exact) / np.sum(exact * exact))
+
+
+def test_sums_on_a_stretched_lattice_need_enough_neighbours(monkeypatch, tmp_path):
+    """Why the 3D tube takes h = 1.2 (m/rho)^(1/3) with the quintic spline: on a lattice stretched 2x
+    along x alone (the rarefaction's, at rho/rho_left = 1/2) the sums sample the kernel at 1.6 h
+    along x with h = 1.0 (m/rho)^(1/3): measured density 1.031 of the nominal and a pressure force
+    0.77 of -grad P/rho, resolution-independent errors that put the 3D tube's star state off (L1(rho)
+    2.3e-2 and 2.2e-2 at 18 432 and 82 944 particles); with 1.2: 1.0025 and 0.965; on the unstretched
+    lattice 0.998 at 1.0. Asked: the 1.2 force within 5%, the 1.0 force more than 15% weak."""
+    density, force = stretched_lattice_force(monkeypatch, tmp_path, 1.2)
+    assert abs(density - 1.0) < 0.005 and abs(force - 1.0) < 0.05, (density, force)
+    density, force = stretched_lattice_force(monkeypatch, tmp_path, 1.0)
+    assert density > 1.02 and force < 0.85, (density, force)
