@@ -143,8 +143,8 @@ def test_sums_on_a_stretched_lattice_need_enough_neighbours(monkeypatch, tmp_pat
     along x alone (the rarefaction's, at rho/rho_left = 1/2) the sums sample the kernel at 1.6 h
     along x with h = 1.0 (m/rho)^(1/3): measured density 1.031 of the nominal and a pressure force
     0.77 of -grad P/rho, resolution-independent errors that put the 3D tube's star state off (L1(rho)
-    2.3e-2 and 2.2e-2 at 18 432 and 82 944 particles); with 1.2: 1.0025 and 0.965; on the unstretched
-    lattice 0.998 at 1.0. Asked: the 1.2 force within 5%, the 1.0 force more than 15% weak."""
+    2.3e-2 and 2.2e-2 at 18 432 and 82 944 particles); with 1.2: 1.0025 and 0.965. Asked: the 1.2
+    force within 5%, the 1.0 force more than 15% weak."""
     density, force = stretched_lattice_force(monkeypatch, tmp_path, 1.2)
     assert abs(density - 1.0) < 0.005 and abs(force - 1.0) < 0.05, (density, force)
     density, force = stretched_lattice_force(monkeypatch, tmp_path, 1.0)
