@@ -185,3 +185,16 @@ def test_solve_from_a_perturbed_h_finds_the_same_root_in_few_steps():
     np.testing.assert_allclose(p.smoothing_length.numpy(), h_root, rtol=1e-12)
     np.testing.assert_allclose(p.zeta.numpy(), zeta_root, rtol=1e-12)
     assert steps <= 3.5, steps
+
+
+def test_a_lone_particle_is_a_one_line_error():
+    """One particle has no h of the rule (its density is its own kernel's, m W(0, h), so rho h^3 does
+    not depend on h): the solve doubles h each iteration, and the grid's query of that radius once
+    overflowed its cell count and crashed the process (a fuzzed n_particles = 1). Now the query
+    covers the table and the run ends with the solve's one-line error."""
+    from warpsph.simulation import SimulationError
+
+    sim = Simulation(scene("pressureless_collapse", **{"initial.n_particles": 1, "run.max_steps": 2}), device=device())
+    with pytest.raises(SimulationError, match="the h solve did not converge for 1 particles") as error:
+        sim.run(figure=False)
+    assert "\n" not in str(error.value)

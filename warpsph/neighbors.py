@@ -94,8 +94,14 @@ def cell_index(cells: CellGrid, coordinate: Any, axis: int):
 
 @wp.func
 def reach(cells: CellGrid, radius: Any, axis: int):
-    """Cells on each side of a point's own cell along `axis` that a query of `radius` must visit."""
-    return int(wp.ceil(wp.float64(radius) * cells.inv_width[axis]))
+    """Cells on each side of a point's own cell along `axis` that a query of `radius` must visit: at
+    most the axis's buckets, which a query then covers whole (so that no radius, however large or
+    not finite, overflows the integer)."""
+    cells_out = wp.ceil(wp.float64(radius) * cells.inv_width[axis])
+    n = cells.shape[axis]
+    if not (cells_out < wp.float64(n)):  # NaN too
+        return n
+    return int(cells_out)
 
 
 @wp.func
