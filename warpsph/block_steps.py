@@ -123,9 +123,9 @@ def limited_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, act
 
 @wp.kernel
 def wake_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, active: wp.array(dtype=wp.int32),
-                      radius: Any, wake: wp.array(dtype=wp.int32)):
+                      radius: Any):
     """Each active particle i raises the least level of the neighbours its pair sums reach to
-    level_i - 1 (wake: an atomic maximum, so the result does not depend on the order)."""
+    level_i - 1 (data.wake: an atomic maximum, so the result does not depend on the order)."""
     i = active[wp.tid()]
     wake_neighbours(cells, x, x[i], radius, data, 0, i, int(0))
 
@@ -297,8 +297,7 @@ class BlockSteps:
         self._kick(closing=False)
         if n < p.gas_count:  # some particles are mid-step: wake those too far behind (one launch: atomics)
             self._wake.zero_()
-            launch(wake_level_kernel, dim=n, device=p.device, inputs=[grid.cells, p.position, data, active, radius,
-                                                                      self._wake])
+            launch(wake_level_kernel, dim=n, device=p.device, inputs=[grid.cells, p.position, data, active, radius])
             launch(wake_up_kernel, dim=p.gas_count, device=p.device,
                    inputs=[self._wake, self.level, self.begin, self.last_ticks, self.tick,
                            wp.float64(self.block / TICKS), p.velocity_half_step, p.acceleration,
