@@ -310,6 +310,15 @@ def test_bad_input_is_one_line_from_rank_zero(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+def test_an_unknown_buffer_kind_is_one_line(tmp_path):
+    """--buffers takes host or device: anything else is one line, status 2, nothing written."""
+    done = launch(2, "-m", "warpsph.parallel.run", SHOCK, "--buffers", "nccl", "--out", tmp_path / "x", "--quiet",
+                  "--device", "cpu", timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == ["warpsph: error: buffers 'nccl' is not allowed; allowed: host, device"]
+    assert not (tmp_path / "x").exists()
+
+
 def with_line(scene: str, section: str, line: str) -> str:
     """A scene file's text with `line` added at the top of its `section` (e.g. "[gravity]")."""
     assert f"\n{section}\n" in scene

@@ -120,5 +120,10 @@ def reorder(particles: Particles, order: wp.array) -> None:
 def permute(array: wp.array, order: wp.array) -> None:
     """array[i] <- array[order[i]] for every i of `array` (order as long)."""
     permuted = wp.empty_like(array)
-    launch(_gather_kernel, dim=len(array), device=array.device, inputs=[array, order, permuted])
+    gather_rows(array, order, permuted)
     array.assign(permuted)
+
+
+def gather_rows(source: wp.array, rows: wp.array, target: wp.array) -> None:
+    """target[i] <- source[rows[i]] for every i of `rows` (int32, on source's device)."""
+    launch(_gather_kernel, dim=len(rows), device=source.device, inputs=[source, rows, target])

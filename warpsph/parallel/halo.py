@@ -22,19 +22,30 @@ array a neighbour sum reads of a neighbour is thus the owner's. The rank step (r
 selects the ghosts again before the halo is too thin: while 2 (largest displacement since the
 selection) + (search radius) < width.
 
-The values go through host memory (numpy, mpi4py's alltoall); on a GPU this is a device-to-host
-copy each way (CUDA-aware transfers are not built).
+A refresh is one MPI_Alltoallv an array: the rows each rank sends are packed on the device
+(a gather over the sent rows, in receiving rank order) and the received rows land in the ghosts'
+slots (after the owned particles, in sending rank order), with no pickling and no Python loop over
+ranks. The buffers MPI reads and writes (`buffers`):
+- "host" (the default): host memory. On the CPU device those are the particle arrays themselves
+  (numpy views, no copy); on a GPU, pinned (page-locked) host buffers, one pair a dtype, kept for
+  the selection's life: a device-to-host copy of the packed rows, MPI, a host-to-device copy.
+- "device": the device arrays handed to MPI as they are (their __cuda_array_interface__), for an
+  MPI built CUDA-aware; with any other MPI this crashes in the library, so it is never the default.
+The first selection (`gather`, at each re-share) sends every array at once through pickled
+alltoall: it runs once every sort_interval steps.
 """
 
 import numpy as np
 import warp as wp
 
 from ..domain import OPEN
+from ..state import gather_rows
 
 REGION_LEVEL = 5  # the Morton cells of the regions' boxes: 2^(3 x 5) at most in 3D, 2^5 in 1D
 PREDICTED = ("velocity_predicted", "internal_energy_predicted", "alpha")  # the adiabatic gas's (else empty)
 STAGES = {"h": ("smoothing_length", "density", "omega", "zeta", *PREDICTED), "density": ("density", *PREDICTED),
           "gradient": ("div_v", "curl_v"), "forces": ("acceleration", "smoothed_velocity")}
+BUFFERS = ("host", "device")  # what MPI reads and writes in a refresh (module docstring)
 
 
 def region_boxes(positions: np.ndarray, keys: np.ndarray) -> np.ndarray:
@@ -74,9 +85,11 @@ def displacement(moved: np.ndarray, domain=OPEN) -> np.ndarray:
 class Halo:
     """Which owned particles go to which rank as ghosts, and how many ghosts come from each."""
 
-    def __init__(self, comm, positions: np.ndarray, keys: np.ndarray, width: float, domain=OPEN):
-        """Select the ghosts of the owned `positions` (with their Morton keys) for halo `width`."""
-        self.comm, self.width = comm, width
+    def __init__(self, comm, positions: np.ndarray, keys: np.ndarray, width: float, domain=OPEN,
+                 buffers: str = "host"):
+        """Select the ghosts of the owned `positions` (with their Morton keys) for halo `width`;
+        `buffers` (BUFFERS) what the refreshes hand to MPI."""
+        self.comm, self.width, self.buffers = comm, width, buffers
         self.owned = len(positions)
         boxes = comm.allgather(region_boxes(positions, keys))
         self.send = [np.zeros(0, np.int64) if rank == comm.rank else
@@ -84,6 +97,8 @@ class Halo:
         self.received = comm.alltoall([len(s) for s in self.send])
         self.count = int(sum(self.received))
         self.particles = None
+        self._rows = None  # the sent rows on the particles' device, in receiving rank order
+        self._staged = {}  # on a GPU with buffers "host": pinned (send, receive) host buffers by dtype
 
     def gather(self, arrays: dict) -> dict:
         """The ghosts' rows of every array of `arrays` (the owned particles' numpy arrays)."""
@@ -92,13 +107,47 @@ class Halo:
 
     def refresh(self, stage: str) -> None:
         """Overwrite the ghosts' values of the arrays of `stage` (STAGES) with their owners'."""
-        p = self.particles
         for name in STAGES[stage]:
-            array = getattr(p, name)
-            if array is None or len(array) == 0:
-                continue
-            values = array.numpy()
-            incoming = self.comm.alltoall([values[s] for s in self.send])
-            ghosts = np.concatenate(incoming)
-            if len(ghosts):
-                wp.copy(array, wp.array(ghosts, dtype=array.dtype, device=array.device), dest_offset=self.owned)
+            array = getattr(self.particles, name)
+            if array is not None and len(array) > 0:
+                self.exchange(array)
+
+    def exchange(self, array: wp.array) -> None:
+        """Overwrite the ghosts' rows of `array` (owned rows first, then the ghosts) with their
+        owners' rows: one Alltoallv through the buffers of `self.buffers`."""
+        if self._rows is None:
+            self._rows = wp.array(np.concatenate(self.send).astype(np.int32), dtype=wp.int32, device=array.device)
+        packed = wp.empty(len(self._rows), dtype=array.dtype, device=array.device)
+        if len(self._rows):
+            gather_rows(array, self._rows, packed)
+        ghosts = (array[self.owned: self.owned + self.count] if self.count else  # Warp has no empty slice
+                  wp.empty(0, dtype=array.dtype, device=array.device))
+        scalars = wp.types.type_size(array.dtype)  # MPI counts scalars: a vector row is `scalars` of them
+        sent = scalars * np.array([len(s) for s in self.send])
+        received = scalars * np.array(self.received)
+        layout = lambda counts: (counts, np.concatenate([[0], np.cumsum(counts)[:-1]]))
+        send_buffer, receive_buffer, back = self._buffers(packed, ghosts)
+        self.comm.Alltoallv([send_buffer, layout(sent)], [receive_buffer, layout(received)])
+        if back is not None and self.count:
+            wp.copy(ghosts, back)
+
+    def _buffers(self, packed: wp.array, ghosts: wp.array) -> tuple:
+        """What MPI reads (the packed rows) and writes (the ghosts' rows) in one exchange, and the
+        host buffer to copy into the ghosts afterwards (None where MPI wrote them in place)."""
+        device = packed.device
+        if device.is_cpu:
+            return packed.numpy().reshape(-1), ghosts.numpy().reshape(-1), None
+        if self.buffers == "device":
+            wp.synchronize_device(device)
+            return packed, ghosts, None
+        send_host, receive_host = self._pinned(packed.dtype, len(packed))
+        wp.copy(send_host, packed)
+        wp.synchronize_device(device)
+        return send_host.numpy().reshape(-1), receive_host.numpy().reshape(-1), receive_host
+
+    def _pinned(self, dtype, sent: int) -> tuple:
+        """The pinned host buffers (sent rows, received rows) for arrays of `dtype`, made once."""
+        if dtype not in self._staged:
+            self._staged[dtype] = (wp.empty(sent, dtype=dtype, device="cpu", pinned=True),
+                                   wp.empty(self.count, dtype=dtype, device="cpu", pinned=True))
+        return self._staged[dtype]

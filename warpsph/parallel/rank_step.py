@@ -62,8 +62,8 @@ class RankStep:
     grid's shape for the whole set (every rank's grid uses it)."""
 
     def __init__(self, comm, code: dict, domain, owned: dict, integ: dict, time: float, steps: int, grid_shape,
-                 grid_radius, balance: str = "time"):
-        self.comm, self.code, self.domain, self.balance = comm, code, domain, balance
+                 grid_radius, balance: str = "time", buffers: str = "host"):
+        self.comm, self.code, self.domain, self.balance, self.buffers = comm, code, domain, balance, buffers
         self.grid_shape = tuple(grid_shape)
         self.interval = code["run"]["sort_interval"] or DEFAULT_INTERVAL
         self.ordering = None  # the driver's graph blocks ask; the rank step re-sorts itself
@@ -191,7 +191,8 @@ class RankStep:
             integ = {**integ, "h_start": h_max}  # every rank's search radius the whole set's, as on one rank
         sph = code["sph"]
         q_max = kernel_spec(sph["kernel"], sph["dimension"], sph["gaussian_cutoff"]).q_max
-        self.halo = Halo(comm, owned["position"], keys, (1.0 + HALO_SKIN) * q_max * max(h_max, reach), self.domain)
+        self.halo = Halo(comm, owned["position"], keys, (1.0 + HALO_SKIN) * q_max * max(h_max, reach), self.domain,
+                         self.buffers)
         ghosts = self.halo.gather(owned)
         local = {name: np.concatenate([owned[name], ghosts[name]]) for name in owned}
         self.step = Step(code, self._particles(local), self.domain, integ, time, steps, self.grid_shape, grid_radius)

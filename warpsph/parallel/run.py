@@ -1,6 +1,6 @@
 """The run driver of the domain split, and its command.
 
-    mpiexec -n 3 python -m warpsph.parallel.run SCENE --out RUN [--balance time|count]
+    mpiexec -n 3 python -m warpsph.parallel.run SCENE --out RUN [--balance time|count] [--buffers host|device]
     mpiexec -n 2 python -m warpsph.parallel.run --restart RUN/snapshots/snap_00004.h5
     mpiexec -n 3 warpsph run SCENE --out RUN     (the same: `warpsph run` under an MPI launcher)
 
@@ -35,6 +35,7 @@ from ..kernels import kernel_spec
 from ..neighbors import NeighbourGrid
 from ..io import load_snapshot
 from ..simulation import Simulation, SimulationError, snapshot_folder
+from .halo import BUFFERS
 from .rank_step import BALANCES, RankStep
 
 ABORT_PAUSE = 1.0  # s between a failing rank's line and the Abort: without it a loaded machine lost the line
@@ -66,9 +67,9 @@ class RankSimulation(Simulation):
     """A Simulation over the ranks of `comm` (default: every rank of the launch)."""
 
     def __init__(self, config: dict, device=None, out=None, snapshot=None, overwrite: bool = False, comm=None,
-                 balance: str = "time"):
+                 balance: str = "time", buffers: str = "host"):
         self.comm = MPI.COMM_WORLD if comm is None else comm
-        self.balance = balance
+        self.balance, self.buffers = balance, buffers
         error = None
         try:
             blocker = split_blocker(config)
@@ -76,6 +77,8 @@ class RankSimulation(Simulation):
                 raise ConfigError(f"{blocker}, or this scene on one rank")
             if balance not in BALANCES:
                 raise ConfigError(f"balance {balance!r} is not allowed; allowed: {', '.join(BALANCES)}")
+            if buffers not in BUFFERS:
+                raise ConfigError(f"buffers {buffers!r} is not allowed; allowed: {', '.join(BUFFERS)}")
             local_rank = self.comm.Split_type(MPI.COMM_TYPE_SHARED).rank
             runtime.init_warp()
             device = runtime.device_of_rank(device if device is not None else config["run"]["device"], local_rank,
@@ -123,7 +126,8 @@ class RankSimulation(Simulation):
         owned = {name: values[first:last] for name, values in particles.numpy().items()}
         if fresh and particles.evolves_energy:
             owned["alpha"][:] = code["viscosity"]["alpha"]
-        return RankStep(self.comm, code, domain, owned, integ, time, steps, grid_shape, grid_radius, self.balance)
+        return RankStep(self.comm, code, domain, owned, integ, time, steps, grid_shape, grid_radius, self.balance,
+                        self.buffers)
 
     def _step_graph(self, setting: str):
         if setting == "on":
@@ -166,6 +170,8 @@ def parser() -> argparse.ArgumentParser:
     add_run_arguments(top)
     top.add_argument("--balance", default="time", help="cost of a particle in the balance: time (measured, the "
                      "default) or count")
+    top.add_argument("--buffers", default="host", help="what the ghost exchange hands to MPI: host (host memory; "
+                     "pinned buffers on a GPU; the default) or device (the GPU's arrays, for a CUDA-aware MPI)")
     return top
 
 
@@ -180,14 +186,14 @@ def run_split(args) -> int:
             snap = load_snapshot(args.restart)
             out = snapshot_folder(args.restart) if args.out is None else args.out
             sim = RankSimulation(snap.config, args.device, out, snap, args.overwrite,
-                                 balance=getattr(args, "balance", "time"))
+                                 balance=getattr(args, "balance", "time"), buffers=getattr(args, "buffers", "host"))
         else:
             if not args.scene:
                 raise ConfigError("a scene file is required (or --restart SNAPSHOT)")
             config = load_scene(args.scene)
             out = Path(args.out) if args.out is not None else Path("runs") / config["scene"]["name"]
             sim = RankSimulation(config, device=args.device, out=out, overwrite=args.overwrite,
-                                 balance=getattr(args, "balance", "time"))
+                                 balance=getattr(args, "balance", "time"), buffers=getattr(args, "buffers", "host"))
     except ConfigError as e:
         if first:
             say(f"warpsph: error: {' '.join(str(e).split())}", sys.stderr)
