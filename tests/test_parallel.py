@@ -143,11 +143,17 @@ def test_sod_tube_on_ranks_agrees_with_one_rank(sod_one_rank, tmp_path, ranks):
 
 
 def test_restart_of_the_sod_tube_on_another_number_of_ranks(sod_one_rank, tmp_path):
-    """The adiabatic gas's state (u, the predicted u and v, alpha; u^n from the gathered du/dt) through
-    a snapshot: a 3-rank run's snapshot at t = 0.05 continued on 2 ranks agrees with the unsplit
-    run's last snapshot to 1e-12 of each field's largest value (measured 4e-15)."""
+    """The adiabatic gas's state (u, the predicted u and v, alpha; u^n from each rank's du/dt) through
+    a snapshot written as a file a rank and an index (--snapshot-files ranks): the 3-rank run's
+    snapshots read back as the unsplit run's to 1e-12 of each field's largest value, each over
+    three rank files; its snapshot at t = 0.05 continued on 2 ranks agrees with the unsplit run's
+    last snapshot likewise (measured 4e-15)."""
     scene, reference = sod_one_rank
-    split_run(3, tmp_path / "three", scene)
+    split_run(3, tmp_path / "three", scene, "--snapshot-files", "ranks")
+    assert largest_difference(tmp_path / "three", reference, ENERGY_FIELDS) <= 1e-12
+    for index in (tmp_path / "three" / "snapshots").glob("snap_*.h5"):
+        ranks = sorted(p.name for p in (index.parent / index.name.replace(".h5", ".ranks")).iterdir())
+        assert ranks == ["rank_0000.h5", "rank_0001.h5", "rank_0002.h5"]
     split_run(2, tmp_path / "two", "--restart", tmp_path / "three" / "snapshots" / "snap_00001.h5")
     a, b = (load_snapshot(run / "snapshots" / "snap_00002.h5") for run in (tmp_path / "two", reference))
     assert (a.time, a.step) == (b.time, b.step)

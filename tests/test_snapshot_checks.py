@@ -60,14 +60,20 @@ def soft_link(f, tmp):
     f["particles/fixed"] = h5py.SoftLink("/particles/id")
 
 
-def virtual_dataset(f, tmp):
-    n = len(f["particles/fixed"])
-    with h5py.File(tmp / "other.h5", "w") as other:
-        other.create_dataset("x", data=np.zeros(n, np.int32))
-    del f["particles/fixed"]
-    layout = h5py.VirtualLayout(shape=(n,), dtype=np.int32)
-    layout[:] = h5py.VirtualSource(str(tmp / "other.h5"), "x", shape=(n,))
-    f["particles"].create_virtual_dataset("fixed", layout)
+def virtual_dataset(names=("particles/fixed",)):
+    """Datasets `names` (every /particles dataset where None) replaced by virtual datasets (int32,
+    N rows) over another file."""
+    def edit(f, tmp):
+        n = len(f["particles/fixed"])
+        with h5py.File(tmp / "other.h5", "w") as other:
+            other.create_dataset("x", data=np.zeros(n, np.int32))
+        for name in names or [f"particles/{k}" for k in f["particles"]]:
+            if name in f:
+                del f[name]
+            layout = h5py.VirtualLayout(shape=(n,), dtype=np.int32)
+            layout[:] = h5py.VirtualSource(str(tmp / "other.h5"), "x", shape=(n,))
+            f.create_virtual_dataset(name, layout)
+    return edit
 
 
 def declared_huge(f, tmp):
@@ -114,7 +120,10 @@ SHOCK = {  # edit -> what the one-line error says
     "external storage": (external_storage, "/particles/fixed is stored outside the file"),
     "external link": (external_link, "/particles/fixed is a ExternalLink"),
     "soft link": (soft_link, "/particles/fixed is a SoftLink"),
-    "virtual dataset": (virtual_dataset, "/particles/fixed is stored outside the file"),
+    "virtual dataset": (virtual_dataset(), "/particles/acceleration is stored in the file where /particles/fixed is "
+                                           "virtual"),
+    "virtual over a foreign file": (virtual_dataset(None), "/particles/acceleration maps "),
+    "virtual beside the particles": (virtual_dataset(["extra"]), "/extra is stored outside the file"),
     "arrays of fill values": (declared_huge, "GiB free; allowed: a snapshot that fits in memory"),
 }
 CLOUD = {

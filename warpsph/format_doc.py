@@ -81,6 +81,17 @@ def document() -> str:
         f"`/restart` (SI scenes only): {', '.join(f'`{n}`' for n in RESTART_ARRAYS)} in code units, rows as "
         "in `/particles`, values exactly as the run held them. `/config/<section>`: the resolved configuration, "
         "one attribute per key.\n",
+        "## Index snapshots (split runs with `--snapshot-files ranks`)\n",
+        "A split run may write each snapshot as one file per rank and an index: "
+        "`snapshots/snap_KKKKK.ranks/rank_RRRR.h5` hold rank R's particles (format `warpsph-rank-file`, "
+        "attributes `snapshot`, `time`, `step`, `rank`, `ranks`, `first_row`, `rows`; its `/particles` and "
+        "`/restart` as above, the rows in the rank's memory order), and `snapshots/snap_KKKKK.h5` is the "
+        "snapshot itself, with the root attributes, "
+        "`/config` and `/integrator` above, every `/particles` and `/restart` dataset an HDF5 virtual dataset "
+        "over the rank files (named relative to the index). A reader of HDF5 reads it as any snapshot; its "
+        "rows are in rank order (`run_order` = 0 ... N-1): sort by `id` for id order (`load_snapshot` does). "
+        "The rows of a missing rank file read as the fill value (NaN, -1) in HDF5 itself; warpsph checks "
+        "every rank file before it reads.\n",
         "## `diagnostics.csv`\n",
         "One row per step, in the scene's units (SI or code); a header line names the columns.\n",
         *log_table(),

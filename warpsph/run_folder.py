@@ -5,6 +5,9 @@
                              initial snapshot of the run it came from, for `warpsph compare`
     RUN/diagnostics.csv      one row per step: step, time, dt, h_max and the sums of diagnostics.py
     RUN/snapshots/snap_KKKKK.h5   snapshot K, at time min(K * output_interval, end_time)
+    RUN/snapshots/snap_KKKKK.ranks/rank_RRRR.h5   (a split run on more than one rank) rank R's
+                             particles of snapshot K, whose file is then their index
+                             (warpsph.snapshot_index)
     RUN/<figure>.png         the experiment's figure, where it has one
     RUN/.lock                held (fcntl lock) by the run writing the folder
 
@@ -23,6 +26,7 @@ from pathlib import Path
 from .config import ConfigError, to_toml
 from .experiments import figure_files
 from .files import OutputError, fsync_directory, read_bounded, temporary_name, write_atomic
+from .snapshot_index import rank_folder_name
 
 LOG_NAME = "diagnostics.csv"
 ORIGIN_NAME = "origin.toml"
@@ -134,19 +138,19 @@ class RunFolder:
                     pass
 
     def clear(self) -> None:
-        """Remove the run's own files: snapshots, log, origin, configuration and figure (any
-        experiment's, warpsph/experiments.py)."""
+        """Remove the run's own files: snapshots (with their rank files), log, origin,
+        configuration and figure (any experiment's, warpsph/experiments.py)."""
         names = [self.path / n for n in ("config.toml", LOG_NAME, ORIGIN_NAME, *figure_files())]
         names += self.snapshot_paths()
         if self.snapshots.is_dir():
             names += [p for p in self.snapshots.iterdir() if p.name.endswith(".partial")]
-        for path in names:
-            try:
-                path.unlink()
-            except FileNotFoundError:
-                pass
-            except OSError as e:
-                raise ConfigError(f"{path}: cannot remove the old run's file ({e.strerror or e})") from None
+        try:
+            for path in names:
+                path.unlink(missing_ok=True)
+            for folder in self.snapshots.glob("snap_*.ranks"):
+                _remove_rank_folder(folder)
+        except OSError as e:
+            raise ConfigError(f"{e.filename}: cannot remove the old run's file ({e.strerror or e})") from None
 
     # ---- writing ---------------------------------------------------------------------------
     def kept(self) -> str:
@@ -184,10 +188,37 @@ class RunFolder:
             raise ConfigError(f"{self.path}: no snapshots (neither a snapshot nor a run folder)")
         return paths
 
+    def rank_folder(self, index: int) -> Path:
+        """The folder of snapshot `index`'s rank files (warpsph.snapshot_index)."""
+        return self.snapshots / rank_folder_name(self.snapshot_path(index).name)
+
     def write_snapshot(self, index: int, image: bytes) -> None:
-        """Write snapshot `index` (the bytes of its HDF5 file) and sync the log with it."""
-        path = self.snapshot_path(index)
-        write_atomic(path, image, self.kept)
+        """Write snapshot `index` (the bytes of its HDF5 file) and sync the log with it; rank files
+        an earlier run left under its name (a restart in place) are removed after it."""
+        self.write_snapshot_file(index, image)
+        folder = self.rank_folder(index)
+        if folder.is_dir():
+            self._guard(f"snapshots/{folder.name}", lambda: _remove_rank_folder(folder))
+
+    def start_rank_files(self, index: int) -> Path:
+        """Make way for snapshot `index` as rank files and an index: what an earlier run left under
+        its name removed, the index first (a crash then leaves no snapshot `index`, never an index
+        over other rows), and its rank folder made empty; the folder."""
+        folder = self.rank_folder(index)
+
+        def clean():
+            self.snapshot_path(index).unlink(missing_ok=True)
+            if folder.is_dir():
+                _remove_rank_folder(folder)
+            folder.mkdir()
+            fsync_directory(self.snapshots)
+        self._guard(f"snapshots/{folder.name}", clean)
+        return folder
+
+    def write_snapshot_file(self, index: int, image: bytes) -> None:
+        """Write snapshot `index`'s file (an ordinary snapshot's, or an index's over rank files
+        already written) and sync the log with it."""
+        write_atomic(self.snapshot_path(index), image, self.kept)
         self._guard(LOG_NAME, lambda: (self._log.flush(), os.fsync(self._log.fileno())) if self._log else None)
 
     def _guard(self, name: str, action):
@@ -278,6 +309,13 @@ class RunFolder:
         except ConfigError:
             initial = ""
         return {"restart_of": str(Path(snapshot_path).resolve()), "initial_snapshot": initial}
+
+
+def _remove_rank_folder(folder: Path) -> None:
+    """Remove a snapshot's rank folder: its files (rank files and half-written ones), then itself."""
+    for path in folder.iterdir():
+        path.unlink()
+    folder.rmdir()
 
 
 def save_figure(fig, path) -> None:

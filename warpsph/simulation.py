@@ -163,10 +163,18 @@ class Simulation:
         self.step.synchronise(arrays)
         return arrays
 
+    def snapshot_integrator(self) -> dict:
+        """What a snapshot keeps beside the particles: the step's restart state and the next output index."""
+        return {**self.step.restart_state(), "next_output_index": self.next_output + 1}
+
     def snapshot_image(self) -> bytes:
         """The present state as the bytes of a snapshot file (warpsph.io)."""
-        integrator = {**self.step.restart_state(), "next_output_index": self.next_output + 1}
-        return snapshot_image(self.state(), self.time, self.step_count, self.config, integrator, self.units)
+        return snapshot_image(self.state(), self.time, self.step_count, self.config, self.snapshot_integrator(),
+                              self.units)
+
+    def write_snapshot(self, index: int) -> None:
+        """Write the present state as snapshot `index` into the run folder (the split writes its own)."""
+        self.out.write_snapshot(index, self.snapshot_image())
 
     def log_row(self, diag: dict) -> list:
         """One diagnostics.csv row, in the scene's units."""
@@ -260,7 +268,7 @@ class Simulation:
             self.out.log(self.log_row(diag))
         if self.time == self.output_time(self.next_output):
             if self.out is not None:
-                self.out.write_snapshot(self.next_output, self.snapshot_image())
+                self.write_snapshot(self.next_output)
             self.next_output += 1
         unit = self.units.factor("time")
         self._bar.update(self.time * unit, self.step_count, step.logged_dt * unit)

@@ -55,8 +55,10 @@ INTEGRATOR_KEYS = ("time_code", "dt_previous", "next_output_index", "grid_shape"
 _FLOATS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 
 
-def check_layout(group, where: str = "") -> None:
-    """Refuse soft and external links, external storage and virtual datasets anywhere under `group`."""
+def check_layout(group, where: str = "", virtual: tuple = ("/particles", "/restart")) -> None:
+    """Refuse soft and external links, external storage and virtual datasets anywhere under `group`,
+    but for virtual datasets directly in the groups `virtual` (an index snapshot's, which
+    warpsph.snapshot_index checks)."""
     for name in group:
         link = group.get(name, getlink=True)
         path = f"{where}/{name}"
@@ -64,9 +66,9 @@ def check_layout(group, where: str = "") -> None:
             raise ConfigError(f"{path} is a {type(link).__name__}; allowed: objects stored in the file itself")
         item = group[name]
         if isinstance(item, h5py.Group):
-            check_layout(item, path)
+            check_layout(item, path, virtual)
         elif isinstance(item, h5py.Dataset):
-            if item.external or item.is_virtual:
+            if item.external or (item.is_virtual and where not in virtual):
                 raise ConfigError(f"{path} is stored outside the file; allowed: data stored in the file itself")
 
 

@@ -1,19 +1,23 @@
 """The run driver of the domain split, and its command.
 
     mpiexec -n 3 python -m warpsph.parallel.run SCENE --out RUN [--balance time|count] [--buffers host|device]
+                                                [--snapshot-files one|ranks]
     mpiexec -n 2 python -m warpsph.parallel.run --restart RUN/snapshots/snap_00004.h5
     mpiexec -n 3 warpsph run SCENE --out RUN     (the same: `warpsph run` under an MPI launcher)
 
 `RankSimulation` is a Simulation whose step is a RankStep (rank_step.py). Every rank builds (or
 reads) the initial particles, takes a slice of them and the first re-share balances them; rank 0
-alone holds the run folder and writes the log and the snapshots, each gathered to rank 0 at its
-output time in the format of one-rank runs (one file per output time, rows in id order), so any
-snapshot restarts on any number of ranks, or on one. The limit of this choice: rank 0 holds the
-whole set at the start and at each output time.
+alone holds the run folder and writes the log. A snapshot is by default gathered to rank 0 at its
+output time and written in the format of one-rank runs (one file per output time, rows in id
+order), rank 0 then holding the whole set; with `--snapshot-files ranks` each rank writes its own
+particles into a file of its own and rank 0 a small index over them (warpsph.snapshot_index),
+which reads as the snapshot. Either kind restarts on any number of ranks, or on one. Every rank
+still builds (or reads) the whole initial set.
 
 Errors: bad input (the scene, the folder, a setting the split does not support) is found on every
 rank alike and is one line from rank 0, exit status 2, as `warpsph run`; a failed run (non-finite
-values) likewise, status 3, the snapshots so far kept. An error on one rank alone (any other
+values) likewise, status 3, the snapshots so far kept; a snapshot's file that cannot be written
+(on any rank) likewise, status 4. An error on one rank alone (any other
 exception) prints one line naming the rank and ends every rank at once (MPI Abort, the launcher's
 own message suppressed), the snapshots written so far kept.
 """
@@ -29,15 +33,18 @@ import warp as wp
 from mpi4py import MPI
 
 from .. import runtime
-from ..cli import EXIT_BAD_INPUT, EXIT_MAX_STEPS, EXIT_RUN_FAILED, add_run_arguments, particle_count, say
+from ..cli import EXIT_BAD_INPUT, EXIT_MAX_STEPS, EXIT_OUTPUT, EXIT_RUN_FAILED, add_run_arguments, particle_count, say
 from ..config import ConfigError, load_scene
 from ..kernels import kernel_spec
 from ..neighbors import NeighbourGrid
-from ..io import load_snapshot
+from ..files import OutputError, write_atomic
+from ..io import index_image, load_snapshot, rank_file_image
 from ..simulation import Simulation, SimulationError, snapshot_folder
+from ..snapshot_index import rank_file_name
 from .halo import BUFFERS
 from .rank_step import BALANCES, RankStep
 
+SNAPSHOT_FILES = ("one", "ranks")  # a snapshot gathered into one file, or a file a rank and an index
 ABORT_PAUSE = 1.0  # s between a failing rank's line and the Abort: without it a loaded machine lost the line
 
 
@@ -67,9 +74,9 @@ class RankSimulation(Simulation):
     """A Simulation over the ranks of `comm` (default: every rank of the launch)."""
 
     def __init__(self, config: dict, device=None, out=None, snapshot=None, overwrite: bool = False, comm=None,
-                 balance: str = "time", buffers: str = "host"):
+                 balance: str = "time", buffers: str = "host", snapshot_files: str = "one"):
         self.comm = MPI.COMM_WORLD if comm is None else comm
-        self.balance, self.buffers = balance, buffers
+        self.balance, self.buffers, self.snapshot_files = balance, buffers, snapshot_files
         error = None
         try:
             blocker = split_blocker(config)
@@ -79,6 +86,9 @@ class RankSimulation(Simulation):
                 raise ConfigError(f"balance {balance!r} is not allowed; allowed: {', '.join(BALANCES)}")
             if buffers not in BUFFERS:
                 raise ConfigError(f"buffers {buffers!r} is not allowed; allowed: {', '.join(BUFFERS)}")
+            if snapshot_files not in SNAPSHOT_FILES:
+                raise ConfigError(f"snapshot files {snapshot_files!r} are not allowed; allowed: "
+                                  f"{', '.join(SNAPSHOT_FILES)}")
             local_rank = self.comm.Split_type(MPI.COMM_TYPE_SHARED).rank
             runtime.init_warp()
             device = runtime.device_of_rank(device if device is not None else config["run"]["device"], local_rank,
@@ -158,6 +168,42 @@ class RankSimulation(Simulation):
         self.state()
         return b""
 
+    def write_snapshot(self, index: int) -> None:
+        """Snapshot `index`: gathered into one file by rank 0 (`snapshot_files` "one"), or each
+        rank's owned particles into a file of its own, then rank 0's index over them ("ranks";
+        warpsph.snapshot_index). Collective: a write that fails on any rank raises its OutputError
+        on every rank, the snapshots before kept."""
+        if self.snapshot_files == "one":
+            return super().write_snapshot(index)
+        comm = self.comm
+        folder, name = self._together(lambda: (self.out.start_rank_files(index), self.out.snapshot_path(index).name),
+                                      root_only=True)
+        arrays, rates = self.step.owned_arrays(), self.step.owned_rates()
+        arrays["point_mass"] = np.zeros(len(arrays["id"]), np.int32)
+        self.step.synchronise(arrays, rates)
+        counts = comm.allgather(len(arrays["id"]))
+        image = rank_file_image(arrays, sum(counts[:comm.rank]), comm.rank, comm.size, name, self.time,
+                                self.step_count, self.config, self.units)
+        self._together(lambda: write_atomic(folder / rank_file_name(comm.rank), image))
+        template = {k: v[:0] for k, v in arrays.items()}
+        self._together(lambda: self.out.write_snapshot_file(index, index_image(
+            template, counts, self.time, self.step_count, self.config, self.snapshot_integrator(), self.units,
+            folder.name)), root_only=True)
+
+    def _together(self, action, root_only: bool = False):
+        """`action()` on every rank, or on rank 0 alone (`root_only`: what it returns then sent to
+        every rank); an OutputError on any rank raised on every rank (the lowest failing rank's)."""
+        error = value = None
+        if not root_only or self.comm.rank == 0:
+            try:
+                value = action()
+            except OutputError as e:
+                error = str(e)
+        errors = [e for e in self.comm.allgather(error) if e]
+        if errors:
+            raise OutputError(errors[0])
+        return self.comm.bcast(value) if root_only else value
+
     def run(self, progress: bool = False, figure: bool = True) -> dict:
         first = self.comm.rank == 0
         return super().run(progress and first, figure and first)
@@ -172,7 +218,16 @@ def parser() -> argparse.ArgumentParser:
                      "default) or count")
     top.add_argument("--buffers", default="host", help="what the ghost exchange hands to MPI: host (host memory; "
                      "pinned buffers on a GPU; the default) or device (the GPU's arrays, for a CUDA-aware MPI)")
+    top.add_argument("--snapshot-files", default="one", help="one (each snapshot gathered on rank 0 into one file, "
+                     "the default) or ranks (each rank writes its particles into a file of its own, rank 0 an index "
+                     "file over them that reads as the snapshot)")
     return top
+
+
+def split_options(args) -> dict:
+    """The split's own options of `args` (their defaults where `warpsph run` gave the arguments)."""
+    return {"balance": getattr(args, "balance", "time"), "buffers": getattr(args, "buffers", "host"),
+            "snapshot_files": getattr(args, "snapshot_files", "one")}
 
 
 def run_split(args) -> int:
@@ -186,14 +241,14 @@ def run_split(args) -> int:
             snap = load_snapshot(args.restart)
             out = snapshot_folder(args.restart) if args.out is None else args.out
             sim = RankSimulation(snap.config, args.device, out, snap, args.overwrite,
-                                 balance=getattr(args, "balance", "time"), buffers=getattr(args, "buffers", "host"))
+                                 **split_options(args))
         else:
             if not args.scene:
                 raise ConfigError("a scene file is required (or --restart SNAPSHOT)")
             config = load_scene(args.scene)
             out = Path(args.out) if args.out is not None else Path("runs") / config["scene"]["name"]
             sim = RankSimulation(config, device=args.device, out=out, overwrite=args.overwrite,
-                                 balance=getattr(args, "balance", "time"), buffers=getattr(args, "buffers", "host"))
+                                 **split_options(args))
     except ConfigError as e:
         if first:
             say(f"warpsph: error: {' '.join(str(e).split())}", sys.stderr)
@@ -209,6 +264,10 @@ def run_split(args) -> int:
         if first:
             say(f"warpsph: error: {' '.join(str(e).split())}", sys.stderr)
         return EXIT_RUN_FAILED
+    except OutputError as e:  # a snapshot's files that could not be written: raised on every rank alike
+        if first:
+            say(f"warpsph: error: {' '.join(str(e).split())}", sys.stderr)
+        return EXIT_OUTPUT
     if not sim.finished:
         if first:
             say(f"warpsph: stopped at run.max_steps = {sim.step_count} steps; what was written is in {sim.out.path}",
