@@ -39,7 +39,9 @@ the leaves' particles. An accepted node's field is Newton's, monopole plus quadr
 a leaf's particle acts through the softened pair force and energy of physics/gravity.py ((A7)-(A8),
 (A13)-(A15) with h per particle, or the kernel's own potential, compact within q_max h, for which
 `near` is at least q_max softening lengths of the largest h), its separation taken in float64 and
-the pair in float32. All
+the pair in float32; beyond q_max max(h_k, h_j) the kernel softening's pair is Newton's, taken as
+such (on the CPU at N = 10 659 most near pairs: the particle walk 17% faster, its forces unchanged
+to the printed digits, tools/BENCH_NOTES.md). All
 sums are float32. The near field's pairs so come from the tree's own leaves, not from the SPH hash
 grid: every particle within the near radius of a group is reached (with those farther out whose
 nodes fail the opening test), and no second structure is built or kept in step with h. (Measured on
@@ -361,9 +363,17 @@ def node_field(record: WalkNode, q: far_record, x: wp.vec3f, G: wp.float32):
 def leaf_field(r_kj: wp.vec3d, m_j: wp.float64, h_k: wp.float32, h_j: wp.float64, softening: int,
                g_single: wp.float32, G: wp.float32, cut: wp.vec3d):
     """A leaf particle j's softened pair at k (physics/gravity.py), its separation taken in float64
-    and the pair in float32."""
-    return softened_pair(wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2])),
-                         wp.float32(m_j), h_k, wp.float32(h_j), softening, g_single, G, cut)
+    and the pair in float32; beyond the kernel softening's support, q_max max(h_k, h_j), Newton's
+    pair itself (what the softened pair is there), the kernel not evaluated."""
+    r32 = wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2]))
+    h_j32 = wp.float32(h_j)
+    if softening == KERNEL:
+        u = wp.length(r32)
+        if u > wp.float32(cut[0]) * wp.max(h_k, h_j32):
+            inv = wp.float32(1.0) / u
+            gm = G * wp.float32(m_j) * inv
+            return -gm * inv * inv * r32, -gm
+    return softened_pair(r32, wp.float32(m_j), h_k, h_j32, softening, g_single, G, cut)
 
 
 @wp.func
