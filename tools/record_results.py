@@ -306,11 +306,11 @@ def shock_tube_3d(ctx: Context) -> dict:
 
 @measurement("sedov_blast_2d")
 def sedov_blast_2d(ctx: Context) -> dict:
-    """The Sedov-Taylor blast (beyond the paper), 2D: scenes/sedov_blast_2d.toml at 32^2 and 64^2
-    particles (under a minute on a CPU)."""
+    """The Sedov-Taylor blast (beyond the paper), 2D: scenes/sedov_blast_2d.toml at 32^2, 64^2 and
+    128^2 particles (a few minutes on a CPU)."""
     from warpsph.analysis.sedov_blast import measure
 
-    runs = [measure(run) for run in _at_sizes("scenes/sedov_blast_2d.toml", "n", (32, 64), ctx)]
+    runs = [measure(run) for run in _at_sizes("scenes/sedov_blast_2d.toml", "n", (32, 64, 128), ctx)]
     return {
         "sedov_blast_2d.radius_error": Figure([r["radii"][-1]["error"] for r in runs],
                                               listed("{:+.2%}".format, "shock radius ")),
