@@ -305,6 +305,25 @@ def test_a_failing_rank_ends_the_run_with_one_line(shock_one_rank, tmp_path):
         assert np.max(np.abs(a.particles["position"] - b.particles["position"])) <= 1e-12 * 171.0
 
 
+def test_a_rank_file_that_cannot_be_written_ends_the_run_with_one_line(shock_one_rank, tmp_path):
+    """Rank 1 of 2 cannot write its file of snapshot 3 (--snapshot-files ranks; tests/mpi/
+    failing_write.py): every rank stops with the output error's status, one line from rank 0 names
+    the file, snapshots 0 ... 2 are kept (indexes over rank files, those of the unsplit run to 1e-12)
+    and no index of snapshot 3 is written."""
+    out = tmp_path / "unwritable"
+    done = launch(2, ROOT / "tests" / "mpi" / "failing_write.py", 3, SHOCK, "--out", out, "--snapshot-files", "ranks",
+                  "--quiet", "--device", "cpu", timeout=120)
+    assert done.returncode == 4, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("warpsph: error: ") and "snap_00003.ranks/rank_0001.h5: cannot write" in lines[0]
+    kept = sorted((out / "snapshots").glob("snap_*.h5"))
+    assert [p.name for p in kept] == [f"snap_{k:05d}.h5" for k in range(3)]
+    for path in kept:
+        a, b = load_snapshot(path), load_snapshot(shock_one_rank / "snapshots" / path.name)
+        assert np.max(np.abs(a.particles["position"] - b.particles["position"])) <= 1e-12 * 171.0
+
+
 def test_bad_input_is_one_line_from_rank_zero(tmp_path):
     """A scene the split cannot run (h per particle by (4.4)): one line, status 2, nothing written."""
     done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse_per_particle_h.toml", "--out",
