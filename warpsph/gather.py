@@ -36,7 +36,7 @@ from typing import Any, Callable
 
 import warp as wp
 
-from .neighbors import CellGrid, cell_query, query_span, separation
+from .neighbors import CellGrid, cell_query, query_span, separation, side_cells
 
 
 @wp.func
@@ -70,6 +70,64 @@ def neighbour_sum(pair: Callable, by_slot: bool = False):
         return acc
 
     return loop
+
+
+def listing_sum(pair: Callable, capacity: int):
+    """The neighbour loop of `pair` (neighbour_sum's, positions by particle) that also lists, in
+    the loop's order, the candidates of its query within a larger `reach` (up to `capacity` of
+    them), and a loop over such a list: a pass that sums the same particle again (the h solve's
+    Newton steps) walks the grid's candidates once.
+
+        acc, found, count = first(cells, positions, xi, radius, reach, data, own, i, acc)
+        acc = again(cells, positions, xi, radius2, found, count, data, own, i, acc)
+
+    `again` adds the same pairs in the same order as neighbour_sum's loop at radius2, so the sums
+    are the same to the last bit, where count <= capacity (else the list is incomplete),
+    radius2 <= reach and a query of radius2 visits the same cells as one of `radius` (same_query)."""
+    listed = wp.types.vector(length=capacity, dtype=wp.int32)
+
+    @wp.func
+    def first(cells: CellGrid, positions: wp.array(dtype=Any), xi: Any, radius: Any, reach: Any, data: Any, own: Any,
+              i: int, acc: Any):
+        found = listed()
+        count = int(0)
+        query = cell_query(cells, xi, radius)
+        for span in range(query.spans):
+            slots = query_span(cells, query, span)
+            for k in range(slots[0], slots[1]):
+                j = cells.order[k]
+                record = positions[j]
+                rij = separation(cells, xi, record_point(record))
+                r2 = wp.dot(rij, rij)
+                if r2 < reach * reach:
+                    if count < capacity:
+                        found[count] = j
+                    count += 1
+                    if r2 < radius * radius:
+                        acc = pair(data, own, i, j, k, record, rij, r2, acc)
+        return acc, found, count
+
+    @wp.func
+    def again(cells: CellGrid, positions: wp.array(dtype=Any), xi: Any, radius: Any, found: listed, count: int,
+              data: Any, own: Any, i: int, acc: Any):
+        for q in range(count):
+            j = found[q]
+            record = positions[j]
+            rij = separation(cells, xi, record_point(record))
+            r2 = wp.dot(rij, rij)
+            if r2 < radius * radius:
+                acc = pair(data, own, i, j, -1, record, rij, r2, acc)
+        return acc
+
+    return first, again
+
+
+@wp.func
+def same_query(cells: CellGrid, radius: Any, other: Any):
+    """Whether queries of these two radii visit the same cells (in the same order)."""
+    return (side_cells(cells, radius, 0) == side_cells(cells, other, 0)
+            and side_cells(cells, radius, 1) == side_cells(cells, other, 1)
+            and side_cells(cells, radius, 2) == side_cells(cells, other, 2))
 
 
 _STRUCTS: dict = {}

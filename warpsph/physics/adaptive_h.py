@@ -28,7 +28,13 @@ energy sum m (v^2/2 + U(rho)) + W, so momentum and that energy are conserved by 
 (docs/physics.md, "Variable h"). The Newton sums run over q < q_max of each particle's own h,
 whatever radius the grid was built for (a query of a larger radius visits more rows).
 
-The cost of an iteration: one sum of rho and drho/dh over the neighbours, as a density pass. b,
+The cost of an iteration: one sum of rho and drho/dh over the neighbours, as a density pass. On
+the CPU the first sum also lists the grid's candidates within LIST_REACH of its radius (up to
+LIST_CAPACITY, gather.listing_sum), and the Newton steps sum over that list, not over the grid's
+cells (some 6 times as many candidates), wherever it holds every pair of the step's radius in the
+grid's order, so that the sums are those of the grid to the last bit (else the step sums over the
+grid): on the Evrard sphere at N = 10 659, 54 neighbours, the solve 163 -> 130 ms, at 113
+neighbours 302 -> 260 ms (tools/BENCH_NOTES.md). A GPU's solve sums each step over the grid. b,
 whose pair term is dearer than the density's, is needed at the root alone: a sum adds it only
 where the previous residual was within NEAR_ROOT (Newton's next step then all but surely lands
 on the root), and a solve that ends at a sum without it takes one more sum for it. Either way b
@@ -39,7 +45,7 @@ from typing import Any
 
 import warp as wp
 
-from ..gather import fill, neighbour_sum, precision_struct
+from ..gather import fill, listing_sum, neighbour_sum, precision_struct, same_query
 from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_w_dh
 from ..launch import launch_receivers
 from ..neighbors import CellGrid
@@ -51,6 +57,10 @@ TOLERANCE = {"float64": 1e-12, "float32": 2e-6}
 # Newton's error squares each step: from |f| <= 100 sqrt(tolerance) m (eta/h)^d the next h is all
 # but surely the root, so its sum takes b too (the gravity term, which only the root needs).
 NEAR_ROOT = {name: 100.0 * tol ** 0.5 for name, tol in TOLERANCE.items()}
+# The CPU's solve lists, in its first sum, the particles within LIST_REACH q_max of its first h
+# (up to LIST_CAPACITY), and sums its Newton steps over that list while q_max h stays inside it.
+LIST_CAPACITY = 192
+LIST_REACH = 1.05
 
 OwnHPairs = precision_struct("OwnHPairs", lambda s: {
     "m": wp.array(dtype=s),
@@ -74,6 +84,7 @@ def own_h_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: An
 
 
 own_h_neighbour_sum = neighbour_sum(own_h_pair)
+own_h_listing_sum, own_h_listed_sum = listing_sum(own_h_pair, LIST_CAPACITY)
 
 
 @wp.func
@@ -86,66 +97,105 @@ def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: An
     return sums[0], sums[1], sums[2]
 
 
-@wp.kernel
-def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d: Any, iterations: int,
-                      tolerance: Any, near_root: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any), omega: wp.array(dtype=Any),
-                      zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
-                      newton_steps: wp.array(dtype=wp.int64), receivers: wp.array(dtype=wp.int32)):
-    """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
-    whose solve does not converge in `iterations` is counted in failed[0], and the Newton (or
-    bisection) steps it took are added to newton_steps[0]. Thread t solves particle receivers[t]
-    where that list is given (individual time steps), else particle t."""
-    i = wp.tid()
-    if receivers.shape[0] > 0:
-        i = receivers[i]
-    m = data.m
-    dim = data.kernel.dim
-    hi = h[i]
-    zero = hi - hi
-    low = zero
-    high = zero  # 0: no upper bracket yet
-    d = type(hi)(dim)
-    with_b = int(0)  # whether b of the sums is at hi: computed only near the root (module docstring)
-    density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
-    converged = int(0)
-    taken = int(0)
-    for _it in range(iterations):
-        target = m[i] * eta_d * inv_h_power(hi, dim)
-        f = density - target
-        if wp.abs(f) <= tolerance * target:
-            converged = 1
-            break
-        with_b = int(wp.abs(f) <= near_root * target)
-        if f > zero:  # more mass than eta asks for: h is too large
-            high = hi
+@wp.func
+def own_h_again(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any, with_b: int, found: Any,
+                count: int, radius: Any, reach: Any):
+    """own_h_sums at h after a first sum at `radius` that listed its candidates within `reach`
+    (gather.listing_sum): over that list where it holds every pair in the grid's order (the same
+    sums, bit for bit), else over the grid."""
+    r = data.kernel.q_max * h
+    if count <= LIST_CAPACITY and r <= reach and same_query(cells, radius, r):
+        zero = h - h
+        sums = own_h_listed_sum(cells, x, x[i], r, found, count, data, wp.vector(h, type(h)(with_b)), i,
+                                wp.vector(zero, zero, zero))
+        return sums[0], sums[1], sums[2]
+    return own_h_sums(cells, x, data, i, h, with_b)
+
+
+def solve_kernel(listed: bool):
+    """The solve's kernel: its Newton steps summed over the first sum's list (`listed`, the CPU's:
+    a thread keeps LIST_CAPACITY indices) or each over the grid (a GPU's)."""
+
+    @wp.kernel
+    def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d: Any, iterations: int,
+                          tolerance: Any, near_root: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any),
+                          omega: wp.array(dtype=Any), zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
+                          newton_steps: wp.array(dtype=wp.int64), receivers: wp.array(dtype=wp.int32)):
+        """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
+        whose solve does not converge in `iterations` is counted in failed[0], and the Newton (or
+        bisection) steps it took are added to newton_steps[0]. Thread t solves particle receivers[t]
+        where that list is given (individual time steps), else particle t."""
+        i = wp.tid()
+        if receivers.shape[0] > 0:
+            i = receivers[i]
+        m = data.m
+        dim = data.kernel.dim
+        hi = h[i]
+        zero = hi - hi
+        low = zero
+        high = zero  # 0: no upper bracket yet
+        d = type(hi)(dim)
+        with_b = int(0)  # whether b of the sums is at hi: computed only near the root (module docstring)
+        if wp.static(listed):
+            reach = data.kernel.q_max * hi * type(hi)(LIST_REACH)
+            first, found, count = own_h_listing_sum(cells, x, x[i], data.kernel.q_max * hi, reach, data,
+                                                    wp.vector(hi, type(hi)(with_b)), i, wp.vector(zero, zero, zero))
+            density = first[0]
+            drho = first[1]
+            b = first[2]
+            radius = data.kernel.q_max * hi
         else:
-            low = hi
-        slope = d + hi * drho / density  # d ln f_rho/d ln h, f_rho = rho h^d/(m eta^d): d Omega
-        ln_2 = type(hi)(0.6931471805599453)
-        h_new = hi * wp.exp(wp.clamp(-wp.log(density / target) / slope, -ln_2, ln_2))
-        inside = slope > zero and h_new > low and (high == zero or h_new < high)
-        if not inside:
-            if high == zero:
-                h_new = type(hi)(2.0) * hi
-            elif low == zero:
-                h_new = type(hi)(0.5) * hi
+            density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
+        converged = int(0)
+        taken = int(0)
+        for _it in range(iterations):
+            target = m[i] * eta_d * inv_h_power(hi, dim)
+            f = density - target
+            if wp.abs(f) <= tolerance * target:
+                converged = 1
+                break
+            with_b = int(wp.abs(f) <= near_root * target)
+            if f > zero:  # more mass than eta asks for: h is too large
+                high = hi
             else:
-                h_new = type(hi)(0.5) * (low + high)
-        hi = h_new
-        density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
-        taken += 1
-    if data.gravity != 0 and with_b == 0:
-        _rho, _drho, b = own_h_sums(cells, x, data, i, hi, 1)
-    if converged == 0:
-        wp.atomic_add(failed, 0, 1)
-    wp.atomic_add(newton_steps, 0, wp.int64(taken))
-    h[i] = hi
-    rho[i] = density
-    omega[i] = type(hi)(1.0) + hi / (d * density) * drho
-    z = zero
-    if data.gravity != 0:
-        z = type(hi)(FOUR_PI) * data.kernel.norm * b / (type(hi)(3.0) * density * hi)
-    zeta[i] = z
+                low = hi
+            slope = d + hi * drho / density  # d ln f_rho/d ln h, f_rho = rho h^d/(m eta^d): d Omega
+            ln_2 = type(hi)(0.6931471805599453)
+            h_new = hi * wp.exp(wp.clamp(-wp.log(density / target) / slope, -ln_2, ln_2))
+            inside = slope > zero and h_new > low and (high == zero or h_new < high)
+            if not inside:
+                if high == zero:
+                    h_new = type(hi)(2.0) * hi
+                elif low == zero:
+                    h_new = type(hi)(0.5) * hi
+                else:
+                    h_new = type(hi)(0.5) * (low + high)
+            hi = h_new
+            if wp.static(listed):
+                density, drho, b = own_h_again(cells, x, data, i, hi, with_b, found, count, radius, reach)
+            else:
+                density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
+            taken += 1
+        if data.gravity != 0 and with_b == 0:
+            if wp.static(listed):
+                _rho, _drho, b = own_h_again(cells, x, data, i, hi, 1, found, count, radius, reach)
+            else:
+                _rho, _drho, b = own_h_sums(cells, x, data, i, hi, 1)
+        if converged == 0:
+            wp.atomic_add(failed, 0, 1)
+        wp.atomic_add(newton_steps, 0, wp.int64(taken))
+        h[i] = hi
+        rho[i] = density
+        omega[i] = type(hi)(1.0) + hi / (d * density) * drho
+        z = zero
+        if data.gravity != 0:
+            z = type(hi)(FOUR_PI) * data.kernel.norm * b / (type(hi)(3.0) * density * hi)
+        zeta[i] = z
+
+    return adaptive_h_kernel
+
+
+SOLVE_KERNELS = {True: solve_kernel(True), False: solve_kernel(False)}
 
 
 class AdaptiveH:
@@ -171,7 +221,8 @@ class AdaptiveH:
         s = p.scalar
         self._failed.zero_()
         data = fill(OwnHPairs(s), m=p.mass, kernel=kernel_constants(k, s), gravity=int(self.gravity))
-        launch_receivers(adaptive_h_kernel, p.gas_count, receivers, device=p.device,
+        kernel = SOLVE_KERNELS[not wp.get_device(p.device).is_cuda]
+        launch_receivers(kernel, p.gas_count, receivers, device=p.device,
                          inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS,
                                  s(TOLERANCE[p.precision]), s(NEAR_ROOT[p.precision]), p.smoothing_length, p.density,
                                  p.omega, p.zeta, self._failed, self._newton_steps])
