@@ -9,9 +9,10 @@ import pytest
 
 from warpsph.config import resolve
 from warpsph.kernels import evaluate, kernel_spec
+from warpsph.io import load_snapshot
 from warpsph.simulation import Simulation
 
-from conftest import device, scene, tolerance
+from conftest import device, on_cuda, scene, tolerance
 
 ETA = 1.2
 
@@ -185,6 +186,29 @@ def test_solve_from_a_perturbed_h_finds_the_same_root_in_few_steps():
     np.testing.assert_allclose(p.smoothing_length.numpy(), h_root, rtol=1e-12)
     np.testing.assert_allclose(p.zeta.numpy(), zeta_root, rtol=1e-12)
     assert steps <= 3.5, steps
+
+
+def test_the_listed_solve_is_the_grid_solve_bit_for_bit(monkeypatch, tmp_path):
+    """The CPU's solve sums its Newton steps over its first sum's list (physics/adaptive_h.py). A
+    dust collapse of 100 particles (a grid of few cells, whose queries cover whole axes or not as h
+    shrinks) run to 0.4 t_ff with the listed solve and with the grid's, on the session's device:
+    every snapshot the same bit for bit (a list summed in another order fails here, at the first
+    snapshot's acceleration)."""
+    from warpsph.physics import adaptive_h
+
+    runs = {}
+    for listed in (True, False):
+        monkeypatch.setitem(adaptive_h.SOLVE_KERNELS, not on_cuda(), adaptive_h.SOLVE_KERNELS[listed])
+        config = scene("pressureless_collapse", **{"initial.n_particles": 100, "smoothing_length.h": 1.8e14,
+                                                   "run.end_time": 4e11, "run.output_interval": 1e11})
+        sim = Simulation(config, out=tmp_path / str(listed))
+        sim.run(progress=False, figure=False)
+        runs[listed] = sim.out.snapshot_paths()
+    assert len(runs[True]) == 5
+    for a, b in zip(runs[True], runs[False]):
+        one, other = load_snapshot(a), load_snapshot(b)
+        for name, values in one.particles.items():
+            assert np.array_equal(values, other.particles[name]), (a.name, name)
 
 
 def test_a_lone_particle_is_a_one_line_error():
