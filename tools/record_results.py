@@ -300,7 +300,7 @@ def shock_tube_3d(ctx: Context) -> dict:
                                            listed(sci(2), after=" at " + ", ".join(f"{n:,}".replace(",", " ")
                                                                                   for n in counts) + " particles")),
         "shock_tube_3d.energy_drift": Figure([r["energy_drift"] for r in runs], listed(sci(2), "energy kept to ")),
-        "shock_tube_3d.momentum": Figure(max(r["momentum"] for r in runs), "{:.0e}".format),
+        "shock_tube_3d.momentum": Figure(max(r["momentum"] for r in runs), "momentum to {:.0e}".format),
     }
 
 
