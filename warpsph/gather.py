@@ -36,7 +36,7 @@ from typing import Any, Callable
 
 import warp as wp
 
-from .neighbors import CellGrid, cell_query, query_span, separation, side_cells
+from .neighbors import CellGrid, cell_query, query_span, separation
 
 
 @wp.func
@@ -83,7 +83,7 @@ def listing_sum(pair: Callable, capacity: int):
 
     `again` adds the same pairs in the same order as neighbour_sum's loop at radius2, so the sums
     are the same to the last bit, where count <= capacity (else the list is incomplete),
-    radius2 <= reach and a query of radius2 visits the same cells as one of `radius` (same_query)."""
+    radius2 <= reach and a query of radius2 visits the same cells as one of `radius` (neighbors.same_query)."""
     listed = wp.types.vector(length=capacity, dtype=wp.int32)
 
     @wp.func
@@ -120,14 +120,6 @@ def listing_sum(pair: Callable, capacity: int):
         return acc
 
     return first, again
-
-
-@wp.func
-def same_query(cells: CellGrid, radius: Any, other: Any):
-    """Whether queries of these two radii visit the same cells (in the same order)."""
-    return (side_cells(cells, radius, 0) == side_cells(cells, other, 0)
-            and side_cells(cells, radius, 1) == side_cells(cells, other, 1)
-            and side_cells(cells, radius, 2) == side_cells(cells, other, 2))
 
 
 _STRUCTS: dict = {}

@@ -179,6 +179,14 @@ def cell_query(cells: CellGrid, xi: Any, radius: Any):
 
 
 @wp.func
+def same_query(cells: CellGrid, radius: Any, other: Any):
+    """Whether queries of these two radii visit the same cells (in the same order)."""
+    return (side_cells(cells, radius, 0) == side_cells(cells, other, 0)
+            and side_cells(cells, radius, 1) == side_cells(cells, other, 1)
+            and side_cells(cells, radius, 2) == side_cells(cells, other, 2))
+
+
+@wp.func
 def query_span(cells: CellGrid, q: CellQuery, span: int):
     """Sorted slots [begin, end) of span `span` (0 ... q.spans - 1) of query q."""
     nx = cells.shape[0]

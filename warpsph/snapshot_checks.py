@@ -218,9 +218,7 @@ def check_snapshot(snap, has_restart: bool) -> None:
             and all(1 <= n <= cap for n in shape[:dim]) and all(n == 1 for n in shape[dim:])):
         raise ConfigError(f"/integrator grid_shape = {shape!r}; allowed: {dim} integers in 1 ... {cap}, then "
                           f"{3 - dim} ones")
-    for key in ("grid_radius", "grid_cell_radius"):
-        _real(state, key, 0.0, math.inf, optional=True, positive=True)
-    for key in ("gamma", "sigma", "h_start", "h_initial"):
+    for key in ("grid_radius", "grid_cell_radius", "gamma", "sigma", "h_start", "h_initial"):
         _real(state, key, 0.0, math.inf, optional=True, positive=True)
     _real(state, "shortest_step", 0.0, run["end_time"], optional=True)
     for key in ("w_initial", "w_last"):

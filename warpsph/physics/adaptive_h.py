@@ -45,10 +45,10 @@ from typing import Any
 
 import warp as wp
 
-from ..gather import fill, listing_sum, neighbour_sum, precision_struct, same_query
+from ..gather import fill, listing_sum, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_w_dh
 from ..launch import launch_receivers
-from ..neighbors import CellGrid
+from ..neighbors import CellGrid, same_query
 from .gravity import FOUR_PI, kernel_potential_b
 
 ITERATIONS = 60
@@ -137,13 +137,13 @@ def solve_kernel(listed: bool):
         d = type(hi)(dim)
         with_b = int(0)  # whether b of the sums is at hi: computed only near the root (module docstring)
         if wp.static(listed):
-            reach = data.kernel.q_max * hi * type(hi)(LIST_REACH)
-            first, found, count = own_h_listing_sum(cells, x, x[i], data.kernel.q_max * hi, reach, data,
+            radius = data.kernel.q_max * hi
+            reach = radius * type(hi)(LIST_REACH)
+            first, found, count = own_h_listing_sum(cells, x, x[i], radius, reach, data,
                                                     wp.vector(hi, type(hi)(with_b)), i, wp.vector(zero, zero, zero))
             density = first[0]
             drho = first[1]
             b = first[2]
-            radius = data.kernel.q_max * hi
         else:
             density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
         converged = int(0)
