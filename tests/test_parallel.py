@@ -287,6 +287,16 @@ def test_no_particle_lost_or_doubled_over_a_thousand_migrations():
     assert int(done.stdout.split()[3]) > 1000  # particles did move between ranks
 
 
+def assert_kept(run: Path, reference: Path, count: int) -> None:
+    """A stopped run kept exactly its snapshots 0 ... count - 1, each the unsplit shock's to 1e-12
+    (positions, of the largest coordinate, x_max = 171)."""
+    kept = sorted((run / "snapshots").glob("snap_*.h5"))
+    assert [p.name for p in kept] == [f"snap_{k:05d}.h5" for k in range(count)]
+    for path in kept:
+        a, b = load_snapshot(path), load_snapshot(reference / "snapshots" / path.name)
+        assert np.max(np.abs(a.particles["position"] - b.particles["position"])) <= 1e-12 * 171.0
+
+
 def test_a_failing_rank_ends_the_run_with_one_line(shock_one_rank, tmp_path):
     """Rank 1 of 2 raises in the forces of step 14 (t = 7, before its snapshot): the launch ends (no
     rank waits for it) with a non-zero status and one line on stderr naming the rank and the error;
@@ -298,11 +308,7 @@ def test_a_failing_rank_ends_the_run_with_one_line(shock_one_rank, tmp_path):
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, done.stderr
     assert lines[0].startswith("warpsph: error on rank 1 of 2: RuntimeError: injected failure at step 14")
-    kept = sorted((out / "snapshots").glob("snap_*.h5"))
-    assert [p.name for p in kept] == [f"snap_{k:05d}.h5" for k in range(7)]
-    for path in kept:
-        a, b = load_snapshot(path), load_snapshot(shock_one_rank / "snapshots" / path.name)
-        assert np.max(np.abs(a.particles["position"] - b.particles["position"])) <= 1e-12 * 171.0
+    assert_kept(out, shock_one_rank, 7)
 
 
 def test_a_rank_file_that_cannot_be_written_ends_the_run_with_one_line(shock_one_rank, tmp_path):
@@ -317,11 +323,7 @@ def test_a_rank_file_that_cannot_be_written_ends_the_run_with_one_line(shock_one
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, done.stderr
     assert lines[0].startswith("warpsph: error: ") and "snap_00003.ranks/rank_0001.h5: cannot write" in lines[0]
-    kept = sorted((out / "snapshots").glob("snap_*.h5"))
-    assert [p.name for p in kept] == [f"snap_{k:05d}.h5" for k in range(3)]
-    for path in kept:
-        a, b = load_snapshot(path), load_snapshot(shock_one_rank / "snapshots" / path.name)
-        assert np.max(np.abs(a.particles["position"] - b.particles["position"])) <= 1e-12 * 171.0
+    assert_kept(out, shock_one_rank, 3)
 
 
 def test_bad_input_is_one_line_from_rank_zero(tmp_path):
