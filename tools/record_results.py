@@ -403,6 +403,25 @@ def evrard_collapse_tree(ctx: Context) -> dict:
     }
 
 
+@measurement("evrard_resolution", expensive=True)
+def evrard_resolution(ctx: Context) -> dict:
+    """Evrard's collapse at N = 10 659 and 8x (85 272) to t = 3, tree gravity at theta 0.5:
+    tools/evrard_resolution.py into runs/evrard_resolution (minutes on a GPU, many hours on a CPU)."""
+    out = ROOT / "runs" / "evrard_resolution"
+    command = [sys.executable, str(ROOT / "tools" / "evrard_resolution.py"), "--device", ctx.device,
+               "--sizes", "10659,85272", "--out", str(out)]
+    subprocess.run(command, check=True, cwd=ROOT)
+    data = json.loads((out / "resolution.json").read_text())
+    rows, pair = data["rows"], data["differences"][0]
+    return {
+        "evrard_resolution.energy_error": Figure([r["energy_error_max"] for r in rows],
+                                                 listed(sci(2), "|E - E0|/|E0| at most ", " at N = 10 659, 85 272")),
+        "evrard_resolution.curve_difference": Figure(
+            [pair["kinetic"], pair["internal"], pair["gravitational"]],
+            listed(sci(2), "K, U and W of N = 10 659 within ", " of |W(0)| of the 8x run's")),
+    }
+
+
 @measurement("tidal_80", expensive=True)
 def tidal_80(ctx: Context) -> dict:
     """Tidal capture (Sec. 5d), N = 80: tools/tidal_sweep.py's relaxation and seven encounters."""

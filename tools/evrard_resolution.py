@@ -1,0 +1,145 @@
+"""Evrard's collapse at two resolutions: the energies against time at N and at 8 N, side by side.
+
+    python tools/evrard_resolution.py --device cuda:0 --sizes 10659,85272 --out DIR
+    python tools/evrard_resolution.py --figure --out DIR     # only the figure, from DIR/resolution.json
+
+Each N runs scenes/evrard_collapse.toml (adiabatic gas, adaptive h with its grad-h and zeta terms,
+the switch and conductivity, global steps) with n_particles = N and gravity by the Barnes-Hut tree
+at theta 0.5 (`--gravity direct`: the direct sum), to t = 3 (or `--end-time`), into DIR/n<N>. From each run's log
+(diagnostics.csv, every step) it keeps the kinetic, thermal, gravitational and total energies at
+301 times evenly spaced from 0 to the end (linear between steps) in DIR/resolution.json, and prints, for each
+N, the steps, the wall time, max |E - E0| / |E0| and the kinetic peak and gravitational minimum
+(warpsph/analysis/evrard_collapse.py), and for each pair of neighbouring sizes the largest
+difference of K, U and W over the run in units of |W(0)| of the larger: how far the curves at N
+are from those at the next N. DIR/resolution.png draws both sets of curves.
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout's warpsph, installed or not
+
+from warpsph.analysis.evrard_collapse import measure  # noqa: E402
+from warpsph.config import ConfigError, load_scene  # noqa: E402
+from warpsph.run_folder import read_log  # noqa: E402
+from warpsph.simulation import Simulation  # noqa: E402
+
+SCENE = Path(__file__).resolve().parent.parent / "scenes" / "evrard_collapse.toml"
+CURVES = {"kinetic": "kinetic", "internal": "thermal", "gravitational": "gravitational", "energy": "total"}
+
+
+def run_one(n: int, device: str, gravity: str, end_time: float | None, out: Path) -> dict:
+    """One run of the scene at N = n (to `end_time`, or the scene's); its measures and its energies
+    at 301 times from 0 to the end."""
+    config = load_scene(SCENE)
+    config["initial"]["n_particles"] = n
+    config["gravity"]["method"] = gravity
+    if end_time is not None:
+        config["run"]["end_time"] = end_time
+    config["run"]["output_interval"] = config["run"]["end_time"]  # the first and last snapshots alone
+    folder = out / f"n{n}"
+    sim = Simulation(config, device=device, out=folder, overwrite=True)
+    start = time.perf_counter()
+    sim.run(progress=False, figure=False)
+    wall = time.perf_counter() - start
+    log = read_log(folder)
+    times = np.linspace(0.0, config["run"]["end_time"], 301)
+    curves = {name: np.interp(times, log["time"], log[name]).tolist() for name in CURVES}
+    return {"N": n, "gravity": gravity, "wall_s": wall, **measure(folder), "times": times.tolist(), "curves": curves}
+
+
+def differences(rows: list[dict]) -> list[dict]:
+    """For each pair of neighbouring sizes: max over t of |X_N(t) - X_next(t)| / |W_next(0)|, X = K, U, W."""
+    pairs = []
+    for low, high in zip(rows, rows[1:]):
+        scale = abs(high["curves"]["gravitational"][0])
+        pairs.append({"N": [low["N"], high["N"]], **{
+            name: float(np.max(np.abs(np.subtract(low["curves"][name], high["curves"][name]))) / scale)
+            for name in ("kinetic", "internal", "gravitational")}})
+    return pairs
+
+
+def table(data: dict) -> str:
+    lines = [f"Evrard collapse to t = {data['rows'][0]['end_time']:.3g} on {data['device']}, gravity {data['rows'][0]['gravity']}", "",
+             "| N | steps | wall s | max dE/E | K peak (t) | W min (t) |", "|---:|---:|---:|---:|---:|---:|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['N']:,} | {r['steps']} | {r['wall_s']:.1f} | {r['energy_error_max']:.2e} | "
+                     f"{r['kinetic_peak']:.4f} ({r['t_kinetic_peak']:.2f}) | "
+                     f"{r['gravitational_min']:.4f} ({r['t_bounce']:.2f}) |")
+    lines += ["", "largest difference over the run, in units of |W(0)| of the larger N:", "",
+              "| N against | kinetic | thermal | gravitational |", "|---|---:|---:|---:|"]
+    for p in data["differences"]:
+        lines.append(f"| {p['N'][0]:,} vs {p['N'][1]:,} | {p['kinetic']:.2e} | {p['internal']:.2e} | "
+                     f"{p['gravitational']:.2e} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(folder: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = json.loads((folder / "resolution.json").read_text())
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    styles = [":", "--", "-"][-len(data["rows"]):]
+    for row, style in zip(data["rows"], styles):
+        for (name, label), colour in zip(CURVES.items(), ("C0", "C1", "C2", "C3")):
+            ax.plot(row["times"], row["curves"][name], style, color=colour, label=f"{label}, N = {row['N']:,}")
+    ax.set_xlabel("t [sqrt(R^3/(G M))]")
+    ax.set_ylabel("energy [G M^2/R]")
+    ax.set_title(f"Evrard collapse at two resolutions, {data['device']}", fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    path = folder / "resolution.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--sizes", default="10659,85272", help="particle numbers, comma separated (default 10659,85272)")
+    ap.add_argument("--gravity", default="tree", choices=("tree", "direct"))
+    ap.add_argument("--end-time", type=float, default=None, help="end of the runs (default the scene's, t = 3)")
+    ap.add_argument("--out", default="runs/evrard_resolution")
+    ap.add_argument("--figure", action="store_true", help="only draw the figure from OUT/resolution.json")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    try:
+        if args.figure:
+            print(figure(out))
+            return 0
+        sizes = sorted(int(s) for s in args.sizes.split(","))
+        if len(sizes) < 2 or sizes[0] < 2:
+            raise ValueError("two or more particle numbers of at least 2 are needed")
+        if args.end_time is not None and not args.end_time > 0:
+            raise ValueError(f"--end-time must be positive, got {args.end_time}")
+        from warpsph import runtime
+
+        device = runtime.check_device(args.device)
+    except (ValueError, OSError, ConfigError) as error:
+        print(f"evrard_resolution: error: {error}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for n in sizes:
+        rows.append(run_one(n, device, args.gravity, args.end_time, out))
+        print(f"N = {n:,}: {rows[-1]['steps']} steps, {rows[-1]['wall_s']:.1f} s", flush=True)
+    data = {"device": runtime.device_name(device), "rows": rows, "differences": differences(rows)}
+    (out / "resolution.json").write_text(json.dumps(data, indent=1))
+    text = table(data)
+    (out / "resolution.md").write_text(text)
+    print(text)
+    print(figure(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
