@@ -170,7 +170,8 @@ def test_relaxed_polytrope_stays_in_equilibrium():
 def test_solve_from_a_perturbed_h_finds_the_same_root_in_few_steps():
     """From the root's h scaled per particle by 0.9-1.1 the solve comes back to the same root (h to
     the tolerance's 1e-12 over d Omega ~ 3e-13; we ask 1e-12), and zeta with it (its b summed at the
-    final h whatever the iterations; both measured equal bit for bit), in at most 3.5 Newton steps a particle on
+    final h whatever the iterations; both measured equal bit for bit on the CPU; on CUDA, whose sums
+    run in another order, zeta came within 1.15e-12, inside tolerance()'s 2e-12), in at most 3.5 Newton steps a particle on
     average: measured 2.95 with the step in logarithms (4.07 with Newton on f itself, the solve
     before it, which this bound refuses)."""
     sim = Simulation(cloud(gravity=True, n=300))
@@ -184,7 +185,7 @@ def test_solve_from_a_perturbed_h_finds_the_same_root_in_few_steps():
     steps = (adaptive.iterations() - before) / p.count
     assert adaptive.failures() == 0
     np.testing.assert_allclose(p.smoothing_length.numpy(), h_root, rtol=1e-12)
-    np.testing.assert_allclose(p.zeta.numpy(), zeta_root, rtol=1e-12)
+    np.testing.assert_allclose(p.zeta.numpy(), zeta_root, rtol=tolerance("float64", 1e-12))
     assert steps <= 3.5, steps
 
 
