@@ -159,13 +159,15 @@ def shock_140(ctx: Context) -> dict:
     return _shock(140, "scenes/isothermal_shock_140.toml", ctx)
 
 
-def _measured_scene(scene: str, ctx: Context, measure: Callable) -> tuple[dict, str, str]:
-    """Run a scene and measure it as `warpsph compare` does: (measurements, the scene's name, the
-    README table row that quotes them, marked by the name in backticks)."""
+def _measured_scene(scene: str, ctx: Context, measure: Callable, n: int | None = None) -> tuple[dict, str, str]:
+    """Run a scene (with n_particles = `n` where given) and measure it as `warpsph compare` does:
+    (measurements, the run's name: the scene's, with _<n> where given, the README table row that
+    quotes them, marked by the name in backticks)."""
     from warpsph.config import load_scene
 
-    run = _run_scene(scene, ctx)
-    name = Path(scene).stem
+    name = Path(scene).stem + (f"_{n}" if n else "")
+    edit = None if n is None else (lambda config: config["initial"].update(n_particles=n))
+    run = _run_scene(scene, ctx, edit, folder=name)
     return measure(run, load_scene(run / "config.toml")), name, f"| `{name}`"
 
 
@@ -216,10 +218,10 @@ def pressureless_convergence(ctx: Context) -> dict:
     }
 
 
-def _isothermal_collapse(scene: str, ctx: Context) -> dict:
+def _isothermal_collapse(scene: str, ctx: Context, n: int | None = None) -> dict:
     from warpsph.analysis.isothermal_collapse import measure
 
-    m, name, row = _measured_scene(scene, ctx, measure)
+    m, name, row = _measured_scene(scene, ctx, measure, n)
     pct = lambda v: "none compared" if v is None else f"{100 * v:.1f}%"
     pair = lambda key: [m["at_tff"][key], m["last"][key]]
     return {
@@ -241,6 +243,12 @@ def isothermal_collapse(ctx: Context) -> dict:
 def isothermal_collapse_400(ctx: Context) -> dict:
     """Isothermal collapse (Sec. 5c), N = 400 to 1.5 t_ff, h per particle (seconds)."""
     return _isothermal_collapse("scenes/isothermal_collapse_400.toml", ctx)
+
+
+@measurement("isothermal_collapse_20000", expensive=True)
+def isothermal_collapse_20000(ctx: Context) -> dict:
+    """Isothermal collapse (Sec. 5c), the default scene at N = 20 000, direct gravity (for a GPU)."""
+    return _isothermal_collapse("scenes/isothermal_collapse.toml", ctx, n=20000)
 
 
 @measurement("isothermal_collapse_paper", expensive=True)
