@@ -11,7 +11,8 @@ at theta 0.5 (`--gravity direct`: the direct sum), to t = 3 (or `--end-time`), i
 N, the steps, the wall time, max |E - E0| / |E0| and the kinetic peak and gravitational minimum
 (warpsph/analysis/evrard_collapse.py), and for each pair of neighbouring sizes the largest
 difference of K, U and W over the run in units of |W(0)| of the larger: how far the curves at N
-are from those at the next N. DIR/resolution.png draws both sets of curves.
+are from those at the next N. DIR/resolution.png draws both sets of curves. The JSON and the table
+(DIR/resolution.md) are written again as each N ends, so a run cut off keeps the sizes it finished.
 """
 
 import argparse
@@ -116,9 +117,13 @@ def main(argv=None) -> int:
         if args.figure:
             print(figure(out))
             return 0
-        sizes = sorted(int(s) for s in args.sizes.split(","))
+        try:
+            sizes = sorted(int(s) for s in args.sizes.split(","))
+        except ValueError:
+            raise ValueError(f"--sizes {args.sizes}: allowed: particle numbers, comma separated "
+                             f"(e.g. 10659,85272)") from None
         if len(sizes) < 2 or sizes[0] < 2:
-            raise ValueError("two or more particle numbers of at least 2 are needed")
+            raise ValueError(f"--sizes {args.sizes}: allowed: two or more particle numbers, each 2 or more")
         if args.end_time is not None and not args.end_time > 0:
             raise ValueError(f"--end-time must be positive, got {args.end_time}")
         from warpsph import runtime
@@ -129,13 +134,13 @@ def main(argv=None) -> int:
         return 2
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for n in sizes:
+    for n in sizes:  # the files are written again after each N: a run cut off keeps the sizes it finished
         rows.append(run_one(n, device, args.gravity, args.end_time, out))
         print(f"N = {n:,}: {rows[-1]['steps']} steps, {rows[-1]['wall_s']:.1f} s", flush=True)
-    data = {"device": runtime.device_name(device), "rows": rows, "differences": differences(rows)}
-    (out / "resolution.json").write_text(json.dumps(data, indent=1))
-    text = table(data)
-    (out / "resolution.md").write_text(text)
+        data = {"device": runtime.device_name(device), "rows": rows, "differences": differences(rows)}
+        (out / "resolution.json").write_text(json.dumps(data, indent=1))
+        text = table(data)
+        (out / "resolution.md").write_text(text)
     print(text)
     print(figure(out))
     return 0

@@ -1,0 +1,55 @@
+"""tools/evrard_resolution.py: the energies of two sizes at common times, their largest differences,
+and one-line errors for bad options. Evrard's sphere at N = 100 and 200 to t = 0.5 (12 and 18 steps), direct gravity
+(a few seconds on the CPU)."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from conftest import device
+
+from warpsph.run_folder import read_log
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
+
+import evrard_resolution  # noqa: E402
+
+
+def test_two_sizes_give_their_logs_at_common_times_and_the_curves_largest_gaps(tmp_path, capsys):
+    """Each row's curves are its own log interpolated at 301 times from 0 to the end (checked here
+    against numpy's interpolation of diagnostics.csv read afresh), the differences are the largest
+    gaps of those curves over |W(0)| of the larger N, and the total energy of each run is kept to
+    the leapfrog's error of these few long steps (measured 3.4e-4 and 1.5e-4 of |E0|; asked 1e-3)."""
+    assert evrard_resolution.main(["--sizes", "200,100", "--end-time", "0.5", "--gravity", "direct",
+                                   "--device", device(), "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "resolution.json").read_text())
+    assert [r["N"] for r in data["rows"]] == [100, 200]
+    times = np.linspace(0.0, 0.5, 301)
+    logs = {n: read_log(tmp_path / f"n{n}") for n in (100, 200)}
+    for row in data["rows"]:
+        log = logs[row["N"]]
+        assert log["time"][-1] == 0.5 and row["steps"] == log["step"][-1]
+        for name in ("kinetic", "internal", "gravitational", "energy"):
+            np.testing.assert_allclose(row["curves"][name], np.interp(times, log["time"], log[name]), rtol=1e-14)
+        assert row["energy_error_max"] < 1e-3, row["energy_error_max"]
+    curve = lambda n, name: np.interp(times, logs[n]["time"], logs[n][name])  # noqa: E731
+    scale = abs(logs[200]["gravitational"][0])
+    (pair,) = data["differences"]
+    for name in ("kinetic", "internal", "gravitational"):
+        assert abs(pair[name] - np.max(np.abs(curve(100, name) - curve(200, name))) / scale) < 1e-12
+    printed = capsys.readouterr().out
+    assert "| 100 |" in printed and "| 200 |" in printed and "100 vs 200" in printed
+    assert (tmp_path / "resolution.png").stat().st_size > 10_000
+
+
+def test_bad_options_are_one_line(tmp_path, capsys):
+    common = ["--out", str(tmp_path), "--device", device()]
+    for options, error in [(["--sizes", "100"], "--sizes 100: allowed: two or more particle numbers, each 2 or more"),
+                           (["--sizes", "100,x"], "--sizes 100,x: allowed: particle numbers, comma separated "
+                                                  "(e.g. 10659,85272)"),
+                           (["--end-time", "-1"], "--end-time must be positive, got -1.0"),
+                           (["--device", "gpu"], "device 'gpu' is unknown; allowed: auto, cpu, cuda, cuda:N")]:
+        assert evrard_resolution.main([*common, *options]) == 2
+        assert capsys.readouterr().err == f"evrard_resolution: error: {error}\n"
+    assert not (tmp_path / "resolution.json").exists()
