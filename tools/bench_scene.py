@@ -2,6 +2,7 @@
 
     python tools/bench_scene.py --device cpu --scene scenes/evrard_collapse.toml --sizes 10659,39293 \
         --set smoothing_length.eta=0.8005 --gravity tree,direct --steps 3
+    python tools/bench_scene.py --device cuda:0 --sizes 10659 --gravity tree --over-run 250
 
 The scene file is resolved as `warpsph run` resolves it, with `--sizes` as its [initial] n_particles,
 `--gravity` as its [gravity] method (tree: Barnes-Hut at the scene's opening_angle, or
@@ -28,12 +29,16 @@ timed steps; candidates: the mean points a particle's query visits per sum (neig
 each a distance test), in the gather sums (radius q_max h_i: the h solve, div/curl v) and in the
 sums over pairs (radius q_max H_i, the search reach of warpsph/reach.py, or q_max h_max for the
 rules of one h: the force); h iterations: the mean Newton iterations a particle took in the timed steps' h solves
-(rule 'adaptive'). particle-steps/s = N x steps / (their time). `--clock process` times by this
+(rule 'adaptive'). particle-steps/s = N x steps / (their time). `--over-run EVERY` times a whole run instead: from
+the start (one step untimed) to the scene's end time, or `--limit-s` seconds of stepping, a row per
+block of EVERY steps with the time it ended at, for a cost that changes as the run goes on (the
+pair sums' candidates, tools/BENCH_NOTES.md). `--clock process` times by this
 process's CPU seconds instead of the wall clock (Warp's CPU launches run on the calling thread):
 steadier where other programs share the cores.
 """
 
 import argparse
+import math
 import sys
 import time
 from collections import defaultdict
@@ -158,45 +163,84 @@ def scene_config(scene: dict, n: int, gravity: str, settings: list[tuple[str, st
     return resolve(data)
 
 
-def bench_case(config: dict, device: str, warmup: int, steps: int, now) -> dict:
+def started(config: dict, device: str, warmup: int):
+    """A Simulation of `config` started as Simulation.run starts it, `warmup` steps taken, its step
+    under a PassClock; (the step, the clock, the end time)."""
     sim = Simulation(config, device=device)
     step = sim.step
     end = sim.code["run"]["end_time"]
     step.evaluate_forces()  # as Simulation.run starts
     for _ in range(warmup):
         step.take(end)
-    clock = PassClock(device, now)
-    instrument(step, clock)
+    return step, end
+
+
+def timed_block(step, clock: "PassClock", steps: int, end: float) -> dict:
+    """Up to `steps` steps of the instrumented `step` toward `end`, timed: their row (N, steps,
+    seconds, t at the end, ms per pass, h iterations, neighbours and candidates after them)."""
+    before = dict(clock.seconds)
     adaptive = step.smoothing.adaptive
     iterations_before = adaptive.iterations() if adaptive is not None else None
-    wp.synchronize_device(device)
-    start = now()
-    for _ in range(steps):
+    wp.synchronize_device(clock.device)
+    start = clock.now()
+    taken = 0
+    while taken < steps and step.integrator.time < end:
         step.take(end)
-    wp.synchronize_device(device)
-    seconds = now() - start
-    n = step.particles.count
-    row = {"N": n, "steps": steps, "seconds": seconds, "gravity": config["gravity"]["method"]
-           if config["gravity"]["enabled"] else "none",
-           "passes": {name: clock.seconds.get(name, 0.0) / steps for name in PASSES[:-1]}}
-    row["passes"]["other"] = seconds / steps - sum(row["passes"].values())
+        taken += 1
+    wp.synchronize_device(clock.device)
+    seconds = clock.now() - start
+    config = step.code
+    row = {"N": step.particles.count, "steps": taken, "seconds": seconds, "t": step.integrator.time,
+           "gravity": config["gravity"]["method"] if config["gravity"]["enabled"] else "none",
+           "passes": {name: (clock.seconds.get(name, 0.0) - before.get(name, 0.0)) / taken for name in PASSES[:-1]}}
+    row["passes"]["other"] = seconds / taken - sum(row["passes"].values())
     row["h iterations"] = None
     if adaptive is not None:
-        row["h iterations"] = (adaptive.iterations() - iterations_before) / (steps * step.particles.gas_count)
+        row["h iterations"] = (adaptive.iterations() - iterations_before) / (taken * step.particles.gas_count)
     row["neighbours"], row["candidates (h_i)"], row["candidates (pairs)"] = mean_neighbours(step)
     return row
 
 
-def report_table(rows: list[dict]) -> str:
+def bench_case(config: dict, device: str, warmup: int, steps: int, now) -> dict:
+    step, end = started(config, device, warmup)
+    clock = PassClock(device, now)
+    instrument(step, clock)
+    return timed_block(step, clock, steps, end)
+
+
+def bench_over_run(config: dict, device: str, every: int, now, limit_s: float) -> list[dict]:
+    """The run from its start to its end time (or `limit_s` seconds of stepping) in blocks of
+    `every` steps, each block timed: a row per block."""
+    step, end = started(config, device, 1)
+    clock = PassClock(device, now)
+    instrument(step, clock)
+    rows, start = [], time.perf_counter()
+    while step.integrator.time < end and time.perf_counter() - start < limit_s:
+        rows.append(timed_block(step, clock, every, end))
+        r = rows[-1]
+        print(f"  t = {r['t']:.4g}: {1e3 * r['seconds'] / r['steps']:.1f} ms/step, candidates (pairs) "
+              f"{r['candidates (pairs)']:.0f}", flush=True)
+    return rows
+
+
+def report_table(rows: list[dict], times: bool = False) -> str:
+    """The rows as a markdown table (with the time each block ended at, `times`)."""
     shown = [name for name in PASSES if any(r["passes"][name] > 0.0 for r in rows) or name == "other"]
-    header = ["N", "gravity", "neighbours", "candidates (h_i)", "candidates (pairs)", "h iterations",
-              "particle-steps/s", "ms/step", *shown]
-    lines = [[f"{r['N']:,}", r["gravity"], f"{r['neighbours']:.1f}", f"{r['candidates (h_i)']:.0f}",
+    header = ["t"] * times + ["N", "gravity", "neighbours", "candidates (h_i)", "candidates (pairs)", "h iterations",
+                              "particle-steps/s", "ms/step", *shown]
+    lines = [[f"{r['t']:.4g}"] * times + [f"{r['N']:,}", r["gravity"], f"{r['neighbours']:.1f}", f"{r['candidates (h_i)']:.0f}",
               f"{r['candidates (pairs)']:.0f}",
               "-" if r["h iterations"] is None else f"{r['h iterations']:.2f}",
               f"{r['N'] * r['steps'] / r['seconds']:.3g}", f"{1e3 * r['seconds'] / r['steps']:.1f}",
               *(f"{1e3 * r['passes'][name]:.1f}" for name in shown)] for r in rows]
     return markdown_table(header, lines)
+
+
+def setup_line(c: dict, args) -> str:
+    """Precision, kernel, h rule, opening angle and the --set values of a report."""
+    return (f"{c['run']['precision']}, kernel {c['sph']['kernel']}, h rule {c['smoothing_length']['rule']}"
+            + (f", opening angle {c['gravity']['opening_angle']}" if c["gravity"]["enabled"] else "")
+            + (f"; set: {', '.join(args.set)}" if args.set else "") + ".")
 
 
 def parse_setting(text: str) -> tuple[str, str, Any]:
@@ -219,10 +263,14 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=int, default=1, help="untimed steps first (compile the kernels)")
     ap.add_argument("--clock", default="wall", choices=CLOCKS,
                     help="wall seconds, or this process's CPU seconds (steadier on a shared machine)")
+    ap.add_argument("--over-run", type=int, default=0, metavar="EVERY",
+                    help="time the whole run instead, from its start to its end time, a row per EVERY steps")
+    ap.add_argument("--limit-s", type=float, default=math.inf,
+                    help="with --over-run: stop each case after this many seconds of stepping")
     ap.add_argument("--out", default=None, help="also write the report (markdown) to this file")
     args = ap.parse_args(argv)
-    if args.steps < 1 or args.warmup < 0:
-        raise SystemExit("bench_scene.py: --steps must be >= 1 and --warmup >= 0")
+    if args.steps < 1 or args.warmup < 0 or args.over_run < 0 or not args.limit_s > 0:
+        raise SystemExit("bench_scene.py: --steps must be >= 1, --warmup >= 0, --over-run >= 0 and --limit-s > 0")
     methods = [s.strip() for s in args.gravity.split(",") if s.strip()]
     if not methods or any(m not in ("scene", "tree", "direct") for m in methods):
         raise SystemExit(f"bench_scene.py: --gravity {args.gravity!r}: allowed: scene, tree, direct")
@@ -241,6 +289,15 @@ def main(argv=None) -> int:
 
     print(f"# {args.scene} on {name} ({device}), warp {wp.config.version}, warpsph from "
           f"{Path(warpsph.__file__).parent}", flush=True)
+    if args.over_run:
+        text = [f"# {args.scene}: {name} ({device}), warp {wp.config.version}", "", setup_line(configs[0], args),
+                f"The run from t = 0 (after one step) in blocks of {args.over_run} steps, {args.clock} clock; ms per "
+                "step, each pass exclusive of those it calls; neighbours and candidates after each block."]
+        for config in configs:
+            text += ["", report_table(bench_over_run(config, device, args.over_run, CLOCKS[args.clock], args.limit_s),
+                                      times=True)]
+        print_report(text, args.out)
+        return 0
     rows = []
     for config in configs:
         start = time.perf_counter()
@@ -248,13 +305,9 @@ def main(argv=None) -> int:
         r = rows[-1]
         print(f"  N = {r['N']:,}, gravity {r['gravity']}: {1e3 * r['seconds'] / r['steps']:.1f} ms/step "
               f"({time.perf_counter() - start:.1f} s with set-up)", flush=True)
-    c = configs[0]
     text = [f"# {args.scene}: {name} ({device}), warp {wp.config.version}", "",
-            f"{c['run']['precision']}, kernel {c['sph']['kernel']}, h rule {c['smoothing_length']['rule']}"
-            + (f", opening angle {c['gravity']['opening_angle']}" if c["gravity"]["enabled"] else "")
-            + (f"; set: {', '.join(args.set)}" if args.set else "")
-            + f". {args.steps} steps timed after {args.warmup}, {args.clock} clock; ms per step, each pass exclusive "
-            "of those it calls.",
+            setup_line(configs[0], args) + f" {args.steps} steps timed after {args.warmup}, {args.clock} clock; "
+            "ms per step, each pass exclusive of those it calls.",
             "", report_table(rows)]
     print_report(text, args.out)
     return 0
