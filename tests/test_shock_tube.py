@@ -110,27 +110,31 @@ def test_3d_tube_matches_the_1d_one(tmp_path):
     assert three["energy_drift"] < 1e-4 and three["momentum"] < 1e-13
 
 
-def stretched_lattice_force(monkeypatch, tmp_path, eta: float, stretch: int = 2) -> tuple[float, float]:
-    """The 3D tube's sums on a cubic lattice stretched `stretch` times along x (as the rarefaction
-    stretches it), u = 2.5 (1 + 0.01 sin(pi x)): the mean SPH density over the nominal one, and the
-    x-acceleration at t = 0 projected on the exact -grad P/rho = -(gamma - 1) 2.5 0.01 pi cos(pi x)."""
+def stretched_lattice_force(monkeypatch, tmp_path, eta: float, stretch: int = 2,
+                            lattice: str = "cubic") -> tuple[float, float]:
+    """The 3D tube's sums on a lattice (the builder's `lattice`) stretched `stretch` times along x
+    (as the rarefaction stretches it), density 1, u = 2.5 (1 + 0.01 sin(pi x)): the mean SPH density
+    over the nominal one, and the x-acceleration at t = 0 projected on the exact -grad P/rho =
+    -(gamma - 1) 2.5 0.01 pi cos(pi x)."""
     import warpsph.scenes.shock_tube as builder
 
     n, across = 32, 12
     dx = 1.0 / n
+    sites = builder.SITES[lattice]
+    spacing = dx / len(sites) ** (1 / 3)  # (m/rho)^(1/3) before the stretch
 
     def build(initial, config):
-        x = builder.lattice(np.array([-1.0, 0.0, 0.0]), [2 * n // stretch, across, across], dx)
+        x = builder.lattice(np.array([-1.0, 0.0, 0.0]), [2 * n // stretch, across, across], dx, sites)
         x[:, 0] = -1.0 + (x[:, 0] + 1.0) * stretch
-        m = np.full(len(x), dx ** 3)
+        m = np.full(len(x), spacing ** 3)
         u = 2.5 * (1.0 + 0.01 * np.sin(np.pi * x[:, 0]))
         return {"position": x, "velocity": np.zeros_like(x), "mass": m,
-                "smoothing_length": np.full(len(x), eta * dx * stretch ** (1 / 3)), "internal_energy": u}
+                "smoothing_length": np.full(len(x), eta * spacing * stretch ** (1 / 3)), "internal_energy": u}
 
     monkeypatch.setattr(builder, "build", build)
     config = scene("shock_tube", **{"initial.n_left": n, "domain.size": [2.0, across * dx, across * dx],
                                     "smoothing_length.eta": eta, "run.end_time": 1e-9, "run.output_interval": 1e-9})
-    out = tmp_path / f"stretched_{eta}"
+    out = tmp_path / f"stretched_{lattice}_{eta}"
     Simulation(config, device=device(), out=out).run(figure=False)
     p = load_snapshot(RunFolder(out).snapshot_paths()[0]).particles
     exact = -0.4 * 2.5 * 0.01 * np.pi * np.cos(np.pi * p["position"][:, 0])
@@ -149,3 +153,31 @@ def test_sums_on_a_stretched_lattice_need_enough_neighbours(monkeypatch, tmp_pat
     assert abs(density - 1.0) < 0.005 and abs(force - 1.0) < 0.05, (density, force)
     density, force = stretched_lattice_force(monkeypatch, tmp_path, 1.0)
     assert density > 1.02 and force < 0.85, (density, force)
+
+
+def test_a_stretched_close_packed_lattice_keeps_its_sums(monkeypatch, tmp_path):
+    """The same stretch on the close-packed lattice (`lattice = "close_packed"`: twelve nearest
+    neighbours at dx/sqrt(2), no column of particles along x): measured density 1.0009 and force
+    0.986 of -grad P/rho at h = 1.0 (m/rho)^(1/3), where the cubic lattice gives 1.031 and 0.77, and
+    1.0000004 and 0.997 at 1.2. Asked: at 1.0, density within 0.3% and force within 3%."""
+    density, force = stretched_lattice_force(monkeypatch, tmp_path, 1.0, lattice="close_packed")
+    assert abs(density - 1.0) < 0.003 and abs(force - 1.0) < 0.03, (density, force)
+
+
+def test_the_close_packed_tube_holds_four_particles_a_cell_of_its_states_density():
+    """Four particles a cubic cell, of equal mass; each state's mass over its volume is its density."""
+    import warpsph.scenes.shock_tube as builder
+
+    config = scene("shock_tube", **{"initial.n_left": 16, "initial.cross_section": 5, "initial.lattice": "close_packed",
+                                    "domain.size": [2.0, 0.625, 0.625]})
+    p = builder.build(config["initial"], config)
+    x, m = p["position"], p["mass"]
+    assert len(x) == 4 * (16 * 10 ** 2 + 8 * 5 ** 2) and np.all(m == m[0])
+    area = 0.625 ** 2
+    assert abs(m[x[:, 0] < 0].sum() / area - 1.0) < 1e-12 and abs(m[x[:, 0] > 0].sum() / area - 0.125) < 1e-12
+    assert np.all((x >= [-1.0, 0.0, 0.0]) & (x < [1.0, 0.625, 0.625]))
+
+
+def test_a_close_packed_1d_tube_is_one_line():
+    with pytest.raises(ConfigError, match="lattice = 'close_packed' is a 3D lattice; allowed in 1D: 'cubic'"):
+        Simulation(scene("shock_tube_1d", **{"initial.lattice": "close_packed"}), device=device())

@@ -5,21 +5,27 @@ both at rest, gamma from [eos]. The wrap at x = +-1 is a second interface, the m
 first: its waves run into x < -1/2 and x > 1/2 and meet the first interface's only after t ~ 0.5
 for Sod's states (fastest wave 1.75), so |x| < 1/2 is the tube of one interface up to then.
 
-Particles of equal mass sit on cubic lattices, spacing dx = 1/n_left on the left and
-dx (rho_left/rho_right)^(1/d) on the right; in 3D the box is `cross_section` right-hand spacings
-wide along y and z (periodic), which must hold a whole number of left-hand spacings too: the
-density ratio must be k^3 for an integer k (Sod's 8 = 2^3). h starts at eta (m/rho)^(1/d) and
+Particles of equal mass sit on lattices of cubic cells, of side dx = 1/n_left on the left and
+dx (rho_left/rho_right)^(1/d) on the right; in 3D the box is `cross_section` right-hand cells
+wide along y and z (periodic), which must hold a whole number of left-hand cells too: the
+density ratio must be k^3 for an integer k (Sod's 8 = 2^3). `lattice = "cubic"` puts one particle
+at each cell's centre; `lattice = "close_packed"` (3D) four, on the face-centred cubic sites
+(cell offsets (1/4, 1/4, 1/4) + (0, 0, 0), (1/2, 1/2, 0), (1/2, 0, 1/2), (0, 1/2, 1/2)), the
+close-packed lattice, each particle with twelve nearest neighbours at dx/sqrt(2) in place of the
+cubic lattice's six at dx (Phantom's tube starts close-packed). h starts at eta (m/rho)^(1/d) and
 u = p/((gamma - 1) rho). [domain] must be periodic on every axis with lower = (-1, 0, 0) and size
 (2, width, width): the builder says which numbers when they differ.
 """
 
 import numpy as np
 
-from ..config import integer, positive
+from ..config import choice, integer, positive
 
 KEYS = [
-    integer("n_left", 8, 64, doc="particles per unit length along x in the left state", high=100_000),
-    integer("cross_section", 4, 8, doc="3D: right-hand lattice spacings across y and z", high=1_000),
+    integer("n_left", 8, 64, doc="lattice cells per unit length along x in the left state", high=100_000),
+    integer("cross_section", 4, 8, doc="3D: right-hand lattice cells across y and z", high=1_000),
+    choice("lattice", ("cubic", "close_packed"), "cubic",
+           doc="one particle a cell (cubic) or four on the face-centred sites (close_packed, 3D)"),
     positive("rho_left", 1.0, doc="density left of x = 0", unit="density"),
     positive("p_left", 1.0, doc="pressure left of x = 0", unit="pressure"),
     positive("rho_right", 0.125, doc="density right of x = 0", unit="density"),
@@ -27,10 +33,16 @@ KEYS = [
 ]
 
 
-def lattice(lower: np.ndarray, counts: list, spacing: float) -> np.ndarray:
-    """Cell centres of a lattice of `counts` cells of `spacing` from `lower` (3 axes)."""
-    axes = [lower[a] + (np.arange(counts[a]) + 0.5) * spacing for a in range(3)]
-    return np.stack([c.ravel() for c in np.meshgrid(*axes, indexing="ij")], axis=1)
+SITES = {"cubic": np.array([[0.5, 0.5, 0.5]]),
+         "close_packed": 0.25 + np.array([[0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]])}
+
+
+def lattice(lower: np.ndarray, counts: list, spacing: float, sites: np.ndarray) -> np.ndarray:
+    """The points at `sites` (offsets in units of a cell) of each of `counts` cubic cells of side
+    `spacing` from `lower` (3 axes)."""
+    axes = [lower[a] + np.arange(counts[a]) * spacing for a in range(3)]
+    corners = np.stack([c.ravel() for c in np.meshgrid(*axes, indexing="ij")], axis=1)
+    return (corners[:, None, :] + spacing * sites[None, :, :]).reshape(-1, 3)
 
 
 def build(initial: dict, config: dict) -> dict:
@@ -42,6 +54,9 @@ def build(initial: dict, config: dict) -> dict:
         raise ConfigError("[initial] builder 'shock_tube' builds 1D and 3D tubes; allowed: [sph] dimension = 1 or 3")
     if eos["type"] != "adiabatic":
         raise ConfigError("[initial] builder 'shock_tube' is a tube of adiabatic gas; allowed: [eos] type = 'adiabatic'")
+    if dim == 1 and initial["lattice"] != "cubic":
+        raise ConfigError("[initial] lattice = 'close_packed' is a 3D lattice; allowed in 1D: 'cubic'")
+    sites = SITES[initial["lattice"]]
     ratio = (initial["rho_left"] / initial["rho_right"]) ** (1.0 / dim)
     dx_left = 1.0 / initial["n_left"]
     dx_right = dx_left * ratio
@@ -64,12 +79,12 @@ def build(initial: dict, config: dict) -> dict:
         raise ConfigError(f"[initial] builder 'shock_tube' fills the periodic box of lower = {lower}, size = "
                           f"{[float(f'{v:.12g}') for v in size]}; allowed: [domain] periodic = {list(AXES[:dim])} "
                           f"with that lower and size")
-    left = lattice(np.array([-1.0, 0.0, 0.0]), [initial["n_left"], across_left, across_left], dx_left)
-    right = lattice(np.zeros(3), [n_right, across_right, across_right], dx_right)
+    left = lattice(np.array([-1.0, 0.0, 0.0]), [initial["n_left"], across_left, across_left], dx_left, sites)
+    right = lattice(np.zeros(3), [n_right, across_right, across_right], dx_right, sites)
     if dim == 1:
         left[:, 1:], right[:, 1:] = 0.0, 0.0
     position = np.concatenate([left, right])
-    mass = initial["rho_left"] * dx_left ** dim
+    mass = initial["rho_left"] * dx_left ** dim / len(sites)
     rho = np.concatenate([np.full(len(left), initial["rho_left"]), np.full(len(right), initial["rho_right"])])
     p = np.concatenate([np.full(len(left), initial["p_left"]), np.full(len(right), initial["p_right"])])
     eta = config["smoothing_length"]["eta"]
