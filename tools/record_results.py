@@ -292,23 +292,36 @@ def shock_tube_3d(ctx: Context) -> dict:
     """Sod's tube in 3D (beyond the paper): scenes/shock_tube.toml at 128 particles a unit length of
     the left state (82 944 particles) and at 64 (18 432: the box 0.25 wide, as the search radius
     must stay below half its width) to t = 0.2 (about half an hour on a 2-core CPU)."""
+    return _tube_3d("scenes/shock_tube.toml", "shock_tube_3d", (64, 8), ctx)
+
+
+@measurement("shock_tube_3d_close_packed", expensive=True)
+def shock_tube_3d_close_packed(ctx: Context) -> dict:
+    """The 3D tube from close-packed lattices: scenes/shock_tube_close_packed.toml (82 944 particles)
+    and at 36 cells a unit length, 5 across (16 200) to t = 0.2 (about 6 minutes on a 2-core CPU)."""
+    return _tube_3d("scenes/shock_tube_close_packed.toml", "shock_tube_3d_close_packed", (36, 5), ctx)
+
+
+def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context) -> dict:
+    """A 3D tube scene at a coarser lattice (`coarse`: n_left and cross_section, the box as wide as
+    that many right-hand cells) and as it stands: its L1(rho), energy and momentum figures."""
     from warpsph.analysis.shock_tube import measure
 
-    def edit(config, n_left):
-        if n_left != 128:
-            config["initial"]["n_left"] = n_left
-            config["initial"]["cross_section"] = 8
-            config["domain"]["size"] = [2.0, 0.25, 0.25]
+    def edit(config):
+        n_left, across = coarse
+        ratio = (config["initial"]["rho_left"] / config["initial"]["rho_right"]) ** (1 / 3)
+        config["initial"].update(n_left=n_left, cross_section=across)
+        config["domain"]["size"] = [2.0, across * ratio / n_left, across * ratio / n_left]
 
-    runs = [measure(_run_scene("scenes/shock_tube.toml", ctx, lambda c, n=n: edit(c, n), folder=f"shock_tube_{n}"))
-            for n in (64, 128)]
+    stem = Path(scene).stem
+    runs = [measure(_run_scene(scene, ctx, edit, folder=f"{stem}_coarse")), measure(_run_scene(scene, ctx))]
     counts = [r["n_particles"] for r in runs]
     return {
-        "shock_tube_3d.l1_density": Figure([r["errors"]["rho"] for r in runs],
-                                           listed(sci(2), after=" at " + ", ".join(f"{n:,}".replace(",", " ")
-                                                                                  for n in counts) + " particles")),
-        "shock_tube_3d.energy_drift": Figure([r["energy_drift"] for r in runs], listed(sci(2), "energy kept to ")),
-        "shock_tube_3d.momentum": Figure(max(r["momentum"] for r in runs), "momentum to {:.0e}".format),
+        f"{name}.l1_density": Figure([r["errors"]["rho"] for r in runs],
+                                     listed(sci(2), after=" at " + ", ".join(f"{n:,}".replace(",", " ")
+                                                                            for n in counts) + " particles")),
+        f"{name}.energy_drift": Figure([r["energy_drift"] for r in runs], listed(sci(2), "energy kept to ")),
+        f"{name}.momentum": Figure(max(r["momentum"] for r in runs), "momentum to {:.0e}".format),
     }
 
 
