@@ -24,6 +24,9 @@ def runs(tmp_path_factory):
     Simulation(shock, device=device(), out=base / "shock").run(figure=False)
     cloud = {"initial.n_particles": 60, "run.end_time": 2e11, "run.output_interval": 1e11}
     Simulation(scene("pressureless_collapse_paper", **cloud), device=device(), out=base / "cloud").run(figure=False)
+    tube = {"initial.n_left": 16, "initial.cross_section": 5, "initial.lattice": "close_packed",
+            "domain.size": [2.0, 0.625, 0.625], "run.end_time": 0.002, "run.output_interval": 0.001}
+    Simulation(scene("shock_tube", **tube), device=device(), out=base / "tube").run(figure=False)
     return base
 
 
@@ -158,8 +161,20 @@ def test_hostile_restart_is_one_line_exit_2_nothing_written(runs, tmp_path, caps
     assert not (tmp_path / "new").exists()
 
 
+def test_a_periodic_axis_may_hold_more_buckets_than_an_open_one(runs, tmp_path):
+    """A periodic axis's buckets are the box's cells, not capped as an open axis's are (a 3D tube
+    of 73 728 particles at 256 cells a unit length wrote [284, 8, 8] and could not read it back):
+    such a count passes where the buckets in all stay within the open grid's most; past that,
+    and on an open axis, it is refused."""
+    periodic = hostile(runs, tmp_path, "tube", attr("integrator", "grid_shape", [300, 8, 8]))
+    assert load_snapshot(periodic).integrator["grid_shape"] == [300, 8, 8]
+    with pytest.raises(ConfigError, match=r"grid_shape = \[300, 300, 300\]; allowed: 3 integers in 1 \.\.\. 256 "
+                                          r"\(on a periodic axis more, 16777216 buckets in all\)"):
+        load_snapshot(hostile(runs, tmp_path, "tube", attr("integrator", "grid_shape", [300, 300, 300])))
+
+
 def test_snapshots_of_every_shipped_kind_pass(runs):
-    for run in ("shock", "cloud"):
+    for run in ("shock", "cloud", "tube"):
         for path in RunFolder(runs / run).snapshot_paths():
             load_snapshot(path)
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from .config import MAX_CONFIG_CHARS, MAX_PARTICLES, ConfigError, from_toml, output_count, section_keys
 from .memory import available_host_memory
-from .registry import H_RULES
+from .registry import AXES, H_RULES
 from .units import Units, config_to_code
 
 FORMAT = "warpsph-snapshot"
@@ -214,10 +214,14 @@ def check_snapshot(snap, has_restart: bool) -> None:
     _real(state, "dt_previous", 0.0, run["end_time"])
     shape = state.get("grid_shape")
     cap = axis_cap(dim, len(snap.particles["mass"]))
+    # an open axis's count is capped (neighbors.grid_shape); a periodic one's is the box's cells
+    # (domain.grid_shape), uncapped: the buckets in all are held to the open grid's most
+    periodic = [AXES.index(a) for a in config.get("domain", {}).get("periodic", [])]
     if not (isinstance(shape, list) and len(shape) == 3 and all(isinstance(n, int) for n in shape)
-            and all(1 <= n <= cap for n in shape[:dim]) and all(n == 1 for n in shape[dim:])):
-        raise ConfigError(f"/integrator grid_shape = {shape!r}; allowed: {dim} integers in 1 ... {cap}, then "
-                          f"{3 - dim} ones")
+            and all(1 <= n and (a in periodic or n <= cap) for a, n in enumerate(shape[:dim]))
+            and math.prod(shape[:dim]) <= cap ** dim and all(n == 1 for n in shape[dim:])):
+        raise ConfigError(f"/integrator grid_shape = {shape!r}; allowed: {dim} integers in 1 ... {cap} (on a "
+                          f"periodic axis more, {cap ** dim} buckets in all), then {3 - dim} ones")
     for key in ("grid_radius", "grid_cell_radius", "gamma", "sigma", "h_start", "h_initial"):
         _real(state, key, 0.0, math.inf, optional=True, positive=True)
     _real(state, "shortest_step", 0.0, run["end_time"], optional=True)
