@@ -164,8 +164,8 @@ def scene_config(scene: dict, n: int, gravity: str, settings: list[tuple[str, st
 
 
 def started(config: dict, device: str, warmup: int):
-    """A Simulation of `config` started as Simulation.run starts it, `warmup` steps taken, its step
-    under a PassClock; (the step, the clock, the end time)."""
+    """A Simulation of `config` started as Simulation.run starts it, `warmup` steps taken: (its
+    step, the end time)."""
     sim = Simulation(config, device=device)
     step = sim.step
     end = sim.code["run"]["end_time"]

@@ -39,10 +39,12 @@ SITES = {"cubic": np.array([[0.5, 0.5, 0.5]]),
 
 def lattice(lower: np.ndarray, counts: list, spacing: float, sites: np.ndarray) -> np.ndarray:
     """The points at `sites` (offsets in units of a cell) of each of `counts` cubic cells of side
-    `spacing` from `lower` (3 axes)."""
-    axes = [lower[a] + np.arange(counts[a]) * spacing for a in range(3)]
-    corners = np.stack([c.ravel() for c in np.meshgrid(*axes, indexing="ij")], axis=1)
-    return (corners[:, None, :] + spacing * sites[None, :, :]).reshape(-1, 3)
+    `spacing` from `lower` (3 axes), site by site; a coordinate is lower + (k + offset) spacing."""
+    points = []
+    for site in sites:
+        axes = [lower[a] + (np.arange(counts[a]) + site[a]) * spacing for a in range(3)]
+        points.append(np.stack([c.ravel() for c in np.meshgrid(*axes, indexing="ij")], axis=1))
+    return np.concatenate(points)
 
 
 def build(initial: dict, config: dict) -> dict:
