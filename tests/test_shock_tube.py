@@ -110,6 +110,18 @@ def test_3d_tube_matches_the_1d_one(tmp_path):
     assert three["energy_drift"] < 1e-4 and three["momentum"] < 1e-13
 
 
+def test_the_1d_star_state_converges_to_the_exact_one(resolutions):
+    """The star state left of the contact (analysis/shock_tube.star_bias: the mean density and
+    pressure over the middle half of the region between the fan's tail and the contact) comes
+    closer to the exact rho*_L and P* with resolution: measured rho -1.64%, -0.46%, -0.045% and P
+    -2.39%, -0.77%, -0.14% at n_left 160, 320, 640 (7, 13 and 27 particles in the window), where
+    the 3D tube's stays biased (README). Asked: each doubling at least halves |bias|, and at 640 both within 0.3%."""
+    rho = [abs(resolutions[n]["star_bias"]["rho"]) for n in (160, 320, 640)]
+    p = [abs(resolutions[n]["star_bias"]["p"]) for n in (160, 320, 640)]
+    assert rho[0] > 2 * rho[1] > 4 * rho[2] and p[0] > 2 * p[1] > 4 * p[2], (rho, p)
+    assert rho[2] < 3e-3 and p[2] < 3e-3, (rho, p)
+
+
 def stretched_lattice_force(monkeypatch, tmp_path, eta: float, stretch: int = 2,
                             lattice: str = "cubic") -> tuple[float, float]:
     """The 3D tube's sums on a lattice (the builder's `lattice`) stretched `stretch` times along x

@@ -322,6 +322,9 @@ def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context) -> dict:
                                                                             for n in counts) + " particles")),
         f"{name}.energy_drift": Figure([r["energy_drift"] for r in runs], listed(sci(2), "energy kept to ")),
         f"{name}.momentum": Figure(max(r["momentum"] for r in runs), "momentum to {:.0e}".format),
+        f"{name}.star_bias": Figure([r["star_bias"]["rho"] for r in runs],
+                                    listed("{:+.1%}".format, "the star state's density left of the contact ",
+                                           " of the exact")),
     }
 
 

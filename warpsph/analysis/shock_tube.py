@@ -8,7 +8,14 @@ the particles with |x| < 1/2:
     L1(q) = (1/N) sum_i |q_i - q_exact(x_i)|      q = density, v_x, pressure, u
 
 (the mean over particles, as Phantom's and PySPH's Sod tests take it), and from the log the total
-energy's largest relative change and the momentum's largest |sum m v| over sum m |v|.
+energy's largest relative change and the momentum's largest |sum m v| over sum m |v|. Beside the
+L1 norms, which add up a smeared wave and a wrong state alike, the star state's bias: the mean
+rho/rho*_L - 1 and P/P* - 1 over the particles in the middle half of the star region left of the
+contact (between the left wave's tail and the contact), where the exact solution is flat and
+the waves' smoothing does not reach wherever the kernel's radius is below a quarter of the
+region's width (0.05 at t = 0.2 for Sod's states: n_left above ~100, 1D or 3D, with the scenes'
+kernels and eta). A bias there is the star state itself set wrong (docs/physics.md, "Stretched
+lattices").
 """
 
 from pathlib import Path
@@ -47,13 +54,31 @@ def errors(snap) -> dict:
     return {name: l1_error(solution, x[inside], v[inside], snap.time, name) for name, v in values.items()}
 
 
+def star_bias(snap) -> dict | None:
+    """The star state's bias left of the contact (module docstring): {"rho", "p", "count"}, or
+    None where no particle lies in the middle half of that region (t = 0)."""
+    if snap.time <= 0:
+        return None
+    solution = exact_solution(snap.config)
+    tail, contact = solution.left_wave.tail_speed * snap.time, solution.u_star * snap.time
+    quarter = 0.25 * (contact - tail)
+    x = snap.particles["position"][:, 0]
+    inside = (x > tail + quarter) & (x < contact - quarter)
+    if not inside.any():
+        return None
+    return {"rho": float(np.mean(snap.particles["density"][inside]) / solution.rho_star_left - 1.0),
+            "p": float(np.mean(snap.particles["pressure"][inside]) / solution.p_star - 1.0),
+            "count": int(inside.sum())}
+
+
 def measure(run_dir) -> dict:
-    """Errors at the last snapshot; conservation over the run."""
+    """Errors and the star state's bias at the last snapshot; conservation over the run."""
     folder = RunFolder(run_dir)
     last = load_snapshot(folder.snapshot_paths()[-1])
     log = read_log(run_dir)
     return {"time": last.time, "n_particles": len(last.particles["mass"]), "errors": errors(last),
-            "energy_drift": energy_drift(log), "momentum": momentum_drift(log, last.particles)}
+            "star_bias": star_bias(last), "energy_drift": energy_drift(log),
+            "momentum": momentum_drift(log, last.particles)}
 
 
 def report(run_dir, config: dict) -> str:
@@ -64,8 +89,16 @@ def report(run_dir, config: dict) -> str:
         f"gamma = {config['eos']['gamma']:.4g})",
         f"  L1 over |x| < {REGION}: density {e['rho']:.3e}, velocity {e['u']:.3e}, pressure {e['p']:.3e}, "
         f"u {e['e']:.3e}",
+        star_line(m["star_bias"]),
         f"  energy: largest relative change {m['energy_drift']:.2e}; momentum: |sum m v|/sum m |v| <= "
         f"{m['momentum']:.2e}"])
+
+
+def star_line(bias: dict | None) -> str:
+    if bias is None:
+        return "  star state left of the contact: no particle in the middle half of its region"
+    return (f"  star state left of the contact (middle half, {bias['count']} particles): mean density "
+            f"{bias['rho']:+.2%}, pressure {bias['p']:+.2%} of the exact")
 
 
 def figure(run_dir, config: dict, path) -> Path:
