@@ -291,7 +291,7 @@ def shock_tube_1d(ctx: Context) -> dict:
 def shock_tube_3d(ctx: Context) -> dict:
     """Sod's tube in 3D (beyond the paper): scenes/shock_tube.toml at 128 particles a unit length of
     the left state (82 944 particles) and at 64 (18 432: the box 0.25 wide, as the search radius
-    must stay below half its width) to t = 0.2 (about half an hour on a 2-core CPU)."""
+    must stay below half its width) to t = 0.2 (about 5 minutes on a 2-core CPU)."""
     return _tube_3d("scenes/shock_tube.toml", "shock_tube_3d", (64, 8), ctx)
 
 
