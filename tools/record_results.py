@@ -306,12 +306,13 @@ def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context) -> dict:
     """A 3D tube scene at a coarser lattice (`coarse`: n_left and cross_section, the box as wide as
     that many right-hand cells) and as it stands: its L1(rho), energy and momentum figures."""
     from warpsph.analysis.shock_tube import measure
+    from warpsph.scenes.shock_tube import box_width
 
     def edit(config):
         n_left, across = coarse
-        ratio = (config["initial"]["rho_left"] / config["initial"]["rho_right"]) ** (1 / 3)
         config["initial"].update(n_left=n_left, cross_section=across)
-        config["domain"]["size"] = [2.0, across * ratio / n_left, across * ratio / n_left]
+        width = box_width(config["initial"])
+        config["domain"]["size"] = [2.0, width, width]
 
     stem = Path(scene).stem
     runs = [measure(_run_scene(scene, ctx, edit, folder=f"{stem}_coarse")), measure(_run_scene(scene, ctx))]

@@ -47,6 +47,12 @@ def lattice(lower: np.ndarray, counts: list, spacing: float, sites: np.ndarray) 
     return np.concatenate(points)
 
 
+def box_width(initial: dict) -> float:
+    """The 3D box's width across y and z: `cross_section` right-hand cells, each
+    (rho_left/rho_right)^(1/3) / n_left wide."""
+    return initial["cross_section"] * (initial["rho_left"] / initial["rho_right"]) ** (1.0 / 3.0) / initial["n_left"]
+
+
 def build(initial: dict, config: dict) -> dict:
     from ..config import ConfigError
     from ..registry import AXES
@@ -70,7 +76,7 @@ def build(initial: dict, config: dict) -> dict:
         if abs(across_left - across_right * ratio) > 1e-9 * across_left:
             raise ConfigError(f"[initial] rho_left/rho_right = {ratio ** 3:.6g}: the lattices of the two states "
                               f"tile one cross-section only for a ratio k^3, k an integer; allowed: 8, 27, ...")
-        width = across_right * dx_right
+        width = box_width(initial)
     if abs(n_right * dx_right - 1.0) > 1e-9:
         raise ConfigError(f"[initial] n_left = {initial['n_left']}: the right state's spacing {dx_right:.6g} must "
                           f"divide the unit length; allowed: n_left a multiple of (rho_left/rho_right)^(1/d)")
