@@ -27,10 +27,10 @@ def neighbour_stats_kernel(cells: Any, x: wp.array(dtype=wp.vec3d), radius: wp.f
                            visits: wp.array(dtype=wp.int32)):
     """The SPH passes' loop (warpsph.gather) counting the neighbours it sums over."""
     i = wp.tid()
-    sums = stats_sum(cells, x, x[i], radius, 0, 0, i, wp.vec2l(wp.int64(0), wp.int64(0)))
+    sums = stats_sum(cells, x, x[i], radius, radius, 0, 0, i, wp.vec2l(wp.int64(0), wp.int64(0)))
     count[i] = int(sums[0])
     index_sum[i] = sums[1]
-    visits[i] = query_candidates(cells, x[i], radius)
+    visits[i] = query_candidates(cells, x[i], radius, radius)
 
 
 def stats(grid, x, radius):

@@ -1,5 +1,6 @@
 """The search reach (warpsph/reach.py): H_i = max{h_j : |r_ij| < q_max h_j} as a brute-force search
-finds it, and the passes that query q_max H_i give the sums of the q_max h_max query."""
+finds it, and the passes that query q_max H_i on the grid of h levels (warpsph/neighbors.py) give the
+sums of the q_max h_max query on a grid of one level."""
 
 import numpy as np
 import pytest
@@ -34,17 +35,25 @@ def random_particles(n: int, seed: int, box: float = 1.0):
     return x, h
 
 
+def level_grid(p, domain=None) -> NeighbourGrid:
+    """The grid of h levels a Step of unequal h builds (warpsph/neighbors.py), built."""
+    h = p.smoothing_length.numpy()[: p.gas_count]
+    grid = NeighbourGrid(p.position, 3, Q_MAX * h.max(), count=p.gas_count, domain=domain or Domain(),
+                         cell_radius=SearchReach(p, Q_MAX).cell_radius(), smoothing_length=p.smoothing_length, q_max=Q_MAX)
+    grid.build(Q_MAX * h.max())
+    return grid
+
+
 @pytest.mark.parametrize("periodic", [False, True])
 def test_reach_is_the_brute_force_reach(periodic):
     """1500 points (above launch.SPLIT_SMALLEST, so two threads split the pass) with h from 0.02 to
-    0.1: H_i equals numpy's maximum exactly (a maximum of h values, no rounding), open and periodic,
-    one thread and two alike; every H_i >= h_i and some far above it (measured: up to 4.97 h_i)."""
+    0.1 on a grid of h levels: H_i equals numpy's maximum exactly (a maximum of h values, no
+    rounding), open and periodic, one thread and two alike; every H_i >= h_i and some far above it
+    (measured: up to 4.97 h_i)."""
     x, h = random_particles(1500, seed=3)
     domain = Domain((True, True, True), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)) if periodic else Domain()
     p = Particles(x, None, np.ones(len(x)), h, precision="float64", device=device())
-    grid = NeighbourGrid(p.position, 3, Q_MAX * h.max(), count=p.gas_count, domain=domain,
-                         cell_radius=Q_MAX * np.median(h))
-    grid.build(Q_MAX * h.max(), Q_MAX * np.median(h))
+    grid = level_grid(p, domain)
     reach = SearchReach(p, Q_MAX)
     expected = brute_force_reach(x, h, np.array(domain.size))
     try:
@@ -58,23 +67,76 @@ def test_reach_is_the_brute_force_reach(periodic):
     assert np.all(found >= h) and np.max(found / h) > 3.0
 
 
-def test_median_cells_keep_equal_h_bit_for_bit():
-    """Every h equal: the median's cells and the reach's radius q_max H_i = q_max h are the h_max
-    grid's bit for bit, so the density (4.5) is the same array as without a reach."""
+def test_levels_keep_equal_h_bit_for_bit():
+    """Every h equal: the grid of h levels has one level, whose cells are the one-level grid's, and
+    the reach's radius q_max H_i = q_max h, so the density (4.5) is that grid's bit for bit."""
     x, _ = random_particles(400, seed=5)
     h = np.full(len(x), 0.07)
     p = Particles(x, None, np.ones(len(x)), h, precision="float32", device=device())
-    reach = SearchReach(p, Q_MAX)
-    cell_radius = reach.cell_radius()
-    assert cell_radius == Q_MAX * float(np.float32(0.07))
-    grid = NeighbourGrid(p.position, 3, Q_MAX * float(np.float32(0.07)), count=p.gas_count)
-    grid.build(grid.radius, cell_radius)
     from warpsph.kernels import kernel_spec
     spec = kernel_spec("gaussian", 3)
-    compute_density(p, grid, spec, float(np.float32(0.07)))
+    one_level = NeighbourGrid(p.position, 3, Q_MAX * float(np.float32(0.07)), count=p.gas_count)
+    one_level.build(one_level.radius)
+    compute_density(p, one_level, spec, float(np.float32(0.07)))
     without = p.density.numpy().copy()
-    compute_density(p, grid, spec, float(np.float32(0.07)), reach.compute(grid))
+    grid = level_grid(p)
+    assert np.count_nonzero(grid.cells.level_h.numpy()[1:]) == 1
+    assert grid.shape == one_level.shape
+    compute_density(p, grid, spec, float(np.float32(0.07)), SearchReach(p, Q_MAX).compute(grid))
     assert np.array_equal(p.density.numpy(), without)
+
+
+def core_and_halo():
+    """1800 points of h = 0.01 in a dense core (r < 0.1) and 200 in a halo (0.5 < r < 1, h 0.3-0.5)
+    whose spheres of 3h hold the whole core: the case in which every core point's reach is a halo h."""
+    rng = np.random.default_rng(11)
+
+    def shell(n, r0, r1):
+        u = rng.normal(size=(n, 3))
+        return u / np.linalg.norm(u, axis=1)[:, None] * rng.uniform(r0, r1, n)[:, None]
+
+    x = np.concatenate([shell(1800, 0.0, 0.1), shell(200, 0.5, 1.0)])
+    h = np.concatenate([np.full(1800, 0.01), rng.uniform(0.3, 0.5, 200)])
+    return x, h
+
+
+def test_levels_find_the_pairs_in_few_candidates():
+    """Core and halo: the density (4.5) on the grid of h levels with each level's radius equals the
+    brute-force sum over every pair (measured 3e-15 relative; bound 1e-13); a core point's pair
+    query visits no more than its own gather's candidates and the 200 halo points (its own level's
+    radius is q_max h_i, the halo's levels hold 200 points: measured 626 a point on average, its
+    gather 524), where on a grid of one level it visits all 2000: the O(N^2) of a collapse's wide
+    outer spheres gone."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
+    from bench_scene import candidates_kernel
+    from test_density import brute_force_density
+    from warpsph.kernels import kernel_spec
+
+    x, h = core_and_halo()
+    m = np.full(len(x), 1.0 / len(x))
+    spec = kernel_spec("gaussian", 3)
+    p = Particles(x, None, m, h, precision="float64", device=device())
+    grid = level_grid(p)
+    reach = SearchReach(p, Q_MAX).compute(grid)
+    compute_density(p, grid, spec, h.max(), reach)
+    exact = brute_force_density(x, m, h, spec)
+    worst = np.max(np.abs(p.density.numpy() - exact) / exact)
+    assert worst <= 1e-13, worst
+
+    median = SearchReach(p, Q_MAX).cell_radius()
+    one_level = NeighbourGrid(p.position, 3, Q_MAX * h.max(), count=p.gas_count, cell_radius=median)
+    one_level.build(Q_MAX * h.max(), median)
+    core = {}
+    for name, g in (("levels", grid), ("one level", one_level)):
+        count = wp.zeros((len(x), 2), dtype=wp.int32, device=device())
+        wp.launch(candidates_kernel, dim=len(x), device=device(),
+                  inputs=[g.cells, p.position, p.smoothing_length, reach, wp.float64(Q_MAX),
+                          wp.float64(Q_MAX * h.max()), count])
+        core[name] = count.numpy()[:1800]  # (gather, pairs) of each core point
+    assert np.all(core["levels"][:, 1] <= core["levels"][:, 0] + 200)
+    assert np.all(core["one level"][:, 1] == len(x))
 
 
 def evrard_step(n: int):
@@ -89,9 +151,9 @@ def evrard_step(n: int):
 
 def test_hydro_with_the_reach_is_the_h_max_query():
     """Evrard sphere, N = 2000 (float64): the force, du/dt, div v and curl v from the queries of
-    q_max H_i (div v: q_max h_i) on the median-h grid equal those of q_max h_max on the h_max grid
-    to rounding (measured, of the largest |value|: force 3.9e-16, du/dt 5.5e-16, div v 3.2e-16,
-    curl v 1.2e-16; bound 1e-13, a few hundred roundings of sums of ~60 terms), the signal speed (a
+    q_max H_i (div v: q_max h_i) on the grid of h levels equal those of q_max h_max on a grid of one
+    level to rounding (measured, of the largest |value|: force 5.2e-16, du/dt 5.5e-16, div v 4.8e-16,
+    curl v 3.3e-16; bound 1e-13, a few hundred roundings of sums of ~60 terms), the signal speed (a
     maximum over the same pairs) exactly; and the signal speed is that of a brute-force search over
     the pairs within q_max max(h_i, h_j) (measured 2.2e-16 relative, bound 1e-12)."""
     step = evrard_step(2000)
@@ -101,10 +163,11 @@ def test_hydro_with_the_reach_is_the_h_max_query():
     step.hydro.velocity_gradient(step.grid, k, h_max, None, step.reach.reach)
     step.hydro.forces(step.grid, k, h_max, None, step.reach.reach)
     with_reach = {name: getattr(p, name).numpy().copy() for name in arrays}
-    assert step.grid.cell_radius < 0.8 * step.grid.radius  # the median's cells, not h_max's
-    step.grid.build(k.q_max * h_max)
-    step.hydro.velocity_gradient(step.grid, k, h_max)
-    step.hydro.forces(step.grid, k, h_max)
+    assert np.count_nonzero(step.grid.cells.level_h.numpy()[1:]) >= 2  # h spans more than one level
+    one_level = NeighbourGrid(p.position, 3, k.q_max * h_max, count=p.gas_count)
+    one_level.build(k.q_max * h_max)
+    step.hydro.velocity_gradient(one_level, k, h_max)
+    step.hydro.forces(one_level, k, h_max)
     for name in arrays:
         old = getattr(p, name).numpy()
         worst = np.max(np.abs(with_reach[name] - old)) / np.max(np.abs(old))
@@ -122,9 +185,10 @@ def test_hydro_with_the_reach_is_the_h_max_query():
 
 
 def test_fewer_candidates_with_the_reach():
-    """The point of it (Evrard, N = 2000): the pair sums' queries of q_max H_i on the median-h grid
-    visit fewer candidates than those of q_max h_max on the h_max grid (measured 405 against 477 a
-    particle; 437 against 621 at N = 10 659, tools/BENCH_NOTES.md), finding the same pairs."""
+    """The point of it (Evrard, N = 2000): the pair sums' queries of q_max H_i on the grid of h
+    levels visit fewer candidates than those of q_max h_max on the one-level h_max grid (measured
+    299 against 477 a particle; 405 on the one-level grid of median-h cells this replaced), finding
+    the same pairs."""
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
@@ -132,8 +196,9 @@ def test_fewer_candidates_with_the_reach():
 
     step = evrard_step(2000)
     _neighbours, _gather, pairs = mean_neighbours(step)
-    step.grid.build(step.kernel.q_max * step.smoothing.h_max)
-    reach, step.reach = step.reach, None
+    p = step.particles
+    step.grid = NeighbourGrid(p.position, 3, step.kernel.q_max * step.smoothing.h_max, count=p.gas_count)
+    step.grid.build(step.grid.radius)
+    step.reach = None
     _neighbours, _gather, pairs_h_max = mean_neighbours(step)
-    step.reach = reach
     assert pairs < 0.9 * pairs_h_max, (pairs, pairs_h_max)

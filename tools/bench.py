@@ -108,8 +108,8 @@ def neighbour_count_kernel(cells: Any, x: wp.array(dtype=Any), radius: Any,
                            neighbours: wp.array(dtype=wp.int32), candidates: wp.array(dtype=wp.int32)):
     """Per particle: other particles within `radius`, and all points the grid query visits."""
     i = wp.tid()
-    neighbours[i] = neighbour_count_sum(cells, x, x[i], radius, 0, 0, i, int(0))
-    candidates[i] = query_candidates(cells, x[i], radius)
+    neighbours[i] = neighbour_count_sum(cells, x, x[i], radius, radius, 0, 0, i, int(0))
+    candidates[i] = query_candidates(cells, x[i], radius, radius)
 
 
 @wp.kernel

@@ -57,7 +57,7 @@ from warpsph.config import ConfigError, load_scene, parse_toml, resolve  # noqa:
 from warpsph.config import parse_setting as config_setting  # noqa: E402
 from warpsph.gather import neighbour_sum  # noqa: E402
 from warpsph.neighbors import query_candidates  # noqa: E402
-from warpsph.reach import no_reach, query_radius, search_radius  # noqa: E402
+from warpsph.reach import no_reach, own_radius, query_radius, search_radius  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
 CLOCKS = {"wall": time.perf_counter, "process": time.process_time}
@@ -96,7 +96,7 @@ def instrument(step, clock: PassClock) -> None:
     """Put the clock round every pass of `step` (module docstring's list)."""
     for name, owner, attribute in [("h solve", step.smoothing, "solve"), ("grid build", step.grid, "build"),
                                    ("leapfrog", step, "leapfrog"), ("re-sort", step.ordering, "apply"),
-                                   ("reach", step.reach, "compute"), ("grid build", step.reach, "cell_radius"),
+                                   ("reach", step.reach, "compute"),
                                    ("div/curl v", step.hydro, "velocity_gradient"), ("force", step.hydro, "forces"),
                                    ("tree build", step.tree, "build"), ("tree walk", step.tree, "walk")]:
         if owner is not None:
@@ -122,15 +122,16 @@ def candidates_kernel(cells: Any, x: wp.array(dtype=Any), h: wp.array(dtype=Any)
                       q_max: wp.float64, radius: Any, count: wp.array2d(dtype=wp.int32)):
     """Candidates of particle i's query of radius q_max h_i (column 0) and of its pair sums (column 1)."""
     i = wp.tid()
-    count[i, 0] = query_candidates(cells, x[i], search_radius(q_max, h[i]))
-    count[i, 1] = query_candidates(cells, x[i], query_radius(reach, i, q_max, radius))
+    own = search_radius(q_max, h[i])
+    count[i, 0] = query_candidates(cells, x[i], own, own)
+    count[i, 1] = query_candidates(cells, x[i], query_radius(reach, i, q_max, radius), own_radius(reach, i, q_max, h[i], radius))
 
 
 @wp.kernel
 def own_h_count_kernel(cells: Any, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: Any, radius: Any,
                        count: wp.array(dtype=wp.int32)):
     i = wp.tid()
-    count[i] = own_h_count_sum(cells, x, x[i], radius, 0, q_max * h[i], i, int(0))
+    count[i] = own_h_count_sum(cells, x, x[i], radius, radius, 0, q_max * h[i], i, int(0))
 
 
 def mean_neighbours(step) -> tuple[float, float, float]:

@@ -47,7 +47,7 @@ from .gather import fill, neighbour_sum, precision_struct
 from .integrate import step_limit, switched_alpha
 from .launch import every_index, launch
 from .neighbors import CellGrid
-from .reach import query_radius, search_radius
+from .reach import own_radius, query_radius, search_radius
 from .state import permute
 
 LEVELS = 30
@@ -116,7 +116,8 @@ def limited_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, act
     holds it for the active particles, the present one for the others), raised to one below its
     neighbours' largest (the limiter), and raised until the step's length divides the present tick."""
     i = active[wp.tid()]
-    neighbours = level_max(cells, x, x[i], query_radius(reach, i, data.q_max, radius), data, 0, i, int(0))
+    neighbours = level_max(cells, x, x[i], query_radius(reach, i, data.q_max, radius),
+                           own_radius(reach, i, data.q_max, data.h[i], radius), data, 0, i, int(0))
     new = wp.max(data.level[i], neighbours - 1)
     while tick % ticks_of(new) != 0:
         new += 1
@@ -129,7 +130,8 @@ def wake_level_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, active
     """Each active particle i raises the least level of the neighbours its pair sums reach to
     level_i - 1 (data.wake: an atomic maximum, so the result does not depend on the order)."""
     i = active[wp.tid()]
-    wake_neighbours(cells, x, x[i], query_radius(reach, i, data.q_max, radius), data, 0, i, int(0))
+    wake_neighbours(cells, x, x[i], query_radius(reach, i, data.q_max, radius),
+                    own_radius(reach, i, data.q_max, data.h[i], radius), data, 0, i, int(0))
 
 
 @wp.kernel

@@ -4,7 +4,7 @@ An open axis is unbounded: the neighbour grid hashes its cells into a table (war
 and walls, where a scene wants them, are fixed particles (the builders' `fixed_per_side`). A
 periodic axis has a box, lower corner `lower` and size L: the grid's buckets along it are the box's
 cells themselves, n = floor(L cells_per_radius / cell radius) of them (at least 1) of width L/n
-(the cell radius: the search radius, or q_max times the median h where h varies), so a
+(the cell radius: the search radius, or where h varies the one the grid's table was sized for), so a
 query that runs off one face continues at the other; the separation r_ij of every pair pass is
 the minimum image (neighbors.separation); and the step wraps positions back into the box after each
 drift. The minimum image is the only image only while the search radius is at most L/2, which

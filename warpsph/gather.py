@@ -2,11 +2,13 @@
 
 `neighbour_sum(pair)` makes a Warp function
 
-    acc = loop(cells, positions, xi, radius, data, own, i, acc)
+    acc = loop(cells, positions, xi, radius, floor, data, own, i, acc)
 
-that walks the cell-list query of point xi (neighbors.py: rows of contiguous slot spans), takes
+that walks the cell-list query of point xi (neighbors.py: rows of contiguous slot spans; on a grid
+of h levels each level's query in turn, of radius neighbors.level_radius: `radius` for a gather,
+whose floor is its radius; for a pair pass, radius q_max H_i and floor q_max h_i), takes
 each candidate's separation r_ij = xi - x_j with the domain's minimum image (neighbors.separation)
-and, for those with |r_ij| < radius, calls
+and, for those within the level's radius (at most `radius`), calls
 
     acc = pair(data, own, i, j, k, record, r_ij, r2, acc)
 
@@ -36,7 +38,7 @@ from typing import Any, Callable
 
 import warp as wp
 
-from .neighbors import CellGrid, cell_query, query_span, separation
+from .neighbors import CellGrid, cell_query, level_radius, query_span, separation
 
 
 @wp.func
@@ -50,23 +52,26 @@ def neighbour_sum(pair: Callable, by_slot: bool = False):
     pair(data, own, i, j, k, record, rij, r2, acc) -> acc) over the neighbours within the radius."""
 
     @wp.func
-    def loop(cells: CellGrid, positions: wp.array(dtype=Any), xi: Any, radius: Any, data: Any, own: Any, i: int,
-             acc: Any):
-        query = cell_query(cells, xi, radius)
-        for span in range(query.spans):
-            slots = query_span(cells, query, span)
-            for k in range(slots[0], slots[1]):
-                j = cells.order[k]
-                if wp.static(by_slot):
-                    record = positions[k]
-                else:
-                    record = positions[j]
-                rij = separation(cells, xi, record_point(record))
-                r2 = wp.dot(rij, rij)
-                # The spans hold every particle of the nearby cells: the distance first, the
-                # neighbour's other data only within the radius.
-                if r2 < radius * radius:
-                    acc = pair(data, own, i, j, k, record, rij, r2, acc)
+    def loop(cells: CellGrid, positions: wp.array(dtype=Any), xi: Any, radius: Any, floor: Any, data: Any, own: Any,
+             i: int, acc: Any):
+        for level in range(cells.levels):
+            r = level_radius(cells, level, radius, floor)
+            if r > radius - radius:
+                query = cell_query(cells, level, xi, r)
+                for span in range(query.spans):
+                    slots = query_span(cells, query, span)
+                    for k in range(slots[0], slots[1]):
+                        j = cells.order[k]
+                        if wp.static(by_slot):
+                            record = positions[k]
+                        else:
+                            record = positions[j]
+                        rij = separation(cells, xi, record_point(record))
+                        r2 = wp.dot(rij, rij)
+                        # The spans hold every particle of the nearby cells: the distance first, the
+                        # neighbour's other data only within the radius.
+                        if r2 < r * r:
+                            acc = pair(data, own, i, j, k, record, rij, r2, acc)
         return acc
 
     return loop
@@ -91,20 +96,22 @@ def listing_sum(pair: Callable, capacity: int):
               i: int, acc: Any):
         found = listed()
         count = int(0)
-        query = cell_query(cells, xi, radius)
-        for span in range(query.spans):
-            slots = query_span(cells, query, span)
-            for k in range(slots[0], slots[1]):
-                j = cells.order[k]
-                record = positions[j]
-                rij = separation(cells, xi, record_point(record))
-                r2 = wp.dot(rij, rij)
-                if r2 < reach * reach:
-                    if count < capacity:
-                        found[count] = j
-                    count += 1
-                    if r2 < radius * radius:
-                        acc = pair(data, own, i, j, k, record, rij, r2, acc)
+        for level in range(cells.levels):
+            if level_radius(cells, level, radius, radius) > radius - radius:
+                query = cell_query(cells, level, xi, radius)
+                for span in range(query.spans):
+                    slots = query_span(cells, query, span)
+                    for k in range(slots[0], slots[1]):
+                        j = cells.order[k]
+                        record = positions[j]
+                        rij = separation(cells, xi, record_point(record))
+                        r2 = wp.dot(rij, rij)
+                        if r2 < reach * reach:
+                            if count < capacity:
+                                found[count] = j
+                            count += 1
+                            if r2 < radius * radius:
+                                acc = pair(data, own, i, j, k, record, rij, r2, acc)
         return acc, found, count
 
     @wp.func

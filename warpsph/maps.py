@@ -179,7 +179,7 @@ def _map_kernel(cells: CellGrid, x: wp.array(dtype=wp.vec3), data: Any, radius: 
     k, j, i = wp.tid()
     p = first + wp.cw_mul(wp.vec3(float(i), float(j), float(k)), step)
     edge = wp.exp(-data.q_max * data.q_max)
-    image[k, j, i] = map_sum(cells, x, p, radius, data, edge, 0, float(0.0))
+    image[k, j, i] = map_sum(cells, x, p, radius, radius, data, edge, 0, float(0.0))
 
 
 @dataclass(frozen=True)

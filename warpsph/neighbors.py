@@ -1,16 +1,21 @@
 """Cell-list neighbour search: particles sorted by hashed cell, queried row by row.
 
 Space is cut into cubic cells of width w = (cell radius) / `cells_per_radius`, the cell radius being
-the search radius of the build (the largest query's, q_max h_max) or a smaller length the build is
-given (the grid of unequal h: q_max times the median h, warpsph.reach); cell (cx, cy, cz)
-goes to bucket ((cz mod nz) ny + (cy mod ny)) nx + (cx mod nx) of a table of shape (nx, ny, nz),
-fixed when the grid is made from the particles' extent (one bucket on the unused axes of 1D and
-2D data, so that occupied cells do not collide). On a periodic axis of the domain (warpsph.domain)
-the cells tile the box instead: n of width size/n, counted from its lower corner, so that the
-table's wrap-around along that axis is the box's, and `separation` takes the minimum image. A build sorts the particles by bucket (a stable
-radix sort: the order, hence every sum, depends only on the positions) and counts them per bucket;
-an exclusive prefix sum of the counts gives `start[b]`, the first sorted slot of bucket b, for
-every bucket, empty or not, with start[nx ny nz] = count.
+the search radius of the build (the largest query's, q_max h_max) or a smaller length the grid is
+given; cell (cx, cy, cz) goes to bucket ((cz mod nz) ny + (cy mod ny)) nx + (cx mod nx) of a table
+of shape (nx, ny, nz), fixed when the grid is made from the particles' extent (one bucket on the
+unused axes of 1D and 2D data, so that occupied cells do not collide). On a periodic axis of the
+domain (warpsph.domain) the cells tile the box instead: n of width size/n, counted from its lower
+corner, so that the table's wrap-around along that axis is the box's, and `separation` takes the
+minimum image. A build sorts the particles by bucket (a stable radix sort: the order, hence every
+sum, depends only on the positions) and counts them per bucket; an exclusive prefix sum of the
+counts gives `start[b]`, the first sorted slot of bucket b, for every bucket, empty or not, with
+start[nx ny nz] = count.
+
+Where h varies, the grid is one of h levels (NeighbourGrid's docstring): the points grouped by h in
+powers of two, each level a table of its own (its buckets follow the previous level's in `start`,
+and its points the previous level's in the sorted order), with cells for its own h; a query walks
+each level in turn, as below, with that level's radius (level_radius).
 
 Because x is the fastest-varying axis of the bucket index, the cells cx - s ... cx + s of one row
 (s = ceil(radius / w)) are consecutive buckets, and their particles one contiguous run of slots
@@ -24,18 +29,20 @@ on a periodic axis is at most half the box).
 The loop over the neighbours of a point xi within `radius` (no more than the build's) is
 warpsph.gather.neighbour_sum, written once over these functions:
 
-    query = cell_query(cells, xi, radius)
-    for span in range(query.spans):
-        slots = query_span(cells, query, span)
-        for k in range(slots[0], slots[1]):
-            j = cells.order[k]   # then test |separation(cells, xi, x[j])| < radius
+    for level in range(cells.levels):
+        r = level_radius(cells, level, radius, floor)
+        query = cell_query(cells, level, xi, r)
+        for span in range(query.spans):
+            slots = query_span(cells, query, span)
+            for k in range(slots[0], slots[1]):
+                j = cells.order[k]   # then test |separation(cells, xi, x[j])| < r
 
 Candidates from colliding cells (far cells sharing a bucket) are rejected by that distance test.
 The grid covers the first `count` points of its position array (the gas: point masses are last).
 Where the particles themselves are kept in bucket order (warpsph.ordering), order[k] is nearly k
 and each span reads contiguous memory. A build also lists the points brick by brick (cells.work:
-bricks of 8 x 4 x 4 buckets); the density and force passes take their points in that order, so
-that the threads of a GPU block query overlapping spans.
+bricks of 8 x 4 x 4 buckets, level by level); the density and force passes take their points in
+that order, so that the threads of a GPU block query overlapping spans.
 """
 
 import math
@@ -48,20 +55,28 @@ from .domain import OPEN
 from .launch import launch
 
 _MAX_CELLS = {1: 1 << 20, 2: 2048, 3: 256}
+MAX_LEVELS = 8  # h levels of a grid of unequal h: h_min to 2^8 h_min, the last taking all above
+FULL_LEVELS = 3  # the levels whose tables have the whole shape (level_shapes)
 
 
 @wp.struct
 class CellGrid:
-    """What a neighbour loop reads: bucket starts, the sorted order, the table's shape and 1/w."""
+    """What a neighbour loop reads: bucket starts, the sorted order, the levels' tables and widths."""
 
     start: wp.array(dtype=wp.int32)
     order: wp.array(dtype=wp.int32)
     work: wp.array(dtype=wp.int32)  # thread -> point of the density and force passes, brick by brick
-    shape: wp.vec3i
-    inv_width: wp.vec3d  # 1/w per axis: (cells per radius)/radius, or n/size on a periodic axis
+    shape: wp.vec3i  # level 0's buckets per axis
+    inv_width: wp.vec3d  # 1/w per axis of a grid of one level: (cells per radius)/radius, or n/size on a periodic axis
     lower: wp.vec3d  # the box's lower corner on periodic axes (cells count from it), 0 elsewhere
     period: wp.vec3d  # the box's size on periodic axes, 0 on open ones
     periodic: int  # 1 where any axis is periodic: the minimum image is taken in `separation`
+    levels: int  # 1, or MAX_LEVELS for a grid of h levels
+    level_shape: wp.array(dtype=wp.vec3i)  # buckets per axis of each level
+    level_offset: wp.array(dtype=wp.int32)  # each level's first bucket; [levels]: the buckets in all
+    level_h: wp.array(dtype=wp.float64)  # h levels: [0] the smallest h, [1 + g] level g's largest (0: empty)
+    width_scale: wp.float64  # h levels: cells_per_radius / q_max (open axes: 1/w = width_scale / (h_min 2^g))
+    q_max: wp.float64  # h levels: the kernel's cut, for each level's radius q_max h_max(g)
 
 
 def axis_cap(dim: int, count: int) -> int:
@@ -91,22 +106,72 @@ def wrap(c: int, n: int):
 
 
 @wp.func
-def cell_index(cells: CellGrid, coordinate: Any, axis: int):
-    """The (unwrapped) cell of one coordinate along `axis`."""
-    c = wp.floor((wp.float64(coordinate) - cells.lower[axis]) * cells.inv_width[axis])
+def cell_index(cells: CellGrid, inv_width: wp.vec3d, coordinate: Any, axis: int):
+    """The (unwrapped) cell of one coordinate along `axis`, for cells of 1/w = inv_width."""
+    c = wp.floor((wp.float64(coordinate) - cells.lower[axis]) * inv_width[axis])
     return int(wp.clamp(c, wp.float64(-1.0e9), wp.float64(1.0e9)))
 
 
 @wp.func
-def side_cells(cells: CellGrid, radius: Any, axis: int):
+def side_cells(inv_width: wp.vec3d, n: int, radius: Any, axis: int):
     """Cells on each side of a point's own cell along `axis` that a query of `radius` must visit: at
-    most the axis's buckets, which a query then covers whole (so that no radius, however large or
+    most the axis's n buckets, which a query then covers whole (so that no radius, however large or
     not finite, overflows the integer)."""
-    cells_out = wp.ceil(wp.float64(radius) * cells.inv_width[axis])
-    n = cells.shape[axis]
+    cells_out = wp.ceil(wp.float64(radius) * inv_width[axis])
     if not (cells_out < wp.float64(n)):  # NaN too
         return n
     return int(cells_out)
+
+
+@wp.func
+def level_inv_width(cells: CellGrid, level: int):
+    """1/w per axis of level `level`'s cells: the grid's own for a grid of one level; for h levels,
+    cells for q_max h_min 2^level on open axes, the level's n_g cells across the box on periodic ones."""
+    if cells.level_h.shape[0] == 0:
+        return cells.inv_width
+    scale = wp.float64(1.0)
+    for _g in range(level):
+        scale = scale * wp.float64(2.0)
+    open_axis = cells.width_scale / (cells.level_h[0] * scale)
+    shape = cells.level_shape[level]
+    inv = wp.vec3d(open_axis, open_axis, open_axis)
+    for axis in range(3):
+        if cells.period[axis] > wp.float64(0.0):
+            inv[axis] = wp.float64(shape[axis]) / cells.period[axis]
+    return inv
+
+
+@wp.func
+def h_level(cells: CellGrid, h: wp.float64):
+    """The level of a point of smoothing length h: g with h_min 2^g <= h < h_min 2^(g+1), the last
+    level for all above it (doublings, exact in floating point: the same level on every device)."""
+    g = int(0)
+    bound = cells.level_h[0] * wp.float64(2.0)
+    while g < cells.levels - 1 and h >= bound:
+        bound = bound * wp.float64(2.0)
+        g += 1
+    return g
+
+
+@wp.func
+def level_radius(cells: CellGrid, level: int, radius: Any, floor: Any):
+    """The radius a pair pass (floor = q_max h_i < radius = q_max H_i, the reach's) queries level
+    `level` with: `radius` cut to max(floor, q_max h_max(level)), beyond both of which neither
+    kernel reaches; 0 (skip it) for a level whose every h lies beyond the reach H_i, none of whose
+    spheres therefore holds i (so that none of its points within q_max h_i can be, each having
+    h_j > h_i). A gather (floor = radius), a grid of one level: `radius`; an empty level: 0."""
+    if cells.level_h.shape[0] == 0:
+        return radius
+    top = cells.level_h[1 + level]
+    if top <= wp.float64(0.0):
+        return radius - radius
+    if floor < radius:
+        low = cells.level_h[0]
+        for _g in range(level):
+            low = low * wp.float64(2.0)
+        if type(radius)(cells.q_max * low) > radius:
+            return radius - radius
+    return wp.min(radius, wp.max(floor, type(radius)(cells.q_max * top)))
 
 
 @wp.func
@@ -140,8 +205,11 @@ def axis_cells(n: int, s: int):
 
 @wp.struct
 class CellQuery:
-    """One point's query, worked out once: its first bucket along each axis and the rows to walk."""
+    """One point's query of one level, worked out once: the level's table, its first bucket along
+    each axis and the rows to walk."""
 
+    base: int
+    shape: wp.vec3i
     x_first: int
     x_last: int
     y_first: int
@@ -159,39 +227,48 @@ def axis_first(c: int, n: int, s: int):
 
 
 @wp.func
-def cell_query(cells: CellGrid, xi: Any, radius: Any):
-    """The query of the points within `radius` of xi: (2s + 1)^2 rows (fewer where an axis is covered),
-    two spans per row (the second empty unless the row wraps round the table)."""
-    sx = side_cells(cells, radius, 0)
-    sy = side_cells(cells, radius, 1)
-    sz = side_cells(cells, radius, 2)
-    nx = cells.shape[0]
+def cell_query(cells: CellGrid, level: int, xi: Any, radius: Any):
+    """The query of level `level`'s points within `radius` of xi: (2s + 1)^2 rows (fewer where an
+    axis is covered), two spans per row (the second empty unless the row wraps round the table)."""
+    inv = level_inv_width(cells, level)
+    shape = cells.level_shape[level]
+    sx = side_cells(inv, shape[0], radius, 0)
+    sy = side_cells(inv, shape[1], radius, 1)
+    sz = side_cells(inv, shape[2], radius, 2)
+    nx = shape[0]
     q = CellQuery()
-    q.x_first = axis_first(cell_index(cells, xi[0], 0), nx, sx)
+    q.base = cells.level_offset[level]
+    q.shape = shape
+    q.x_first = axis_first(cell_index(cells, inv, xi[0], 0), nx, sx)
     q.x_last = q.x_first + 2 * sx
     if 2 * sx + 1 >= nx:
         q.x_last = nx - 1
-    q.y_first = axis_first(cell_index(cells, xi[1], 1), cells.shape[1], sy)
-    q.z_first = axis_first(cell_index(cells, xi[2], 2), cells.shape[2], sz)
-    q.rows_y = axis_cells(cells.shape[1], sy)
-    q.spans = 2 * q.rows_y * axis_cells(cells.shape[2], sz)
+    q.y_first = axis_first(cell_index(cells, inv, xi[1], 1), shape[1], sy)
+    q.z_first = axis_first(cell_index(cells, inv, xi[2], 2), shape[2], sz)
+    q.rows_y = axis_cells(shape[1], sy)
+    q.spans = 2 * q.rows_y * axis_cells(shape[2], sz)
     return q
 
 
 @wp.func
 def same_query(cells: CellGrid, radius: Any, other: Any):
-    """Whether queries of these two radii visit the same cells (in the same order)."""
-    return (side_cells(cells, radius, 0) == side_cells(cells, other, 0)
-            and side_cells(cells, radius, 1) == side_cells(cells, other, 1)
-            and side_cells(cells, radius, 2) == side_cells(cells, other, 2))
+    """Whether queries of these two radii visit the same cells (in the same order) on every level."""
+    different = int(0)
+    for level in range(cells.levels):
+        inv = level_inv_width(cells, level)
+        shape = cells.level_shape[level]
+        for axis in range(3):
+            if side_cells(inv, shape[axis], radius, axis) != side_cells(inv, shape[axis], other, axis):
+                different = 1
+    return different == 0
 
 
 @wp.func
 def query_span(cells: CellGrid, q: CellQuery, span: int):
     """Sorted slots [begin, end) of span `span` (0 ... q.spans - 1) of query q."""
-    nx = cells.shape[0]
-    ny = cells.shape[1]
-    nz = cells.shape[2]
+    nx = q.shape[0]
+    ny = q.shape[1]
+    nz = q.shape[2]
     row = span / 2
     dz = row / q.rows_y
     y = q.y_first + row - dz * q.rows_y
@@ -200,7 +277,7 @@ def query_span(cells: CellGrid, q: CellQuery, span: int):
     z = q.z_first + dz
     if z >= nz:
         z -= nz
-    base = (z * ny + y) * nx
+    base = q.base + (z * ny + y) * nx
     first = q.x_first
     last = wp.min(q.x_last, nx - 1)
     if span - 2 * row == 1:
@@ -212,44 +289,76 @@ def query_span(cells: CellGrid, q: CellQuery, span: int):
 
 
 @wp.func
-def query_candidates(cells: CellGrid, xi: Any, radius: Any):
-    """How many points the query of `radius` around xi visits: the candidates of its distance test."""
-    query = cell_query(cells, xi, radius)
+def query_candidates(cells: CellGrid, xi: Any, radius: Any, floor: Any):
+    """How many points the query of `radius` around xi visits (a pair pass's: `floor` = q_max h_i;
+    a gather's: floor = radius): the candidates of its distance test, over every level."""
     visited = int(0)
-    for span in range(query.spans):
-        slots = query_span(cells, query, span)
-        visited += slots[1] - slots[0]
+    for level in range(cells.levels):
+        r = level_radius(cells, level, radius, floor)
+        if r > radius - radius:
+            query = cell_query(cells, level, xi, r)
+            for span in range(query.spans):
+                slots = query_span(cells, query, span)
+                visited += slots[1] - slots[0]
     return visited
 
 
 @wp.kernel
-def _bucket_kernel(x: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype=wp.int32),
+def _level_init_kernel(level_h: wp.array(dtype=wp.float64)):
+    g = wp.tid()
+    if g == 0:
+        level_h[g] = wp.float64(1.0e300)
+    else:
+        level_h[g] = wp.float64(0.0)
+
+
+@wp.kernel
+def _smallest_h_kernel(h: wp.array(dtype=Any), level_h: wp.array(dtype=wp.float64)):
+    wp.atomic_min(level_h, 0, wp.float64(h[wp.tid()]))
+
+
+@wp.kernel
+def _bucket_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype=wp.int32),
                    counts: wp.array(dtype=wp.int32)):
+    """Point i's key: its level's first bucket plus its bucket there; h levels: the level's
+    largest h raised to h_i (a maximum: the same whatever the order)."""
     i = wp.tid()
-    nx = cells.shape[0]
-    ny = cells.shape[1]
-    nz = cells.shape[2]
+    level = int(0)
+    if cells.level_h.shape[0] > 0:
+        hi = wp.float64(h[i])
+        level = h_level(cells, hi)
+        wp.atomic_max(cells.level_h, 1 + level, hi)
+    inv = level_inv_width(cells, level)
+    shape = cells.level_shape[level]
+    nx = shape[0]
+    ny = shape[1]
+    nz = shape[2]
     xi = x[i]
-    b = (wrap(cell_index(cells, xi[2], 2), nz) * ny + wrap(cell_index(cells, xi[1], 1), ny)) * nx \
-        + wrap(cell_index(cells, xi[0], 0), nx)
-    keys[i] = b
+    b = (wrap(cell_index(cells, inv, xi[2], 2), nz) * ny + wrap(cell_index(cells, inv, xi[1], 1), ny)) * nx \
+        + wrap(cell_index(cells, inv, xi[0], 0), nx)
+    keys[i] = cells.level_offset[level] + b
     cells.order[i] = i
-    wp.atomic_add(counts, b, 1)
+    wp.atomic_add(counts, cells.level_offset[level] + b, 1)
 
 
 BRICK = wp.constant(wp.vec3i(8, 4, 4))
 
 
 @wp.kernel
-def _brick_kernel(cells: CellGrid, keys: wp.array(dtype=wp.int32), work: wp.array(dtype=wp.int32)):
-    """Sorted slot k's bucket key replaced by its brick key: bricks of 8 x 4 x 4 buckets in row
-    order, the buckets row by row within one; the density and force passes take their particles in
-    that order (cells.work), so that the threads of a block share a compact neighbourhood."""
+def _brick_kernel(cells: CellGrid, keys: wp.array(dtype=wp.int32), work: wp.array(dtype=wp.int32), bricks: int):
+    """Sorted slot k's bucket key replaced by its brick key: per level, bricks of 8 x 4 x 4 buckets
+    in row order, the buckets row by row within one (`bricks`: level 0's count, the most of any
+    level); the density and force passes take their particles in that order (cells.work), so that
+    the threads of a block share a compact neighbourhood."""
     k = wp.tid()
-    nx = cells.shape[0]
-    ny = cells.shape[1]
-    nz = cells.shape[2]
-    b = keys[k]
+    key = keys[k]
+    level = int(0)
+    while level < cells.levels - 1 and key >= cells.level_offset[level + 1]:
+        level += 1
+    shape = cells.level_shape[level]
+    nx = shape[0]
+    ny = shape[1]
+    b = key - cells.level_offset[level]
     x = b % nx
     y = (b / nx) % ny
     z = b / (nx * ny)
@@ -257,19 +366,41 @@ def _brick_kernel(cells: CellGrid, keys: wp.array(dtype=wp.int32), work: wp.arra
     nby = (ny + BRICK[1] - 1) / BRICK[1]
     brick = ((z / BRICK[2]) * nby + y / BRICK[1]) * nbx + x / BRICK[0]
     inner = ((z % BRICK[2]) * BRICK[1] + y % BRICK[1]) * BRICK[0] + x % BRICK[0]
-    keys[k] = brick * (BRICK[0] * BRICK[1] * BRICK[2]) + inner
+    keys[k] = ((level * bricks + brick) * (BRICK[0] * BRICK[1] * BRICK[2])) + inner
     work[k] = cells.order[k]
 
 
+def level_shapes(shape, levels: int) -> list[tuple[int, int, int]]:
+    """Buckets per axis of each level: `shape` (sized for the median h's cells) for the first
+    FULL_LEVELS levels, whose cells, for the smallest h, are finer than those; above them each level
+    halves the one below on every used axis (its cells twice as wide), at least 1."""
+    return [tuple(max(1, n >> max(0, g - FULL_LEVELS + 1)) if n > 1 else 1 for n in shape) for g in range(levels)]
+
+
 class NeighbourGrid:
-    """The cell list of the first `count` points of one position array, rebuilt each step."""
+    """The cell list of the first `count` points of one position array, rebuilt each step.
+
+    With `smoothing_length` (the points' h, which varies) the grid is one of h levels: the points
+    are grouped by h in powers of two above the smallest, h_min 2^g <= h < h_min 2^(g+1) (the last
+    of MAX_LEVELS levels taking all above), each level a table of its own with cells for its own h
+    (open axes: q_max h_min 2^g / cells_per_radius wide; periodic ones: level 0's cells doubled g
+    times), and a build records each level's largest h. A gather of radius q_max h_i visits every
+    level's cells within it: the small-h points' few candidates near them in their own fine cells,
+    the large-h points' few in their own coarse ones. A pair pass (pairs within q_max max(h_i, h_j))
+    queries level g with q_max max(h_i, h_max(g)) (neighbors.level_radius): the wide spheres of a
+    few large-h points no longer make every point near them query their whole radius through the
+    dense small-h points (Phantom's tree does the same with each node's h_max). Within one level a
+    query visits its cells as a grid of one level does; the levels are visited in order, so the
+    sums' order, and with it every sum, depends on the positions and h alone."""
 
     def __init__(self, positions: wp.array, dim: int, search_radius: float, shape=None, count=None,
-                 cells_per_radius: int = 2, domain=OPEN, cell_radius=None):
+                 cells_per_radius: int = 2, domain=OPEN, cell_radius=None, smoothing_length=None, q_max=None):
         """`shape` restores a grid's shape (restarts); by default it follows the points' extent, and
         on the periodic axes of `domain` (warpsph.domain) it is the box's cells. `count` defaults to
         every point; `cells_per_radius` (1 or more; scenes allow 1-4) sets the cell width, that
-        many cells across `cell_radius` (default: the search radius)."""
+        many cells across `cell_radius` (default: the search radius). `smoothing_length` and
+        `q_max` (the kernel's cut) make a grid of h levels (class docstring), whose level 0 has
+        `shape`: sized for `cell_radius` from the extent."""
         if cells_per_radius < 1:
             raise ValueError(f"cells_per_radius {cells_per_radius} is not allowed; allowed: 1, 2, 3, ...")
         self.positions = positions
@@ -284,7 +415,11 @@ class NeighbourGrid:
         self.domain = domain
         self.shape = tuple(int(n) for n in shape)
         device = positions.device
-        buckets = self.shape[0] * self.shape[1] * self.shape[2]
+        self.smoothing_length = smoothing_length
+        levels = MAX_LEVELS if smoothing_length is not None else 1
+        shapes = level_shapes(self.shape, levels)
+        offsets = np.concatenate([[0], np.cumsum([a * b * c for a, b, c in shapes])]).astype(np.int32)
+        buckets = int(offsets[-1])
         self._keys = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
         self._counts = wp.zeros(buckets + 1, dtype=wp.int32, device=device)
         self._key_bits = max(1, int(buckets).bit_length())
@@ -292,12 +427,25 @@ class NeighbourGrid:
         self.cells.start = wp.zeros(buckets + 1, dtype=wp.int32, device=device)
         self.cells.order = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
         self.cells.work = wp.zeros(2 * max(self.count, 1), dtype=wp.int32, device=device)
-        nb = [(self.shape[0] + 7) // 8, (self.shape[1] + 3) // 4, (self.shape[2] + 3) // 4]
-        self._brick_bits = max(1, int(nb[0] * nb[1] * nb[2] * 128).bit_length())
+        self._bricks = ((self.shape[0] + 7) // 8) * ((self.shape[1] + 3) // 4) * ((self.shape[2] + 3) // 4)
+        self._brick_bits = max(1, int(levels * self._bricks * 128).bit_length())
         self.cells.shape = wp.vec3i(*self.shape)
         self.cells.lower = wp.vec3d(*domain.lower)
         self.cells.period = wp.vec3d(*domain.size)
         self.cells.periodic = int(domain.is_periodic)
+        self.cells.levels = levels
+        self.cells.level_shape = wp.array(np.array(shapes, dtype=np.int32), dtype=wp.vec3i, device=device)
+        self.cells.level_offset = wp.array(offsets, dtype=wp.int32, device=device)
+        self._level_h = wp.zeros(levels + 1 if smoothing_length is not None else 0, dtype=wp.float64, device=device)
+        self._one_level = wp.zeros(0, dtype=wp.float64, device=device)
+        self.cells.level_h = self._level_h
+        self.cells.width_scale = wp.float64(self.cells_per_radius / q_max if smoothing_length is not None else 0.0)
+        self.cells.q_max = wp.float64(q_max or 0.0)
+        if smoothing_length is None:
+            scalar = wp.float32 if positions.dtype == wp.vec3f else wp.float64
+            self._h = wp.empty(0, dtype=scalar, device=device)
+        else:
+            self._h = smoothing_length
         self.radius = search_radius
         self.cell_radius = cell_radius
 
@@ -306,19 +454,30 @@ class NeighbourGrid:
         """Sorted slot -> point index, for the first `count` slots."""
         return self.cells.order[: self.count]
 
-    def build(self, search_radius: float, cell_radius=None) -> None:
+    def build(self, search_radius: float, cell_radius=None, by_h: bool = True) -> None:
         """Sort the points by bucket for queries of radius up to `search_radius`, the cells sized for
-        `cell_radius` (default: the search radius; on periodic axes the shape's cells of the box)."""
+        `cell_radius` (default: the search radius; on periodic axes the shape's cells of the box;
+        a grid of h levels sizes each level's cells for its h, on the device). `by_h` False: a grid
+        of h levels built as one level of those cells, its order a function of the positions alone
+        (the re-sort's, warpsph.ordering)."""
         self.domain.check_radius(search_radius)
         self.radius = search_radius
         self.cell_radius = cell_radius or search_radius
         self.cells.inv_width = self.domain.inverse_widths(self.shape, self.cell_radius, self.cells_per_radius)
         self._counts.zero_()
+        device = self.positions.device
+        levels = self.smoothing_length is not None and by_h
+        self.cells.level_h = self._level_h if levels else self._one_level
+        self.cells.levels = MAX_LEVELS if levels else 1
+        if levels:
+            launch(_level_init_kernel, dim=self.cells.levels + 1, device=device, inputs=[self.cells.level_h])
+            if self.count:
+                launch(_smallest_h_kernel, dim=self.count, device=device, inputs=[self._h, self.cells.level_h])
         if self.count:
-            launch(_bucket_kernel, dim=self.count, device=self.positions.device,
-                   inputs=[self.positions, self.cells, self._keys, self._counts])
+            launch(_bucket_kernel, dim=self.count, device=device,
+                   inputs=[self.positions, self._h, self.cells, self._keys, self._counts])
             wp.utils.radix_sort_pairs(self._keys, self.cells.order, self.count, end_bit=self._key_bits)
-            launch(_brick_kernel, dim=self.count, device=self.positions.device,
-                   inputs=[self.cells, self._keys, self.cells.work])
+            launch(_brick_kernel, dim=self.count, device=device,
+                   inputs=[self.cells, self._keys, self.cells.work, self._bricks])
             wp.utils.radix_sort_pairs(self._keys, self.cells.work, self.count, end_bit=self._brick_bits)
         wp.utils.array_scan(self._counts, self.cells.start, inclusive=False)

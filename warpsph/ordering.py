@@ -23,7 +23,8 @@ class CellOrder:
 
     def apply(self) -> None:
         """Sort the gas particles by the bucket of their present position (grid at its last radius and
-        cells)."""
-        self.grid.build(self.grid.radius, self.grid.cell_radius)
+        cells; a grid of h levels as one level of them, so that the order depends on the positions
+        alone, and a restart's re-sort of a sorted state leaves it as it is)."""
+        self.grid.build(self.grid.radius, self.grid.cell_radius, by_h=False)
         wp.copy(self.order, self.grid.order, count=self.particles.gas_count)
         reorder(self.particles, self.order)

@@ -1,4 +1,4 @@
-"""Each particle's search reach, and the cell size of a grid for particles of unequal h.
+"""Each particle's search reach, for the pair passes of particles of unequal h.
 
 A pair pass whose pair needs both smoothing lengths (the force of the adiabatic gas, (2.19)-(2.23)
 of the pressure force, the density (4.5) and smoothed velocity (A11) that spread j's mass with h_j,
@@ -20,22 +20,26 @@ are then combined by their maximum. The test "i lies in j's sphere" is the neigh
 |r_ij|^2 < (q_max h_j)^2.
 
 A pass queries particle i with `query_radius`: q_max H_i, formed in float64 and rounded once to
-the particles' precision, as the host forms q_max h_max. The pairs it finds are those of the
-q_max h_max query, visited in the same order of slots (a query of fewer cells walks a subset of
-the same rows, each in the same direction; unless the larger query covers a whole axis of the
-table and the smaller one wraps round it), so on the same cells its sums are that query's; on
-other cells the order of the candidates changes, and the sums with it by rounding (measured
-4e-16 of the largest force on the Evrard sphere, tests/test_reach.py). Where every h is equal,
-H_i = h and the radius is the h_max query's bit for bit; the rules with one h for all (global,
-gravitational) skip the pass and query with q_max h as before. A pair of two spheres just
-touching at rounding level (|r_ij| within an ulp of q_max h_j) may fall on either side of the
-loop's test and the kernel's q < q_max alike; the kernels vanish there.
+the particles' precision, as the host forms q_max h_max, and with `own_radius`, q_max h_i, as the
+floor of each level's radius on the grid of h levels (neighbors.level_radius: level g is queried
+within max(q_max h_i, q_max h_max(g)), at most q_max H_i, and not at all where every h of it lies
+beyond H_i). The pairs it finds are those of the q_max h_max query; the order in which it visits
+them, level by level and within a level in the order of slots, differs from that query's, so the
+sums differ from its sums by rounding (measured 5e-16 of the largest force on the Evrard sphere,
+tests/test_reach.py). Where every h is equal, the grid has one level, H_i = h, and the radius is
+the h_max query's bit for bit; the rules with one h for all (global, gravitational) skip the pass,
+build a grid of one level and query with q_max h as before. A pair of two spheres just touching at
+rounding level (|r_ij| within an ulp of q_max h_j) may fall on either side of the loop's test and
+the kernel's q < q_max alike; the kernels vanish there.
 
-The cells: with h varying, cells of width q_max h_max / cells_per_radius leave a small-h particle
-many candidates per neighbour. `cell_radius` gives q_max times the median h of the gas, the length
-the grid's cells are then sized for (width = cell_radius / cells_per_radius; a big-h particle walks
-more rows). The median is an element of h (a sort of h on the device, one value read back), so
-with every h equal it is that h, and the cells are the h_max grid's exactly.
+The cells: the grid of h levels sizes each level's cells for its own h on the device at each build
+(warpsph/neighbors.py); its table's shape is set once, when the Step is made, for cells of
+`cell_radius`, q_max times the median h of the gas. The re-sort and the h solve build the same grid
+as one level of cells of the median h of the last build (NeighbourGrid.build's by_h): an order that
+depends on the positions alone, and an h solve whose sums depend on the state alone, so that a
+restart, which has the snapshot's median, repeats them bit for bit. The median is an element of h
+(a sort of h on the device, one value read back), so with every h equal it is that h, and the
+cells are the h_max grid's exactly.
 """
 
 from typing import Any
@@ -90,7 +94,8 @@ def reach_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any)
     if sources.shape[0] > 0:
         j = sources[j]
     hj = h[j]
-    reach_sum(cells, x, x[j], search_radius(q_max, hj), reach, hj, j, int(0))
+    radius = search_radius(q_max, hj)
+    reach_sum(cells, x, x[j], radius, radius, reach, hj, j, int(0))
 
 
 @wp.kernel

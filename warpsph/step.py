@@ -59,12 +59,16 @@ class Step:
         self.eos = EosSpec.from_config(code["eos"])
         domain.wrap(particles.position)
         h_max = float(np.max(particles.smoothing_length.numpy()))
-        # h unequal: each particle's search reach, the cells sized for the median h (warpsph/reach.py)
+        # h unequal: each particle's search reach (warpsph/reach.py) and a grid of h levels, its
+        # table sized for the median h, the h solve's and re-sort's cells (warpsph/neighbors.py)
         self.reach = None if H_RULES[hcfg["rule"]].one_h else SearchReach(particles, self.kernel.q_max,
                                                                            hcfg["rule"] == "fixed")
+        levels = {} if self.reach is None else {"cell_radius": self.cell_radius(),
+                                                "smoothing_length": particles.smoothing_length,
+                                                "q_max": self.kernel.q_max}
         try:
             self.grid = NeighbourGrid(particles.position, sph["dimension"], self.kernel.q_max * h_max, grid_shape,
-                                      particles.gas_count, run["cells_per_radius"], domain, self.cell_radius())
+                                      particles.gas_count, run["cells_per_radius"], domain, **levels)
             domain.check_radius(self.kernel.q_max * h_max)
         except ValueError as e:
             raise ConfigError(f"[domain] {e}") from None
@@ -112,8 +116,8 @@ class Step:
         self.ring = None
 
     def cell_radius(self):
-        """The radius the grid's cells are sized for: q_max times the median h where h varies
-        (warpsph/reach.py), None (the search radius) for the rules of one h."""
+        """The radius the grid's cells are sized for as one level: q_max times the median h where h
+        varies (warpsph/reach.py), None (the search radius) for the rules of one h."""
         return self.reach.cell_radius() if self.reach is not None else None
 
     # ---- the passes ----------------------------------------------------------------------------

@@ -93,7 +93,8 @@ def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: An
     over the neighbours within q_max h of particle i."""
     zero = h - h
     own = wp.vector(h, type(h)(with_b))
-    sums = own_h_neighbour_sum(cells, x, x[i], data.kernel.q_max * h, data, own, i, wp.vector(zero, zero, zero))
+    radius = data.kernel.q_max * h
+    sums = own_h_neighbour_sum(cells, x, x[i], radius, radius, data, own, i, wp.vector(zero, zero, zero))
     return sums[0], sums[1], sums[2]
 
 

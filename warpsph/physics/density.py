@@ -12,7 +12,7 @@ from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, kernel_constants, kernel_w
 from ..launch import launch
 from ..neighbors import CellGrid
-from ..reach import no_reach, query_radius
+from ..reach import no_reach, own_radius, query_radius
 from .slot_data import slot_data
 
 # CUDA only: float32 division, square root and exp by the fast hardware approximations (a few ulp;
@@ -38,11 +38,12 @@ density_sum = neighbour_sum(density_pair, by_slot=True)
 
 @wp.kernel
 def density_kernel(cells: CellGrid, x: wp.array(dtype=Any), position_h: wp.array(dtype=Any), data: Any, radius: Any,
-                   reach: wp.array(dtype=Any), q_max: wp.float64, rho: wp.array(dtype=Any)):
+                   reach: wp.array(dtype=Any), q_max: wp.float64, h: wp.array(dtype=Any), rho: wp.array(dtype=Any)):
     """rho_i over the j within q_max H_i (the j whose sphere holds i), or within `radius` for an
     empty `reach`."""
     i = cells.work[wp.tid()]
-    rho[i] = density_sum(cells, position_h, x[i], query_radius(reach, i, q_max, radius), data, 0, i, rho.dtype(0.0))
+    rho[i] = density_sum(cells, position_h, x[i], query_radius(reach, i, q_max, radius),
+                         own_radius(reach, i, q_max, h[i], radius), data, 0, i, rho.dtype(0.0))
 
 
 def compute_density(particles, grid, kernel, h_max: float, reach=None) -> None:
@@ -54,4 +55,5 @@ def compute_density(particles, grid, kernel, h_max: float, reach=None) -> None:
     data = fill(DensityPairs(s), mass_term=slots.mass_term, kernel=kernel_constants(kernel, s))
     launch(density_kernel, dim=particles.gas_count, device=particles.device,
            inputs=[grid.cells, particles.position, slots.position_h, data, s(kernel.q_max * h_max),
-                   no_reach(particles) if reach is None else reach, wp.float64(kernel.q_max), particles.density])
+                   no_reach(particles) if reach is None else reach, wp.float64(kernel.q_max), particles.smoothing_length,
+                           particles.density])

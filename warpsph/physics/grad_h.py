@@ -88,7 +88,7 @@ def grad_h_parts_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, rho:
     for i in range(t, n, parts.shape[1]):
         xi = x[i]
         zero = m.dtype(0.0)
-        sums = grad_h_neighbour_sum(cells, x, xi, radius, data, h, i, wp.vector(zero, zero, zero, zero, zero))
+        sums = grad_h_neighbour_sum(cells, x, xi, radius, radius, data, h, i, wp.vector(zero, zero, zero, zero, zero))
         s = type(xi)(sums[0], sums[1], sums[2])
         drho = sums[3]
         near = sums[4]

@@ -130,7 +130,8 @@ def hydro_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, fixed: wp.a
     force = xi - xi
     if i < n_gas:
         zero = data.h[i] - data.h[i]
-        sums = hydro_sum(cells, x, xi, query_radius(reach, i, data.q_max, radius), data, 0, i,
+        sums = hydro_sum(cells, x, xi, query_radius(reach, i, data.q_max, radius),
+                         own_radius(reach, i, data.q_max, data.h[i], radius), data, 0, i,
                          wp.vector(zero, zero, zero, zero, zero))
         signal_speed[i] = sums[4]
         du_dt[i] = zero
@@ -171,8 +172,8 @@ def velocity_gradient_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any,
     if receivers.shape[0] > 0:
         i = receivers[i]
     zero = rho[i] - rho[i]
-    sums = gradient_sum(cells, x, x[i], own_radius(reach, i, data.q_max, data.h[i], radius), data, 0, i,
-                        wp.vector(zero, zero, zero, zero))
+    own = own_radius(reach, i, data.q_max, data.h[i], radius)
+    sums = gradient_sum(cells, x, x[i], own, own, data, 0, i, wp.vector(zero, zero, zero, zero))
     div_v[i] = -sums[0] / rho[i]
     curl_v[i] = wp.length(type(x[i])(sums[1], sums[2], sums[3])) / rho[i]
 

@@ -18,7 +18,7 @@ from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, kernel_constants, kernel_grad_factor
 from ..launch import launch
 from ..neighbors import CellGrid
-from ..reach import no_reach, query_radius
+from ..reach import no_reach, own_radius, query_radius
 from ..registry import FORCE_FORMS
 from .force_forms import GATHER, SQRT, SYMMETRIC, pressure_term
 from .slot_data import slot_data
@@ -82,8 +82,8 @@ def pressure_force_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(d
     if fixed[i] == 0 and i < n_gas:
         hi = h[i]
         ti = pressure_term(form, p[i], rho[i], omega, zeta, i)
-        total = pressure_sum(cells, position_h, xi, query_radius(reach, i, q_max, radius), data, wp.vector(hi, ti),
-                             i, total)
+        total = pressure_sum(cells, position_h, xi, query_radius(reach, i, q_max, radius),
+                             own_radius(reach, i, q_max, hi, radius), data, wp.vector(hi, ti), i, total)
         if form == SYMMETRIC or form == GATHER:
             total = -total
         elif form == SQRT:

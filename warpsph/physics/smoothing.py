@@ -11,7 +11,7 @@ from ..gather import fill, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, kernel_constants, kernel_w
 from ..launch import launch
 from ..neighbors import CellGrid
-from ..reach import no_reach, query_radius
+from ..reach import no_reach, own_radius, query_radius
 
 SmoothingPairs = precision_struct("SmoothingPairs", lambda s: {
     "v": wp.array(dtype=wp.types.vector(3, s)),
@@ -39,7 +39,8 @@ def smoothed_velocity_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any,
     """v_s,i over the j within q_max H_i (warpsph/reach.py), or `radius` for an empty `reach`."""
     i = wp.tid()
     vi = data.v[i]
-    vs[i] = smoothed_velocity_sum(cells, x, x[i], query_radius(reach, i, q_max, radius), data, 0, i, vi - vi)
+    vs[i] = smoothed_velocity_sum(cells, x, x[i], query_radius(reach, i, q_max, radius),
+                                  own_radius(reach, i, q_max, data.h[i], radius), data, 0, i, vi - vi)
 
 
 def compute_smoothed_velocity(particles, grid, kernel, h_max: float, reach=None) -> None:

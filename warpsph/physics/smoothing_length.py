@@ -83,7 +83,8 @@ def global_h_sums_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, h: 
     radius = data.q_max * h
     for i in range(t, n, parts.shape[1]):
         vi = data.v[i]
-        sums = global_h_neighbour_sum(cells, x, x[i], radius, data, wp.vector(h, vi[0], vi[1], vi[2]), i, sums)
+        sums = global_h_neighbour_sum(cells, x, x[i], radius, radius, data, wp.vector(h, vi[0], vi[1], vi[2]), i,
+                                      sums)
     for c in range(4):
         parts[c, t] = sums[c]
 
@@ -105,7 +106,8 @@ gaussian_neighbour_sums = neighbour_sum(gaussian_neighbour_pair)
 def gaussian_neighbour_sum(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any):
     """The left side of (4.4) for particle i, sum_j exp(-|x_j - x_i|^2/h^2) over q < q_max, and its h-derivative."""
     zero = h - h
-    sums = gaussian_neighbour_sums(cells, x, x[i], data.q_max * h, data, h, i, wp.vector(zero, zero))
+    radius = data.q_max * h
+    sums = gaussian_neighbour_sums(cells, x, x[i], radius, radius, data, h, i, wp.vector(zero, zero))
     return sums[0], sums[1]
 
 
@@ -242,11 +244,11 @@ class SmoothingLength:
         elif self.rule == "adaptive":
             # the cells of the last build (a restart's are the snapshot's): the solve's sums, hence
             # its h, depend on the state alone
-            self.grid.build(self.adaptive.kernel.q_max * self.h_max, self.grid.cell_radius)
+            self.grid.build(self.adaptive.kernel.q_max * self.h_max, self.grid.cell_radius, by_h=False)
             self.adaptive.solve(receivers)
             self.h_max = largest(p.smoothing_length[: p.gas_count])
         elif self.rule == "per_particle":
-            self.grid.build(self.q_max * self.h_max, self.grid.cell_radius)
+            self.grid.build(self.q_max * self.h_max, self.grid.cell_radius, by_h=False)
             launch(per_particle_h_kernel, dim=p.gas_count, device=p.device,
                    inputs=[self.grid.cells, p.position, self._pairs(), p.scalar(self.sigma), _NEWTON_ITERATIONS,
                            p.scalar(_TOLERANCE[p.precision]), p.smoothing_length])
