@@ -100,7 +100,7 @@ SECTIONS = {
                 doc="re-sort the gas into neighbour-grid order every this many steps (0: never)"),
         Key("cells_per_radius", int, 2, "1, 2, 3 or 4", lambda v: v in (1, 2, 3, 4),
             doc="neighbour-grid cells across the cell radius: q_max h for the rules of one h, q_max times "
-                "each h level's smallest h where h varies (speed only; 2 was 5% faster than 1 on an H100)"),
+                "each h level's largest h where h varies (speed only; 2 was 5% faster than 1 on an H100)"),
         choice("graph", ("auto", "on", "off"), "auto",
                doc="capture the step once and replay it (a CUDA graph): auto = on a GPU where the step "
                    "allows it (h rule fixed, no tree); on = also on the CPU"),

@@ -75,7 +75,7 @@ class CellGrid:
     level_shape: wp.array(dtype=wp.vec3i)  # buckets per axis of each level
     level_offset: wp.array(dtype=wp.int32)  # each level's first bucket; [levels]: the buckets in all
     level_h: wp.array(dtype=wp.float64)  # h levels: [0] the smallest h, [1 + g] level g's largest (0: empty)
-    width_scale: wp.float64  # h levels: cells_per_radius / q_max (open axes: 1/w = width_scale / (h_min 2^g))
+    cells_per_radius: wp.float64  # h levels: open axes' 1/w = cells_per_radius / (q_max h_max(g))
     q_max: wp.float64  # h levels: the kernel's cut, for each level's radius q_max h_max(g)
 
 
@@ -126,13 +126,13 @@ def side_cells(inv_width: wp.vec3d, n: int, radius: Any, axis: int):
 @wp.func
 def level_inv_width(cells: CellGrid, level: int):
     """1/w per axis of level `level`'s cells: the grid's own for a grid of one level; for h levels,
-    cells for q_max h_min 2^level on open axes, the level's n_g cells across the box on periodic ones."""
+    cells for the level's largest h, q_max h_max(g), on open axes (a query of the level's h then
+    walks 3 to 5 rows a side: fewer rows than cells for its smallest h and more candidates,
+    measured the faster; formed as the host forms a one-level grid's, so that with every h equal
+    the cells are its cells to the bit), the level's n_g cells across the box on periodic ones."""
     if cells.level_h.shape[0] == 0:
         return cells.inv_width
-    scale = wp.float64(1.0)
-    for _g in range(level):
-        scale = scale * wp.float64(2.0)
-    open_axis = cells.width_scale / (cells.level_h[0] * scale)
+    open_axis = cells.cells_per_radius / (cells.q_max * cells.level_h[1 + level])
     shape = cells.level_shape[level]
     inv = wp.vec3d(open_axis, open_axis, open_axis)
     for axis in range(3):
@@ -318,16 +318,20 @@ def _smallest_h_kernel(h: wp.array(dtype=Any), level_h: wp.array(dtype=wp.float6
 
 
 @wp.kernel
+def _largest_h_kernel(h: wp.array(dtype=Any), cells: CellGrid):
+    """The largest h of point i's level raised to h_i (a maximum: the same whatever the order)."""
+    hi = wp.float64(h[wp.tid()])
+    wp.atomic_max(cells.level_h, 1 + h_level(cells, hi), hi)
+
+
+@wp.kernel
 def _bucket_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype=wp.int32),
                    counts: wp.array(dtype=wp.int32)):
-    """Point i's key: its level's first bucket plus its bucket there; h levels: the level's
-    largest h raised to h_i (a maximum: the same whatever the order)."""
+    """Point i's key: its level's first bucket plus its bucket there."""
     i = wp.tid()
     level = int(0)
     if cells.level_h.shape[0] > 0:
-        hi = wp.float64(h[i])
-        level = h_level(cells, hi)
-        wp.atomic_max(cells.level_h, 1 + level, hi)
+        level = h_level(cells, wp.float64(h[i]))
     inv = level_inv_width(cells, level)
     shape = cells.level_shape[level]
     nx = shape[0]
@@ -383,8 +387,8 @@ class NeighbourGrid:
     With `smoothing_length` (the points' h, which varies) the grid is one of h levels: the points
     are grouped by h in powers of two above the smallest, h_min 2^g <= h < h_min 2^(g+1) (the last
     of MAX_LEVELS levels taking all above), each level a table of its own with cells for its own h
-    (open axes: q_max h_min 2^g / cells_per_radius wide; periodic ones: level 0's cells doubled g
-    times), and a build records each level's largest h. A gather of radius q_max h_i visits every
+    (open axes: q_max h_max(g) / cells_per_radius wide, h_max(g) the level's largest h, which a
+    build records first; periodic ones: level 0's cells doubled g times). A gather of radius q_max h_i visits every
     level's cells within it: the small-h points' few candidates near them in their own fine cells,
     the large-h points' few in their own coarse ones. A pair pass (pairs within q_max max(h_i, h_j))
     queries level g with q_max max(h_i, h_max(g)) (neighbors.level_radius): the wide spheres of a
@@ -439,7 +443,7 @@ class NeighbourGrid:
         self._level_h = wp.zeros(levels + 1 if smoothing_length is not None else 0, dtype=wp.float64, device=device)
         self._one_level = wp.zeros(0, dtype=wp.float64, device=device)
         self.cells.level_h = self._level_h
-        self.cells.width_scale = wp.float64(self.cells_per_radius / q_max if smoothing_length is not None else 0.0)
+        self.cells.cells_per_radius = wp.float64(self.cells_per_radius)
         self.cells.q_max = wp.float64(q_max or 0.0)
         if smoothing_length is None:
             scalar = wp.float32 if positions.dtype == wp.vec3f else wp.float64
@@ -473,6 +477,7 @@ class NeighbourGrid:
             launch(_level_init_kernel, dim=self.cells.levels + 1, device=device, inputs=[self.cells.level_h])
             if self.count:
                 launch(_smallest_h_kernel, dim=self.count, device=device, inputs=[self._h, self.cells.level_h])
+                launch(_largest_h_kernel, dim=self.count, device=device, inputs=[self._h, self.cells])
         if self.count:
             launch(_bucket_kernel, dim=self.count, device=device,
                    inputs=[self.positions, self._h, self.cells, self._keys, self._counts])
