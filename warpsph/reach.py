@@ -9,14 +9,15 @@ The reach
     H_i = max{h_j : |r_ij| < q_max h_j}         (i lies in j's sphere; H_i >= h_i, j = i included)
 
 is enough: either h_j <= h_i <= H_i, or i lies in j's sphere and h_j <= H_i, so every such j lies
-within q_max H_i of i. `SearchReach.compute` finds H_i with one gather pass: particle i takes the
-largest h_j of the candidates j with |r_ij| < q_max h_j (the neighbour loop's own test), j = i
-included, visiting each level g of the grid of h levels within q_max h_max(g) (every j of the
-level whose sphere might hold i, and on a sparse level of large h few others). A maximum over the
-same candidates in any order, it is the same on every device, every run and any split of the
-particles over the CPU's threads. The pass runs over every gas particle with the h it has
-(individual time steps: the inactive ones' too; the domain split: the owned particles and their
-ghosts, whose spheres reach the owned ones), as one launch.
+within q_max H_i of i. `SearchReach.compute` finds H_i with one gather pass: thread j loops over
+the i within its own q_max h_j and raises reach[i] to h_j by wp.atomic_max. A maximum does not
+depend on the order of the updates, so the result is the same on every device and every run. The
+pass runs over every gas particle with the h it has (individual time steps: the inactive ones'
+too; the domain split: the owned particles and their ghosts, whose spheres reach the owned ones),
+as one launch; on the CPU's threads (Warp's CPU atomics are plain read-modify-writes, not atomic
+between launches from two threads) each thread's part raises an array of its own, and the arrays
+are then combined by their maximum. The test "i lies in j's sphere" is the neighbour loop's own,
+|r_ij|^2 < (q_max h_j)^2.
 
 A pass queries particle i with `query_radius`: q_max H_i, formed in float64 and rounded once to
 the particles' precision, as the host forms q_max h_max, and with `own_radius`, q_max h_i, as the
@@ -46,7 +47,7 @@ from typing import Any
 import warp as wp
 
 from .gather import neighbour_sum
-from .launch import launch, launch_receivers
+from .launch import cpu_parts, every, launch, loaded, run_parts
 from .neighbors import CellGrid
 
 
@@ -76,12 +77,8 @@ def own_radius(reach: wp.array(dtype=Any), i: int, q_max: wp.float64, h: Any, ra
 
 @wp.func
 def reach_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: Any):
-    """i lies in candidate j's sphere (|r_ij| < q_max h_j, the neighbour loop's own test): the
-    running maximum raised to h_j (data: h, own: q_max)."""
-    hj = data[j]
-    radius = search_radius(own, hj)
-    if r2 < radius * radius:
-        return wp.max(acc, hj)
+    """Candidate j lies in the sphere of the thread's particle i (own = h_i): reach[j] raised to h_i."""
+    wp.atomic_max(data, j, own)
     return acc
 
 
@@ -90,15 +87,21 @@ reach_sum = neighbour_sum(reach_pair)
 
 @wp.kernel
 def reach_kernel(cells: CellGrid, x: wp.array(dtype=Any), h: wp.array(dtype=Any), q_max: wp.float64,
-                 radius: Any, reach: wp.array(dtype=Any), receivers: wp.array(dtype=wp.int32)):
-    """Thread t, particle i = receivers[t] (t for an empty list): H_i, the largest h_j of the j whose
-    sphere holds i, over the candidates within `radius` (q_max h_max; on a grid of h levels, level
-    g's within q_max h_max(g), neighbors.level_radius with floor 0)."""
+                 reach: wp.array(dtype=Any), sources: wp.array(dtype=wp.int32)):
+    """Thread t, particle j = sources[t] (t for an empty list): reach[i] = max(reach[i], h_j) for
+    every i within q_max h_j of j."""
+    j = wp.tid()
+    if sources.shape[0] > 0:
+        j = sources[j]
+    hj = h[j]
+    radius = search_radius(q_max, hj)
+    reach_sum(cells, x, x[j], radius, radius, reach, hj, j, int(0))
+
+
+@wp.kernel
+def _raise_kernel(reach: wp.array(dtype=Any), part: wp.array(dtype=Any)):
     i = wp.tid()
-    if receivers.shape[0] > 0:
-        i = receivers[i]
-    hi = h[i]
-    reach[i] = reach_sum(cells, x, x[i], radius, radius - radius, h, q_max, i, hi - hi)
+    reach[i] = wp.max(reach[i], part[i])
 
 
 @wp.kernel
@@ -131,6 +134,7 @@ class SearchReach:
         self.reach = wp.zeros(n, dtype=particles.scalar, device=particles.device)
         self._keys = wp.zeros(2 * n, dtype=particles.scalar, device=particles.device)
         self._values = wp.zeros(2 * n, dtype=wp.int32, device=particles.device)
+        self._parts = []  # a reach array per further CPU thread
         if h_fixed:
             self._fixed_radius = self.cell_radius()
 
@@ -149,11 +153,28 @@ class SearchReach:
 
     def compute(self, grid) -> wp.array:
         """H_i of every gas particle at the present positions and h (`grid` built over them, for
-        queries up to q_max h_max, the grid's search radius); returns the reach array. Each
-        particle's own maximum, so the CPU's threads split the particles (launch_receivers) with
-        the one launch's result."""
+        queries up to q_max h_max); returns the reach array.
+
+        One launch over every particle j; on a CPU with [run] cpu_threads > 1 the j are split in
+        parts launched at once from threads, each part raising its own array (no update shared
+        between threads), and the arrays are then combined by their maximum, the one launch's
+        result bit for bit."""
         p, n = self.particles, self.particles.gas_count
-        if n:
-            launch_receivers(reach_kernel, n, None, [grid.cells, p.position, p.smoothing_length, wp.float64(self.q_max),
-                                                     p.scalar(grid.radius), self.reach], p.device)
+        inputs = [grid.cells, p.position, p.smoothing_length, wp.float64(self.q_max)]
+        self.reach.zero_()
+        parts = cpu_parts(n, None, p.device)
+        if parts is None or not loaded(reach_kernel, [*inputs, self.reach, parts[0]]):
+            if n:
+                launch(reach_kernel, dim=n, device=p.device, inputs=[*inputs, self.reach, every(None, p.device)])
+            return self.reach
+        while len(self._parts) < len(parts) - 1:
+            self._parts.append(wp.zeros_like(self.reach))
+        targets = [self.reach, *self._parts[: len(parts) - 1]]
+        for target in targets[1:]:
+            target.zero_()
+        run_parts([lambda part=part, target=target: launch(reach_kernel, len(part), [*inputs, target, part], p.device)
+                   for part, target in zip(parts, targets)])
+        for target in targets[1:]:
+            launch(_raise_kernel, dim=n, device=p.device, inputs=[self.reach, target])
         return self.reach
+
