@@ -193,3 +193,18 @@ def test_the_close_packed_tube_holds_four_particles_a_cell_of_its_states_density
 def test_a_close_packed_1d_tube_is_one_line():
     with pytest.raises(ConfigError, match="lattice = 'close_packed' is a 3D lattice; allowed in 1D: 'cubic'"):
         Simulation(scene("shock_tube_1d", **{"initial.lattice": "close_packed"}), device=device())
+
+
+def test_the_1d_star_state_right_of_the_contact_and_the_l1_by_region(resolutions):
+    """Right of the contact (analysis/shock_tube.star_states' "right": the middle half between the
+    contact and the shock, against rho*_R and P*) the 1D star state comes closer too: measured rho
+    +-4.1%, 1.2%, 0.14% and P 3.5%, 0.29%, 0.047% off at n_left 160, 320, 640; asked, as on the
+    left, each doubling at least halves |bias|, within 0.3% at 640. And the L1 by region adds up
+    to the L1 itself (the regions tile |x| < 1/2; measured equal to the last digit or two)."""
+    rho = [abs(resolutions[n]["star_right"]["rho"]) for n in (160, 320, 640)]
+    p = [abs(resolutions[n]["star_right"]["p"]) for n in (160, 320, 640)]
+    assert rho[0] > 2 * rho[1] > 4 * rho[2] and p[0] > 2 * p[1] > 4 * p[2], (rho, p)
+    assert rho[2] < 3e-3 and p[2] < 3e-3, (rho, p)
+    for n in (160, 320, 640):
+        shares = sum(share for _name, share, _mean, _count in resolutions[n]["regions"])
+        assert abs(shares - resolutions[n]["errors"]["rho"]) <= 1e-12 * resolutions[n]["errors"]["rho"]

@@ -27,16 +27,17 @@
 #   then L1 of rho, vx, P, u over |x| < 0.5 (mean over particles, exact solution from
 #   warpsph.reference.ideal_riemann; rho = m (hfact/h)^3, P = (gamma - 1) rho u) over the gas
 #   particles (the fixed boundary particles, whose outermost layers have truncated sums, left out)
-#   and over all, L1(rho)'s share by region, and the star state's bias left of the contact as
-#   warpsph's star_bias defines it. Runs the venv's python from the repo root (warpsph importable).
+#   and over all, L1(rho)'s share by region and the star state's bias either side of the contact,
+#   as `warpsph compare` prints them for a warpsph tube (warpsph/analysis/shock_tube.py). Runs the
+#   venv's python from the repo root (warpsph importable).
 #
 # Usage
 #   tools/phantom_sod.sh [NX] [PHANTOM_DIR]      NX default 128 (N = 648 NX)
 #   env: PHANTOM_DIR (a checkout of danieljprice/phantom, default /tmp/phantom_sod/phantom, measured
-#        at f68ddd740; `git clone https://github.com/danieljprice/phantom`; needs gfortran), KERNEL (quintic|cubic, default quintic), THREADS (OMP threads, default 1),
+#        at f68ddd740; `git clone https://github.com/danieljprice/phantom`; needs gfortran),
+#        KERNEL (quintic|cubic, default quintic), THREADS (OMP threads, default 1),
 #        XHALF (the tube is -XHALF < x < XHALF, default 0.5; NX counts the left half's x spacings),
-#        WORKDIR (default /tmp/phantom_sod/run_<kernel>_nx<NX>[_x<XHALF>]), PYTHON (default python),
-#        SHOCK_BAND (half-width of the "around the shock" region, default 0.03).
+#        WORKDIR (default /tmp/phantom_sod/run_<kernel>_nx<NX>[_x<XHALF>]), PYTHON (default python).
 #   Time on one thread of this 2-core CPU: nx = 128 quintic 6.8 min (324 steps), cubic 3.0 min
 #   (257 steps); nx = 56 quintic 1.3 min; XHALF=1 nx = 112 quintic 2.7 min.
 set -euo pipefail
@@ -101,8 +102,9 @@ echo "  t = 0.2 dump: $WORKDIR/shock_00001"
 # then per block one record (n, nums(8)) and per array a tag record and a data record)
 cd "$ROOT"
 "${PYTHON:-python}" - "$WORKDIR/shock_00001" "$WORKDIR/shock01.ev" <<'EOF'
-import os, sys
+import sys
 import numpy as np
+from warpsph.analysis.shock_tube import l1_by_region, star_line, star_states
 from warpsph.reference.ideal_riemann import l1_error, solve_ideal_riemann
 
 DT = {1: "<i4", 2: "<i1", 3: "<i2", 4: "<i4", 5: "<i8", 6: "<f8", 7: "<f4", 8: "<f8"}
@@ -145,19 +147,9 @@ for label, s in (("gas", inside & gas), ("all", inside)):
     l1 = [l1_error(sol, x[s], v[s], t, q) for q, v in (("rho", rho), ("u", vx), ("p", p), ("e", u))]
     print(f"  L1 over |x| < 0.5 ({label}, {s.sum()}): density {l1[0]:.3e}, velocity {l1[1]:.3e}, "
           f"pressure {l1[2]:.3e}, u {l1[3]:.3e}")
-dev = np.abs(rho - sol.profile(x, t).rho)
-head, tail = sol.left_wave.head_speed * t, sol.left_wave.tail_speed * t
-contact, shock, w = sol.u_star * t, sol.right_wave.head_speed * t, float(os.environ.get("SHOCK_BAND", 0.03))
-n = (inside & gas).sum()
 print("  L1(rho) by region (gas): share of the whole [region's own mean] particles")
-for name, s in (("undisturbed left", x < head), ("rarefaction fan", (x >= head) & (x < tail)),
-                ("star, fan tail to contact", (x >= tail) & (x < contact)),
-                ("contact to shock band", (x >= contact) & (x < shock - w)),
-                (f"shock +-{w:g}", np.abs(x - shock) <= w), ("undisturbed right", x > shock + w)):
-    s = s & inside & gas
-    print(f"    {name:26s} {dev[s].sum() / n:.3e} [{dev[s].mean() if s.any() else 0.0:.3e}] {s.sum()}")
-q = 0.25 * (contact - tail)
-s = gas & (x > tail + q) & (x < contact - q)
-print(f"  star state left of the contact (middle half, {s.sum()} particles): density "
-      f"{rho[s].mean() / sol.rho_star_left - 1:+.2%}, pressure {p[s].mean() / sol.p_star - 1:+.2%} of the exact")
+for name, share, mean, count in l1_by_region(x[gas], rho[gas], t, sol):
+    print(f"    {name:22s} {share:.3e} [{mean:.3e}] {count}")
+for side, bias in star_states(x[gas], rho[gas], p[gas], t, sol).items():
+    print(star_line(bias, side))
 EOF

@@ -14,8 +14,9 @@ rho/rho*_L - 1 and P/P* - 1 over the particles in the middle half of the star re
 contact (between the left wave's tail and the contact), where the exact solution is flat and
 the waves' smoothing does not reach wherever the kernel's radius is below a quarter of the
 region's width (0.05 at t = 0.2 for Sod's states: n_left above ~100, 1D or 3D, with the scenes'
-kernels and eta). A bias there is the star state itself set wrong (docs/physics.md, "Stretched
-lattices").
+kernels and eta); and the same right of the contact (contact to shock, against rho*_R). A bias
+there is the star state itself set wrong (docs/physics.md, "Stretched lattices"); the two sides'
+pressures should be one, P*. L1(rho) is also split by region (l1_by_region), to say where it is lost.
 """
 
 from pathlib import Path
@@ -54,31 +55,72 @@ def errors(snap) -> dict:
     return {name: l1_error(solution, x[inside], v[inside], snap.time, name) for name, v in values.items()}
 
 
-def star_bias(snap) -> dict | None:
-    """The star state's bias left of the contact (module docstring): {"rho", "p", "count"}, or
-    None where no particle lies in the middle half of that region (t = 0)."""
-    if snap.time <= 0:
-        return None
-    solution = exact_solution(snap.config)
-    tail, contact = solution.left_wave.tail_speed * snap.time, solution.u_star * snap.time
-    quarter = 0.25 * (contact - tail)
-    x = snap.particles["position"][:, 0]
-    inside = (x > tail + quarter) & (x < contact - quarter)
-    if not inside.any():
-        return None
-    return {"rho": float(np.mean(snap.particles["density"][inside]) / solution.rho_star_left - 1.0),
-            "p": float(np.mean(snap.particles["pressure"][inside]) / solution.p_star - 1.0),
+SHOCK_BAND = 0.03  # half-width of the "around the shock" region of l1_by_region
+
+
+def star_states(x, rho, p, t: float, solution) -> dict:
+    """The star state's bias either side of the contact (module docstring): {"left", "right"}, each
+    {"rho", "p", "count"} (the mean density over rho*_L or rho*_R and the mean pressure over P*, less
+    one, over the middle half of the flat region: fan's tail to contact, contact to shock), or None
+    where no particle lies there (t = 0). For any particle data (Phantom's too: tools/phantom_sod.sh)."""
+    x, rho, p = (np.asarray(a, dtype=float) for a in (x, rho, p))
+    tail, contact = solution.left_wave.tail_speed * t, solution.u_star * t
+    shock = solution.right_wave.head_speed * t
+    out = {}
+    for side, (a, b), rho_star in (("left", (tail, contact), solution.rho_star_left),
+                                   ("right", (contact, shock), solution.rho_star_right)):
+        quarter = 0.25 * (b - a)
+        inside = (x > a + quarter) & (x < b - quarter)
+        out[side] = None if t <= 0 or not inside.any() else {
+            "rho": float(np.mean(rho[inside]) / rho_star - 1.0), "p": float(np.mean(p[inside]) / solution.p_star - 1.0),
             "count": int(inside.sum())}
+    return out
+
+
+def l1_by_region(x, rho, t: float, solution) -> list[tuple[str, float, float, int]]:
+    """L1(rho) over |x| < 1/2 split by region of the exact solution (undisturbed left, fan, fan's
+    tail to contact, contact to the shock's band, the band of +-SHOCK_BAND round the shock,
+    undisturbed right): (name, share of the whole L1, the region's own mean, particles); the
+    shares add up to L1(rho)."""
+    x, rho = np.asarray(x, dtype=float), np.asarray(rho, dtype=float)
+    inside = np.abs(x) < REGION
+    n = max(int(inside.sum()), 1)
+    deviation = np.abs(rho - solution.profile(x, t).rho)
+    head, tail = solution.left_wave.head_speed * t, solution.left_wave.tail_speed * t
+    contact, shock = solution.u_star * t, solution.right_wave.head_speed * t
+    regions = (("undisturbed left", x < head), ("rarefaction fan", (x >= head) & (x < tail)),
+               ("fan tail to contact", (x >= tail) & (x < contact)),
+               ("contact to shock band", (x >= contact) & (x < shock - SHOCK_BAND)),
+               ("around the shock", np.abs(x - shock) <= SHOCK_BAND), ("undisturbed right", x > shock + SHOCK_BAND))
+    rows = []
+    for name, region in regions:
+        region = region & inside
+        count = int(region.sum())
+        rows.append((name, float(deviation[region].sum() / n), float(deviation[region].mean()) if count else 0.0, count))
+    return rows
+
+
+def star_bias(snap) -> dict | None:
+    """The star state's bias left of the contact (star_states' "left") of a snapshot."""
+    solution = exact_solution(snap.config)
+    particles = snap.particles
+    return star_states(particles["position"][:, 0], particles["density"], particles["pressure"], snap.time,
+                       solution)["left"]
 
 
 def measure(run_dir) -> dict:
-    """Errors and the star state's bias at the last snapshot; conservation over the run."""
+    """Errors, L1(rho) by region and the star states either side of the contact at the last
+    snapshot; conservation over the run."""
     folder = RunFolder(run_dir)
     last = load_snapshot(folder.snapshot_paths()[-1])
     log = read_log(run_dir)
+    particles, solution = last.particles, exact_solution(last.config)
+    x = particles["position"][:, 0]
+    states = star_states(x, particles["density"], particles["pressure"], last.time, solution)
     return {"time": last.time, "n_particles": len(last.particles["mass"]), "errors": errors(last),
-            "star_bias": star_bias(last), "energy_drift": energy_drift(log),
-            "momentum": momentum_drift(log, last.particles)}
+            "star_bias": states["left"], "star_right": states["right"],
+            "regions": l1_by_region(x, particles["density"], last.time, solution) if last.time > 0 else [],
+            "energy_drift": energy_drift(log), "momentum": momentum_drift(log, last.particles)}
 
 
 def report(run_dir, config: dict) -> str:
@@ -89,15 +131,24 @@ def report(run_dir, config: dict) -> str:
         f"gamma = {config['eos']['gamma']:.4g})",
         f"  L1 over |x| < {REGION}: density {e['rho']:.3e}, velocity {e['u']:.3e}, pressure {e['p']:.3e}, "
         f"u {e['e']:.3e}",
-        star_line(m["star_bias"]),
+        *region_lines(m["regions"]),
+        star_line(m["star_bias"]), star_line(m["star_right"], "right"),
         f"  energy: largest relative change {m['energy_drift']:.2e}; momentum: |sum m v|/sum m |v| <= "
         f"{m['momentum']:.2e}"])
 
 
-def star_line(bias: dict | None) -> str:
+def region_lines(rows) -> list[str]:
+    """l1_by_region's rows as the report's lines (none at t = 0)."""
+    if not rows:
+        return []
+    return ["  L1(rho) by region: share of the whole [the region's own mean] particles",
+            *(f"    {name:22s} {share:.2e} [{mean:.2e}] {count}" for name, share, mean, count in rows)]
+
+
+def star_line(bias: dict | None, side: str = "left") -> str:
     if bias is None:
-        return "  star state left of the contact: no particle in the middle half of its region"
-    return (f"  star state left of the contact (middle half, {bias['count']} particles): mean density "
+        return f"  star state {side} of the contact: no particle in the middle half of its region"
+    return (f"  star state {side} of the contact (middle half, {bias['count']} particles): mean density "
             f"{bias['rho']:+.2%}, pressure {bias['p']:+.2%} of the exact")
 
 
