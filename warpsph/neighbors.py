@@ -419,7 +419,6 @@ class NeighbourGrid:
         self.domain = domain
         self.shape = tuple(int(n) for n in shape)
         device = positions.device
-        self.smoothing_length = smoothing_length
         levels = MAX_LEVELS if smoothing_length is not None else 1
         shapes = level_shapes(self.shape, levels)
         offsets = np.concatenate([[0], np.cumsum([a * b * c for a, b, c in shapes])]).astype(np.int32)
@@ -440,16 +439,13 @@ class NeighbourGrid:
         self.cells.levels = levels
         self.cells.level_shape = wp.array(np.array(shapes, dtype=np.int32), dtype=wp.vec3i, device=device)
         self.cells.level_offset = wp.array(offsets, dtype=wp.int32, device=device)
-        self._level_h = wp.zeros(levels + 1 if smoothing_length is not None else 0, dtype=wp.float64, device=device)
+        self._level_h = wp.zeros(levels + 1 if levels > 1 else 0, dtype=wp.float64, device=device)  # empty: one level
         self._one_level = wp.zeros(0, dtype=wp.float64, device=device)
         self.cells.level_h = self._level_h
         self.cells.cells_per_radius = wp.float64(self.cells_per_radius)
         self.cells.q_max = wp.float64(q_max or 0.0)
-        if smoothing_length is None:
-            scalar = wp.float32 if positions.dtype == wp.vec3f else wp.float64
-            self._h = wp.empty(0, dtype=scalar, device=device)
-        else:
-            self._h = smoothing_length
+        scalar = wp.float32 if positions.dtype == wp.vec3f else wp.float64
+        self._h = smoothing_length if smoothing_length is not None else wp.empty(0, dtype=scalar, device=device)
         self.radius = search_radius
         self.cell_radius = cell_radius
 
@@ -470,7 +466,7 @@ class NeighbourGrid:
         self.cells.inv_width = self.domain.inverse_widths(self.shape, self.cell_radius, self.cells_per_radius)
         self._counts.zero_()
         device = self.positions.device
-        levels = self.smoothing_length is not None and by_h
+        levels = by_h and len(self._level_h) > 0
         self.cells.level_h = self._level_h if levels else self._one_level
         self.cells.levels = MAX_LEVELS if levels else 1
         if levels:
