@@ -245,3 +245,36 @@ def test_the_group_walk_refuses_a_list_of_receivers():
     with pytest.raises(ValueError, match="needs the tree walk 'particle'"):
         tree.walk(wp.zeros_like(p.acceleration), 1.0, "kernel", None, kernel=KERNEL,
                   receivers=wp.array(np.arange(5, dtype=np.int32), device=p.device))
+
+
+def test_each_nodes_largest_h_found_bottom_up_is_its_ranges_maximum(particles):
+    """node_h_kernel's climb (atomic maxima from the leaves, each climb stopping at an ancestor that
+    already holds as much) gives every internal node the largest h of its range of sorted
+    particles, as a loop over the range finds it: exactly, in float32."""
+    tree = GravityTree(particles, 0.5, "group")
+    tree.build()
+    hs, first, last = tree.hs.numpy(), tree.first.numpy(), tree.last.numpy()
+    expected = np.array([hs[a:b + 1].max() for a, b in zip(first, last)]).astype(np.float32)
+    np.testing.assert_array_equal(tree.node_h.numpy(), expected)
+
+
+def test_the_group_walks_near_field_reaches_each_nodes_own_h_not_the_largest_of_all():
+    """A core of 2000 particles (h = 0.02, a unit cube) and a halo of 60 at radius 10 with h = 3:
+    the near field of a core group meets the core's nodes at the core's h (near_h), so it lists a
+    fraction of the core; with the largest h of all (3, its near field 9 wide) every group summed
+    all 2060 particles pair by pair. Measured: 803 interactions a particle against 2060 before;
+    the kernel softening's force against the direct sum, median 1.2e-4 and 99th percentile 8.5e-4
+    (the target: a median below 1e-3)."""
+    rng = np.random.default_rng(2)
+    halo = rng.normal(size=(60, 3))
+    x = np.concatenate([rng.uniform(-0.5, 0.5, (2000, 3)), 10.0 * halo / np.linalg.norm(halo, axis=1)[:, None]])
+    p = Particles(x, None, np.full(2060, 1.0 / 2060), np.concatenate([np.full(2000, 0.02), np.full(60, 3.0)]),
+                  device=device())
+    a_ref, _ = field(p, "kernel")
+    tree = GravityTree(p, 0.5, "group")
+    tree.build()
+    acc = wp.zeros_like(p.acceleration)
+    tree.walk(acc, 1.0, "kernel", None, accumulate=False, kernel=KERNEL)
+    assert tree.interactions_per_particle() < 1000
+    err = np.linalg.norm(acc.numpy() - a_ref, axis=1) / np.linalg.norm(a_ref, axis=1)
+    assert np.median(err) < 1e-3 and np.percentile(err, 99) < 2e-3

@@ -5,7 +5,7 @@ ghosts are no sources, their owners are) and walks it for its own receivers as o
 every other rank it then takes what that rank's particles need of its tree: the box bounding
 their positions (and their largest h) is walked as the group walk walks a group's box, so that a
 node is accepted only where Barnes' test holds at the box's nearest point (hence for every point
-inside it) and its cell lies beyond the near field of the largest h; the accepted nodes (centre of
+inside it) and its cell lies beyond the near field of the box's largest h and the node's; the accepted nodes (centre of
 mass, mass, quadrupole) and the particles of the leaves reached (position, mass, h) are sent
 (alltoall, through host memory). Each rank adds the fields of what it received, the senders in
 rank order, to its own walk's, with the same node and pair fields as the walks (node_field,

@@ -22,9 +22,14 @@ writes them, in batches of groups whose lists fit LIST_ENTRIES entries a particl
 
 A node of size s whose centre of mass lies at distance d from the box (its nearest point), and at
 distance delta from its cell's centre, is accepted when d > s/theta + delta (Barnes' criterion,
-guarding against a centre of mass near a corner of a large cell) and its cell lies beyond `near`
-softening lengths (d - sqrt(3) s > near h_pair, so the Gaussian softening of physics/gravity.py is
-negligible there: erfc(4) ~ 2e-8). Both tests are made on d^2. The walk goes depth first without
+guarding against a centre of mass near a corner of a large cell) and its cell lies beyond the
+near field of every pair between them (d - sqrt(3) s > near h_pair): h_pair from the group's
+largest h and the node's (near_h; for the kernel softening max of the two, near = q_max, beyond
+which the pair is Newton's exactly; for the Gaussian softenings near = 4 widths of
+sqrt(h_k^2 + h_node^2), where erfc(4) ~ 2e-8). The node's largest h is found bottom up after the
+moments (node_h_kernel). Taking the largest h of all particles instead, as an earlier version did,
+made every group near a condensed core sum the whole of it pair by pair once the outer h had grown:
+the near field's cost went as N^2. Both tests are made on d^2. The walk goes depth first without
 a stack: from a node to its left child when it is opened, else to the node after its subtree,
 which is the right child of the internal node split where the subtree's range ends (for a Karras
 tree; none where it ends at the last particle).
@@ -37,8 +42,8 @@ the leaves' particles. An accepted node's field is Newton's, monopole plus quadr
     phi = -G M/d - (G/2) dvec.Q.dvec/d^5,   dvec = r - r_com;
 
 a leaf's particle acts through the softened pair force and energy of physics/gravity.py ((A7)-(A8),
-(A13)-(A15) with h per particle, or the kernel's own potential, compact within q_max h, for which
-`near` is at least q_max softening lengths of the largest h), its separation taken in float64 and
+(A13)-(A15) with h per particle, or the kernel's own potential, compact within q_max h), its
+separation taken in float64 and
 the pair in float32; beyond q_max max(h_k, h_j) the kernel softening's pair is Newton's, taken as
 such (on the CPU at N = 10 659 most near pairs: the particle walk 17% faster, its forces unchanged
 to the printed digits, tools/BENCH_NOTES.md). All
@@ -73,7 +78,6 @@ import warp as wp
 from ..launch import launch, launch_receivers
 from ..registry import SOFTENINGS
 from .gravity import KERNEL, PER_PARTICLE, kernel_cut, softened_pair
-from .smoothing_length import largest
 
 # CUDA only: float32 division, square root, exp and erf by the fast hardware approximations (a few
 # ulp; float64 and the CPU are untouched), as in physics/density.py. On an H200 at 8.4 M particles
@@ -190,10 +194,11 @@ def common_prefix(keys: wp.array(dtype=wp.uint64), n: int, i: int, j: int):
 @wp.kernel
 def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, left: wp.array(dtype=wp.int32),
                       right: wp.array(dtype=wp.int32), first: wp.array(dtype=wp.int32),
-                      last: wp.array(dtype=wp.int32), after_split: wp.array(dtype=wp.int32)):
+                      last: wp.array(dtype=wp.int32), after_split: wp.array(dtype=wp.int32),
+                      parent: wp.array(dtype=wp.int32)):
     """Internal node i of the binary radix tree: its range, children (id >= n-1: leaf id-(n-1)),
-    and its right child as the node that follows, in depth-first order, every subtree ending at
-    its split (after_split[split])."""
+    its right child as the node that follows, in depth-first order, every subtree ending at its
+    split (after_split[split]), and the parent of each child (the root's: -1)."""
     i = wp.tid()
     d = int(1)
     if common_prefix(keys, n, i, i + 1) < common_prefix(keys, n, i, i - 1):
@@ -226,6 +231,10 @@ def radix_tree_kernel(keys: wp.array(dtype=wp.uint64), n: int, left: wp.array(dt
     if end == split + 1:
         right[i] = split + 1 + n - 1
     after_split[split] = right[i]
+    parent[left[i]] = i
+    parent[right[i]] = i
+    if i == 0:
+        parent[0] = -1
     first[i] = begin
     last[i] = end
 
@@ -391,6 +400,44 @@ def write_field(i: int, a_k: wp.vec3f, phi_k: wp.float32, accumulate: int, acc: 
 
 
 @wp.kernel
+def node_h_kernel(hs: wp.array(dtype=wp.float64), parent: wp.array(dtype=wp.int32), n: int,
+                  node_h: wp.array(dtype=wp.float32)):
+    """The largest h of each internal node's particles (node_h zeroed first), bottom up: sorted
+    particle j climbs from its leaf, raising each ancestor's value to its h (an atomic maximum),
+    and stops at the first that already held as much: whoever set that value climbs on with it,
+    so every node ends with its particles' largest h, whatever the threads' order. Most climbs stop
+    within a few levels (neighbours in Morton order have similar h), where a loop over each
+    node's range would cost N times the tree's depth, the root's N on one thread."""
+    j = wp.tid()
+    h = wp.float32(hs[j])
+    node = parent[n - 1 + j]
+    while node >= 0:
+        if wp.atomic_max(node_h, node, h) >= h:
+            node = -1
+        else:
+            node = parent[node]
+
+
+@wp.func
+def near_h(h_k: wp.float64, h_node: wp.float64, softening: int, g_single: wp.float64):
+    """The softening length whose near field decides a node's acceptance for receivers of largest
+    h h_k (a particle's, or a group's): the single h; sqrt(h_k^2 + h_node^2) for the per-particle
+    softening; max(h_k, h_node) for the kernel's, Newton's exactly beyond q_max of it (h_node: the
+    largest h of the node's particles)."""
+    if softening == PER_PARTICLE:
+        return wp.sqrt(h_k * h_k + h_node * h_node)
+    if softening == KERNEL:
+        return wp.max(h_k, h_node)
+    return wp.float64(1.0) / g_single
+
+
+def near_lengths(softening: str, cut) -> float:
+    """The near field's reach in those softening lengths: the kernel softening's support q_max
+    (Newton's exactly beyond it), the Gaussian softenings' NEAR_SOFTENING_LENGTHS (erfc(4))."""
+    return cut[0] if softening == "kernel" else NEAR_SOFTENING_LENGTHS
+
+
+@wp.kernel
 def group_start_kernel(n: int, left: wp.array(dtype=wp.int32), right: wp.array(dtype=wp.int32),
                        first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
                        start: wp.array(dtype=wp.int32)):
@@ -437,8 +484,8 @@ def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64
 
 @wp.kernel
 def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.array(dtype=WalkNode),
-                      after_split: wp.array(dtype=wp.int32),
-                      near: wp.float64, h_max: wp.float64, softening: int, g_single: wp.float64,
+                      node_h: wp.array(dtype=wp.float32), after_split: wp.array(dtype=wp.int32),
+                      near: wp.float64, softening: int, g_single: wp.float64,
                       first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64, fill: int,
                       counts: wp.array(dtype=wp.int64), far_counts: wp.array(dtype=wp.int32),
                       entries: wp.array(dtype=wp.int32)):
@@ -450,12 +497,6 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.arra
     box = boxes[g]
     centre = wp.vec3f(wp.float32(box[0]), wp.float32(box[1]), wp.float32(box[2]))
     half = wp.vec3f(wp.float32(box[3]), wp.float32(box[4]), wp.float32(box[5]))
-    h_near = wp.float64(1.0) / g_single
-    if softening == PER_PARTICLE:
-        h_near = wp.sqrt(box[6] * box[6] + h_max * h_max)
-    if softening == KERNEL:  # compact: Newton's beyond q_max max(h_k, h_j), and near >= q_max
-        h_near = h_max
-    near_far = wp.float32(near * h_near)
     out_far = int(0)
     out_near = int(0)
     if fill != 0:
@@ -480,7 +521,7 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.arra
             # The group's nearest point to the centre of mass decides for all its particles.
             gap = wp.max(wp.vec3f(), wp.abs(record.com - centre) - half)
             d2 = wp.dot(gap, gap)
-            r_near = record.reach + near_far
+            r_near = record.reach + wp.float32(near * near_h(box[6], wp.float64(node_h[node]), softening, g_single))
             after = record.left
             if d2 > record.open * record.open and d2 > r_near * r_near:
                 if fill != 0:
@@ -543,17 +584,6 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
 
 
 @wp.kernel
-def node_h_kernel(hs: wp.array(dtype=wp.float64), first: wp.array(dtype=wp.int32),
-                  last: wp.array(dtype=wp.int32), node_h: wp.array(dtype=wp.float64)):
-    """The largest h of internal node i's particles (a loop over its range: N times the depth in all)."""
-    i = wp.tid()
-    top = hs[first[i]]
-    for k in range(first[i] + 1, last[i] + 1):
-        top = wp.max(top, hs[k])
-    node_h[i] = top
-
-
-@wp.kernel
 def sorted_of_kernel(index: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=wp.int32)):
     """The inverse of the tree's order: sorted_of[index[k]] = k."""
     k = wp.tid()
@@ -564,7 +594,7 @@ def sorted_of_kernel(index: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=
 def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64),
                          hs: wp.array(dtype=wp.float64), index: wp.array(dtype=wp.int32), n: int,
                          nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record),
-                         node_h: wp.array(dtype=wp.float64), after_split: wp.array(dtype=wp.int32),
+                         node_h: wp.array(dtype=wp.float32), after_split: wp.array(dtype=wp.int32),
                          near: wp.float64, softening: int, g_single: wp.float64, G: wp.float64, cut: wp.vec3d,
                          accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
                          counts: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=wp.int32),
@@ -602,14 +632,9 @@ def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.flo
                 after = after_split[j]
         else:
             record = nodes[node]
-            h_near = wp.float64(1.0) / g_single
-            if softening == PER_PARTICLE:
-                h_near = wp.sqrt(hk * hk + node_h[node] * node_h[node])
-            if softening == KERNEL:  # compact: Newton's beyond q_max max(h_k, h_j)
-                h_near = wp.max(hk, node_h[node])
             dvec = x32 - record.com
             d2 = wp.dot(dvec, dvec)
-            r_near = record.reach + wp.float32(near * h_near)
+            r_near = record.reach + wp.float32(near * near_h(hk, wp.float64(node_h[node]), softening, g_single))
             after = record.left
             if d2 > record.open * record.open and d2 > r_near * r_near:
                 a_kn, phi_kn = node_field(record, quad[node], x32, G32)
@@ -714,6 +739,8 @@ class GravityTree:
         self.nodes = wp.zeros(internal, dtype=WalkNode, device=dev)
         self.quad = wp.zeros(internal, dtype=far_record, device=dev)
         self.after_split = wp.zeros(internal, dtype=wp.int32, device=dev)
+        self.parent = wp.zeros(internal + n, dtype=wp.int32, device=dev)  # of internal nodes, then of leaves
+        self.node_h = wp.zeros(internal, dtype=wp.float32, device=dev)
         self.xs = wp.zeros(n, dtype=wp.vec3d, device=dev)
         self.ms = wp.zeros(n, dtype=wp.float64, device=dev)
         self.hs = wp.zeros(n, dtype=wp.float64, device=dev)
@@ -729,7 +756,6 @@ class GravityTree:
         self.offsets = wp.zeros(1, dtype=wp.int64, device=dev)
         self.entries = wp.zeros(1, dtype=wp.int32, device=dev)
         particle_walk = walk == "particle"
-        self.node_h = wp.zeros(internal if particle_walk else 0, dtype=wp.float64, device=dev)
         self.particle_counts = wp.zeros(n if particle_walk else 0, dtype=wp.int32, device=dev)
         self.sorted_of = wp.zeros(n if particle_walk else 0, dtype=wp.int32, device=dev)
 
@@ -741,7 +767,8 @@ class GravityTree:
         corner = wp.vec3d(*(lo - 0.5 * (lo + hi)))  # the bounding cube's lowest corner, from its centre
         if n > 1:
             launch(radix_tree_kernel, dim=n - 1, device=dev,
-                   inputs=[self.keys, n, self.left, self.right, self.first, self.last, self.after_split])
+                   inputs=[self.keys, n, self.left, self.right, self.first, self.last, self.after_split,
+                           self.parent])
         launch(sorted_copy_kernel, dim=n, device=dev,
                inputs=[p.position, p.mass, p.smoothing_length, self.index, self.centre, self.xs, self.ms, self.hs])
         for row in range(10):  # one moment at a time through one scratch row
@@ -751,12 +778,12 @@ class GravityTree:
             launch(node_moments_kernel, dim=n - 1, device=dev,
                    inputs=[self.prefix, self.first, self.last, self.left, self.keys, wp.float64(box), corner,
                            wp.float64(self.theta), self.after_split, n, self.nodes, self.quad])
+            self.node_h.zero_()
+            launch(node_h_kernel, dim=n, device=dev, inputs=[self.hs, self.parent, n, self.node_h])
         if self.walk_kind == "group":
             self._find_groups()
         else:
             launch(sorted_of_kernel, dim=n, device=dev, inputs=[self.index, self.sorted_of])
-            if n > 1:
-                launch(node_h_kernel, dim=n - 1, device=dev, inputs=[self.hs, self.first, self.last, self.node_h])
 
     def _find_groups(self) -> None:
         """The walk groups (group_start_kernel) in sorted order, with their boxes; one read back."""
@@ -790,20 +817,15 @@ class GravityTree:
         phi = potential if potential is not None else wp.empty(0, dtype=p.scalar, device=dev)
         cut = kernel_cut(softening, kernel)
         if self.walk_kind == "particle":
-            # The kernel softening is Newton's exactly beyond q_max max(h_k, h_j): its near field
-            # ends there; the Gaussian softenings' NEAR_SOFTENING_LENGTHS widths out (erfc(4)).
-            near = cut[0] if softening == "kernel" else NEAR_SOFTENING_LENGTHS
             launch_receivers(particle_walk_kernel, n, receivers, device=dev,
                              inputs=[self.xs, self.ms, self.hs, self.index, n, self.nodes, self.quad, self.node_h,
-                                     self.after_split, wp.float64(near), SOFTENINGS[softening].id,
+                                     self.after_split, wp.float64(near_lengths(softening, cut)), SOFTENINGS[softening].id,
                                      wp.float64(1.0 / h if softening == "single" else 0.0), wp.float64(G), cut,
                                      int(accumulate), acceleration, phi, self.particle_counts, self.sorted_of])
             return
-        h_max = h if softening == "single" else largest(p.smoothing_length)
         g_single = wp.float64(1.0 / h if softening == "single" else 0.0)
-        near = max(NEAR_SOFTENING_LENGTHS, cut[0])  # kernel softening: beyond its support q_max h
-        walk_inputs = [n, self.boxes, self.nodes, self.after_split, wp.float64(near),
-                       wp.float64(h_max), SOFTENINGS[softening].id, g_single]
+        walk_inputs = [n, self.boxes, self.nodes, self.node_h, self.after_split,
+                       wp.float64(near_lengths(softening, cut)), SOFTENINGS[softening].id, g_single]
         if len(self.counts) < groups:
             self.counts = wp.zeros(len(self.boxes), dtype=wp.int64, device=dev)
             self.far_counts = wp.zeros(len(self.boxes), dtype=wp.int32, device=dev)
@@ -823,12 +845,12 @@ class GravityTree:
                            self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
                            SOFTENINGS[softening].id, g_single, cut, int(accumulate), acceleration, phi])
 
-    def essential(self, lower, upper, h_top: float, h_max: float, softening: str, kernel=None) -> dict:
+    def essential(self, lower, upper, h_top: float, h: float | None, softening: str, kernel=None) -> dict:
         """This tree's part that every point of the box [lower, upper] needs (its locally essential
         tree, for another rank whose particles' largest h is h_top): the nodes the group walk's test
         accepts for the whole box, as centre of mass, mass and quadrupole, and the particles of the
-        leaves it reaches, as position, mass and h (numpy, positions from the origin). h_max: the
-        largest h of any particle, for the near field's reach (and the softening 'single's h)."""
+        leaves it reaches, as position, mass and h (numpy, positions from the origin). h: the
+        softening 'single''s h, as in walk()."""
         p = self.particles
         n, dev = p.count, p.device
         centre = np.array([float(c) for c in self.centre])
@@ -838,9 +860,9 @@ class GravityTree:
         counts = wp.zeros(1, dtype=wp.int64, device=dev)
         far_counts = wp.zeros(1, dtype=wp.int32, device=dev)
         offsets = wp.zeros(2, dtype=wp.int64, device=dev)
-        inputs = [n, wp.array([box], dtype=node_record, device=dev), self.nodes, self.after_split,
-                  wp.float64(max(NEAR_SOFTENING_LENGTHS, cut[0])), wp.float64(h_max), SOFTENINGS[softening].id,
-                  wp.float64(1.0 / h_max if softening == "single" else 0.0), 0, offsets, wp.int64(0)]
+        inputs = [n, wp.array([box], dtype=node_record, device=dev), self.nodes, self.node_h, self.after_split,
+                  wp.float64(near_lengths(softening, cut)), SOFTENINGS[softening].id,
+                  wp.float64(1.0 / h if softening == "single" else 0.0), 0, offsets, wp.int64(0)]
         launch(group_list_kernel, dim=1, device=dev, inputs=[*inputs, 0, counts, far_counts, wp.zeros(1, dtype=wp.int32, device=dev)])
         total, far = int(counts.numpy()[0]), int(far_counts.numpy()[0])
         entries = wp.zeros(max(total, 1), dtype=wp.int32, device=dev)
