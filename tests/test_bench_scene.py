@@ -22,7 +22,10 @@ def test_over_run_rows_cover_the_run_to_its_end(tmp_path):
     config["initial"]["n_particles"] = 100
     config["gravity"]["method"] = "direct"
     config["run"]["end_time"] = config["run"]["output_interval"] = 0.5  # no landing on output times between
-    rows = bench_scene.bench_over_run(config, device(), 5, bench_scene.CLOCKS["wall"], float("inf"))
+    seen = []  # the rows handed on after each block (--out written so far)
+    rows = bench_scene.bench_over_run(config, device(), 5, bench_scene.CLOCKS["wall"], float("inf"),
+                                      lambda so_far: seen.append(list(so_far)))
+    assert seen == [rows[:k] for k in range(1, len(rows) + 1)]
     plain = Simulation(config, device=device())
     plain.run(progress=False, figure=False)
     assert sum(r["steps"] for r in rows) + 1 == plain.step_count  # the one untimed first step

@@ -53,3 +53,27 @@ def test_bad_options_are_one_line(tmp_path, capsys):
         assert evrard_resolution.main([*common, *options]) == 2
         assert capsys.readouterr().err == f"evrard_resolution: error: {error}\n"
     assert not (tmp_path / "resolution.json").exists()
+
+
+def test_resume_keeps_the_rows_of_the_same_code_and_options_and_runs_the_rest(tmp_path, capsys):
+    """--resume: a size already in resolution.json from this code, device, gravity and end time is
+    not run again (its folder untouched, its row as it was); a new size is run; a row made with
+    other options (here another end time) is not taken."""
+    common = ["--end-time", "0.2", "--gravity", "direct", "--device", device(), "--out", str(tmp_path)]
+    assert evrard_resolution.main(["--sizes", "50,100", *common]) == 0
+    first = json.loads((tmp_path / "resolution.json").read_text())["rows"]
+    stamp = (tmp_path / "n100" / "diagnostics.csv").stat().st_mtime_ns
+    capsys.readouterr()
+    assert evrard_resolution.main(["--sizes", "100,150", "--resume", *common]) == 0
+    assert "N = 100: " in capsys.readouterr().out.split("kept from")[0]
+    rows = json.loads((tmp_path / "resolution.json").read_text())["rows"]
+    assert [r["N"] for r in rows] == [100, 150] and rows[0] == first[1]
+    assert (tmp_path / "n100" / "diagnostics.csv").stat().st_mtime_ns == stamp
+    other = [*common[:1], "0.1", *common[2:]]
+    assert evrard_resolution.main(["--sizes", "100,150", "--resume", *other]) == 0
+    assert "kept from" not in capsys.readouterr().out
+    assert (tmp_path / "n100" / "diagnostics.csv").stat().st_mtime_ns != stamp
+    (tmp_path / "resolution.json").write_text("[1, 2]")
+    assert evrard_resolution.main(["--sizes", "100,150", "--resume", *common]) == 2
+    assert capsys.readouterr().err == (f"evrard_resolution: error: {tmp_path / 'resolution.json'} is not a "
+                                       "resolution.json this tool wrote; move it or leave out --resume\n")

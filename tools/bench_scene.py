@@ -30,7 +30,8 @@ each a distance test), in the gather sums (radius q_max h_i: the h solve, div/cu
 sums over pairs (radius q_max H_i, the search reach of warpsph/reach.py, or q_max h_max for the
 rules of one h: the force); h iterations: the mean Newton iterations a particle took in the timed steps' h solves
 (rule 'adaptive'). particle-steps/s = N x steps / (their time). `--over-run EVERY` times a whole run instead: from
-the start (one step untimed) to the scene's end time, or `--limit-s` seconds of stepping, a row per
+the start (one step untimed) to the scene's end time, or `--limit-s` seconds of stepping (the
+`--out` file written again after every block), a row per
 block of EVERY steps with the time it ended at, for a cost that changes as the run goes on (the
 pair sums' candidates, tools/BENCH_NOTES.md). `--clock process` times by this
 process's CPU seconds instead of the wall clock (Warp's CPU launches run on the calling thread):
@@ -209,9 +210,10 @@ def bench_case(config: dict, device: str, warmup: int, steps: int, now) -> dict:
     return timed_block(step, clock, steps, end)
 
 
-def bench_over_run(config: dict, device: str, every: int, now, limit_s: float) -> list[dict]:
+def bench_over_run(config: dict, device: str, every: int, now, limit_s: float, after_block=None) -> list[dict]:
     """The run from its start to its end time (or `limit_s` seconds of stepping) in blocks of
-    `every` steps, each block timed: a row per block."""
+    `every` steps, each block timed: a row per block, each handed to `after_block(rows)` as it
+    ends (so that a run cut off keeps its table)."""
     step, end = started(config, device, 1)
     clock = PassClock(device, now)
     instrument(step, clock)
@@ -221,6 +223,8 @@ def bench_over_run(config: dict, device: str, every: int, now, limit_s: float) -
         r = rows[-1]
         print(f"  t = {r['t']:.4g}: {1e3 * r['seconds'] / r['steps']:.1f} ms/step, candidates (pairs) "
               f"{r['candidates (pairs)']:.0f}", flush=True)
+        if after_block is not None:
+            after_block(rows)
     return rows
 
 
@@ -294,9 +298,13 @@ def main(argv=None) -> int:
         text = [f"# {args.scene}: {name} ({device}), warp {wp.config.version}", "", setup_line(configs[0], args),
                 f"The run from t = 0 (after one step) in blocks of {args.over_run} steps, {args.clock} clock; ms per "
                 "step, each pass exclusive of those it calls; neighbours and candidates after each block."]
+        def write_so_far(rows: list[dict]) -> None:  # the --out file after every block
+            if args.out:
+                Path(args.out).write_text("\n".join(text + ["", report_table(rows, times=True)]) + "\n")
+
         for config in configs:
-            text += ["", report_table(bench_over_run(config, device, args.over_run, CLOCKS[args.clock], args.limit_s),
-                                      times=True)]
+            text += ["", report_table(bench_over_run(config, device, args.over_run, CLOCKS[args.clock], args.limit_s,
+                                                     write_so_far), times=True)]
         print_report(text, args.out)
         return 0
     rows = []

@@ -12,10 +12,14 @@ N, the steps, the wall time, max |E - E0| / |E0| and the kinetic peak and gravit
 (warpsph/analysis/evrard_collapse.py), and for each pair of neighbouring sizes the largest
 difference of K, U and W over the run in units of |W(0)| of the larger: how far the curves at N
 are from those at the next N. DIR/resolution.png draws both sets of curves. The JSON and the table
-(DIR/resolution.md) are written again as each N ends, so a run cut off keeps the sizes it finished.
+(DIR/resolution.md) are written again as each N ends, so a run cut off keeps the sizes it finished,
+and `--resume` runs only the sizes DIR/resolution.json lacks: a row is kept where it was made by
+the same code (a hash of warpsph's sources and the scene file), device, gravity and end time, so
+that sizes too long for one sitting can be run one at a time.
 """
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -31,7 +35,29 @@ from warpsph.run_folder import read_log  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "evrard_collapse.toml"
+ROOT = Path(__file__).resolve().parent.parent
 CURVES = {"kinetic": "kinetic", "internal": "thermal", "gravitational": "gravitational", "energy": "total"}
+
+
+def code_version() -> str:
+    """A hash of the code a row comes from: every source file of warpsph and the scene file."""
+    digest = hashlib.sha256()
+    for path in sorted((ROOT / "warpsph").rglob("*.py")) + [SCENE]:
+        digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def kept_rows(out: Path, sizes: list[int], key: dict) -> dict[int, dict]:
+    """The rows of out/resolution.json for these sizes made with `key` (code, device, gravity, end)."""
+    path = out / "resolution.json"
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+        rows = {r["N"]: r for r in data["rows"] if all(r.get(k) == v for k, v in key.items())}
+    except (ValueError, KeyError, TypeError):
+        raise ValueError(f"{path} is not a resolution.json this tool wrote; move it or leave out --resume") from None
+    return {n: rows[n] for n in sizes if n in rows}
 
 
 def run_one(n: int, device: str, gravity: str, end_time: float | None, out: Path) -> dict:
@@ -111,6 +137,8 @@ def main(argv=None) -> int:
     ap.add_argument("--end-time", type=float, default=None, help="end of the runs (default the scene's, t = 3)")
     ap.add_argument("--out", default="runs/evrard_resolution")
     ap.add_argument("--figure", action="store_true", help="only draw the figure from OUT/resolution.json")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep OUT/resolution.json's rows of the same code, device, gravity and end time; run the rest")
     args = ap.parse_args(argv)
     out = Path(args.out)
     try:
@@ -129,15 +157,20 @@ def main(argv=None) -> int:
         from warpsph import runtime
 
         device = runtime.check_device(args.device)
+        end_time = args.end_time if args.end_time is not None else load_scene(SCENE)["run"]["end_time"]
+        key = {"code": code_version(), "device": runtime.device_name(device), "gravity": args.gravity,
+               "end_time": end_time}
+        kept = kept_rows(out, sizes, key) if args.resume else {}
     except (ValueError, OSError, ConfigError) as error:
         print(f"evrard_resolution: error: {error}", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for n in sizes:  # the files are written again after each N: a run cut off keeps the sizes it finished
-        rows.append(run_one(n, device, args.gravity, args.end_time, out))
-        print(f"N = {n:,}: {rows[-1]['steps']} steps, {rows[-1]['wall_s']:.1f} s", flush=True)
-        data = {"device": runtime.device_name(device), "rows": rows, "differences": differences(rows)}
+        rows.append(kept[n] if n in kept else {**run_one(n, device, args.gravity, end_time, out), **key})
+        print(f"N = {n:,}: {rows[-1]['steps']} steps, {rows[-1]['wall_s']:.1f} s"
+              + (f" (kept from {out / 'resolution.json'})" if n in kept else ""), flush=True)
+        data = {"device": key["device"], "rows": rows, "differences": differences(rows)}
         (out / "resolution.json").write_text(json.dumps(data, indent=1))
         text = table(data)
         (out / "resolution.md").write_text(text)

@@ -431,10 +431,11 @@ def evrard_collapse_tree(ctx: Context) -> dict:
 @measurement("evrard_resolution", expensive=True)
 def evrard_resolution(ctx: Context) -> dict:
     """Evrard's collapse at N = 10 659 and 8x (85 272) to t = 3, tree gravity at theta 0.5:
-    tools/evrard_resolution.py into runs/evrard_resolution (minutes on a GPU, many hours on a CPU)."""
+    tools/evrard_resolution.py into runs/evrard_resolution (minutes on a GPU, many hours on a CPU),
+    keeping a size it finished before on the same code (--resume)."""
     out = ROOT / "runs" / "evrard_resolution"
     command = [sys.executable, str(ROOT / "tools" / "evrard_resolution.py"), "--device", ctx.device,
-               "--sizes", "10659,85272", "--out", str(out)]
+               "--sizes", "10659,85272", "--resume", "--out", str(out)]
     subprocess.run(command, check=True, cwd=ROOT)
     data = json.loads((out / "resolution.json").read_text())
     rows, pair = data["rows"], data["differences"][0]
