@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from conftest import device
 
 from warpsph.run_folder import read_log
@@ -77,3 +78,35 @@ def test_resume_keeps_the_rows_of_the_same_code_and_options_and_runs_the_rest(tm
     assert evrard_resolution.main(["--sizes", "100,150", "--resume", *common]) == 2
     assert capsys.readouterr().err == (f"evrard_resolution: error: {tmp_path / 'resolution.json'} is not a "
                                        "resolution.json this tool wrote; move it or leave out --resume\n")
+
+
+class CutOff(Exception):
+    pass
+
+
+def test_a_run_cut_off_goes_on_from_its_last_snapshot_and_ends_as_one_run_would(tmp_path, monkeypatch, capsys):
+    """--resume after a sitting cut off half way (here by an exception once t passes 0.1 of 0.2):
+    the size goes on from its last snapshot, and its energies at the 301 times are those of the
+    same size run in one sitting, to the last bit (restarts repeat a run exactly on one device);
+    its wall time is unknown, its sittings 2."""
+    common = ["--end-time", "0.2", "--gravity", "direct", "--device", device()]
+    assert evrard_resolution.main(["--sizes", "50,100", *common, "--out", str(tmp_path / "whole")]) == 0
+    whole = json.loads((tmp_path / "whole" / "resolution.json").read_text())["rows"]
+
+    class CutOffRun(evrard_resolution.Simulation):
+        def record_state(self, diag):
+            if self.time > 0.1:
+                raise CutOff
+            return super().record_state(diag)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(evrard_resolution, "Simulation", CutOffRun)
+        with pytest.raises(CutOff):
+            evrard_resolution.main(["--sizes", "50,100", *common, "--out", str(tmp_path / "cut")])
+    capsys.readouterr()
+    assert evrard_resolution.main(["--sizes", "50,100", "--resume", *common, "--out", str(tmp_path / "cut")]) == 0
+    assert "N = 50: " in (printed := capsys.readouterr().out) and "2 sittings (wall time not known)" in printed
+    rows = json.loads((tmp_path / "cut" / "resolution.json").read_text())["rows"]
+    assert [r["sittings"] for r in rows] == [2, 1] and rows[0]["wall_s"] is None
+    for cut, one in zip(rows, whole):
+        assert cut["steps"] == one["steps"] and cut["curves"] == one["curves"]

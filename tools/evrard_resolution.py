@@ -14,8 +14,9 @@ difference of K, U and W over the run in units of |W(0)| of the larger: how far 
 are from those at the next N. DIR/resolution.png draws both sets of curves. The JSON and the table
 (DIR/resolution.md) are written again as each N ends, so a run cut off keeps the sizes it finished,
 and `--resume` runs only the sizes DIR/resolution.json lacks: a row is kept where it was made by
-the same code (a hash of warpsph's sources and the scene file), device, gravity and end time, so
-that sizes too long for one sitting can be run one at a time.
+the same code (a hash of warpsph's sources and the scene file), device, gravity and end time, and
+a size whose run was cut off goes on from the last of its CHECKPOINTS snapshots (DIR/n<N>, made
+with the same), so that a size longer than one sitting is run over several.
 """
 
 import argparse
@@ -31,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout'
 
 from warpsph.analysis.evrard_collapse import measure  # noqa: E402
 from warpsph.config import ConfigError, load_scene  # noqa: E402
-from warpsph.run_folder import read_log  # noqa: E402
+from warpsph.run_folder import RunFolder, read_log  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "evrard_collapse.toml"
@@ -60,24 +61,50 @@ def kept_rows(out: Path, sizes: list[int], key: dict) -> dict[int, dict]:
     return {n: rows[n] for n in sizes if n in rows}
 
 
-def run_one(n: int, device: str, gravity: str, end_time: float | None, out: Path) -> dict:
-    """One run of the scene at N = n (to `end_time`, or the scene's); its measures and its energies
-    at 301 times from 0 to the end."""
+CHECKPOINTS = 30  # snapshots over a run: where a run cut off continues from (--resume)
+
+
+def last_snapshot(folder: Path):
+    """The last snapshot of a run folder that loads (one cut off mid-write does not), or None."""
+    from warpsph.io import load_snapshot
+
+    for path in reversed(RunFolder(folder).snapshot_paths() if (folder / "snapshots").is_dir() else []):
+        try:
+            return load_snapshot(path)
+        except (OSError, ValueError, KeyError, ConfigError):
+            continue
+    return None
+
+
+def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: dict, resume: bool) -> dict:
+    """One run of the scene at N = n to `end_time`: its measures and its energies at 301 times from
+    0 to the end. With `resume`, a run of the same `key` in out/n<N> cut off before its end goes on
+    from its last snapshot (of CHECKPOINTS) instead of starting again; wall_s is then None (the
+    time of the sitting cut off is not known) and `sittings` counts the sittings."""
     config = load_scene(SCENE)
     config["initial"]["n_particles"] = n
     config["gravity"]["method"] = gravity
-    if end_time is not None:
-        config["run"]["end_time"] = end_time
-    config["run"]["output_interval"] = config["run"]["end_time"]  # the first and last snapshots alone
+    config["run"]["end_time"] = end_time
+    config["run"]["output_interval"] = end_time / CHECKPOINTS
     folder = out / f"n{n}"
-    sim = Simulation(config, device=device, out=folder, overwrite=True)
+    marker = folder / "resolution_key.json"
+    last = last_snapshot(folder) if resume and marker.exists() and json.loads(marker.read_text()) == key else None
     start = time.perf_counter()
+    if last is not None:
+        sittings = json.loads((folder / "sittings.json").read_text())["sittings"] + 1
+        sim = Simulation.from_snapshot(last.path, device=device)
+    else:
+        sittings = 1
+        sim = Simulation(config, device=device, out=folder, overwrite=True)
+        marker.write_text(json.dumps(key))
+    (folder / "sittings.json").write_text(json.dumps({"sittings": sittings}))
     sim.run(progress=False, figure=False)
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - start if sittings == 1 else None
     log = read_log(folder)
-    times = np.linspace(0.0, config["run"]["end_time"], 301)
+    times = np.linspace(0.0, end_time, 301)
     curves = {name: np.interp(times, log["time"], log[name]).tolist() for name in CURVES}
-    return {"N": n, "gravity": gravity, "wall_s": wall, **measure(folder), "times": times.tolist(), "curves": curves}
+    return {"N": n, "gravity": gravity, "wall_s": wall, "sittings": sittings, **measure(folder),
+            "times": times.tolist(), "curves": curves}
 
 
 def differences(rows: list[dict]) -> list[dict]:
@@ -91,11 +118,18 @@ def differences(rows: list[dict]) -> list[dict]:
     return pairs
 
 
+def wall_text(row: dict) -> str:
+    """A row's wall time, or its sittings where a run went on from a snapshot."""
+    if row["wall_s"] is None:
+        return f"{row['sittings']} sittings (wall time not known)"
+    return f"{row['wall_s']:.1f} s"
+
+
 def table(data: dict) -> str:
     lines = [f"Evrard collapse to t = {data['rows'][0]['end_time']:.3g} on {data['device']}, gravity {data['rows'][0]['gravity']}", "",
-             "| N | steps | wall s | max dE/E | K peak (t) | W min (t) |", "|---:|---:|---:|---:|---:|---:|"]
+             "| N | steps | wall | max dE/E | K peak (t) | W min (t) |", "|---:|---:|---:|---:|---:|---:|"]
     for r in data["rows"]:
-        lines.append(f"| {r['N']:,} | {r['steps']} | {r['wall_s']:.1f} | {r['energy_error_max']:.2e} | "
+        lines.append(f"| {r['N']:,} | {r['steps']} | {wall_text(r)} | {r['energy_error_max']:.2e} | "
                      f"{r['kinetic_peak']:.4f} ({r['t_kinetic_peak']:.2f}) | "
                      f"{r['gravitational_min']:.4f} ({r['t_bounce']:.2f}) |")
     lines += ["", "largest difference over the run, in units of |W(0)| of the larger N:", "",
@@ -167,8 +201,9 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for n in sizes:  # the files are written again after each N: a run cut off keeps the sizes it finished
-        rows.append(kept[n] if n in kept else {**run_one(n, device, args.gravity, end_time, out), **key})
-        print(f"N = {n:,}: {rows[-1]['steps']} steps, {rows[-1]['wall_s']:.1f} s"
+        rows.append(kept[n] if n in kept else {**run_one(n, device, args.gravity, end_time, out, key, args.resume),
+                                               **key})
+        print(f"N = {n:,}: {rows[-1]['steps']} steps, {wall_text(rows[-1])}"
               + (f" (kept from {out / 'resolution.json'})" if n in kept else ""), flush=True)
         data = {"device": key["device"], "rows": rows, "differences": differences(rows)}
         (out / "resolution.json").write_text(json.dumps(data, indent=1))
