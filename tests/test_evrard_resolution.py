@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import device
 
+from warpsph import sittings
 from warpsph.run_folder import read_log
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
@@ -93,14 +94,14 @@ def test_a_run_cut_off_goes_on_from_its_last_snapshot_and_ends_as_one_run_would(
     assert evrard_resolution.main(["--sizes", "50,100", *common, "--out", str(tmp_path / "whole")]) == 0
     whole = json.loads((tmp_path / "whole" / "resolution.json").read_text())["rows"]
 
-    class CutOffRun(evrard_resolution.Simulation):
+    class CutOffRun(sittings.Simulation):
         def record_state(self, diag):
             if self.time > 0.1:
                 raise CutOff
             return super().record_state(diag)
 
     with monkeypatch.context() as patch:
-        patch.setattr(evrard_resolution, "Simulation", CutOffRun)
+        patch.setattr(sittings, "Simulation", CutOffRun)
         with pytest.raises(CutOff):
             evrard_resolution.main(["--sizes", "50,100", *common, "--out", str(tmp_path / "cut")])
     capsys.readouterr()

@@ -20,7 +20,6 @@ with the same), so that a size longer than one sitting is run over several.
 """
 
 import argparse
-import hashlib
 import json
 import sys
 import time
@@ -32,20 +31,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout'
 
 from warpsph.analysis.evrard_collapse import measure  # noqa: E402
 from warpsph.config import ConfigError, load_scene  # noqa: E402
-from warpsph.run_folder import RunFolder, read_log  # noqa: E402
-from warpsph.simulation import Simulation  # noqa: E402
+from warpsph.run_folder import read_log  # noqa: E402
+from warpsph.sittings import code_version, run_in_sittings  # noqa: E402
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "evrard_collapse.toml"
-ROOT = Path(__file__).resolve().parent.parent
 CURVES = {"kinetic": "kinetic", "internal": "thermal", "gravitational": "gravitational", "energy": "total"}
-
-
-def code_version() -> str:
-    """A hash of the code a row comes from: every source file of warpsph and the scene file."""
-    digest = hashlib.sha256()
-    for path in sorted((ROOT / "warpsph").rglob("*.py")) + [SCENE]:
-        digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 def kept_rows(out: Path, sizes: list[int], key: dict) -> dict[int, dict]:
@@ -61,19 +51,7 @@ def kept_rows(out: Path, sizes: list[int], key: dict) -> dict[int, dict]:
     return {n: rows[n] for n in sizes if n in rows}
 
 
-CHECKPOINTS = 30  # snapshots over a run: where a run cut off continues from (--resume)
-
-
-def last_snapshot(folder: Path):
-    """The last snapshot of a run folder that loads (one cut off mid-write does not), or None."""
-    from warpsph.io import load_snapshot
-
-    for path in reversed(RunFolder(folder).snapshot_paths() if (folder / "snapshots").is_dir() else []):
-        try:
-            return load_snapshot(path)
-        except (OSError, ValueError, KeyError, ConfigError):
-            continue
-    return None
+CHECKPOINTS = 30  # snapshots over a run: where a run cut off goes on from (--resume)
 
 
 def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: dict, resume: bool) -> dict:
@@ -87,18 +65,8 @@ def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: 
     config["run"]["end_time"] = end_time
     config["run"]["output_interval"] = end_time / CHECKPOINTS
     folder = out / f"n{n}"
-    marker = folder / "resolution_key.json"
-    last = last_snapshot(folder) if resume and marker.exists() and json.loads(marker.read_text()) == key else None
     start = time.perf_counter()
-    if last is not None:
-        sittings = json.loads((folder / "sittings.json").read_text())["sittings"] + 1
-        sim = Simulation.from_snapshot(last.path, device=device)
-    else:
-        sittings = 1
-        sim = Simulation(config, device=device, out=folder, overwrite=True)
-        marker.write_text(json.dumps(key))
-    (folder / "sittings.json").write_text(json.dumps({"sittings": sittings}))
-    sim.run(progress=False, figure=False)
+    sittings = run_in_sittings(config, folder, device, key, resume)
     wall = time.perf_counter() - start if sittings == 1 else None
     log = read_log(folder)
     times = np.linspace(0.0, end_time, 301)
@@ -192,7 +160,7 @@ def main(argv=None) -> int:
 
         device = runtime.check_device(args.device)
         end_time = args.end_time if args.end_time is not None else load_scene(SCENE)["run"]["end_time"]
-        key = {"code": code_version(), "device": runtime.device_name(device), "gravity": args.gravity,
+        key = {"code": code_version(SCENE), "device": runtime.device_name(device), "gravity": args.gravity,
                "end_time": end_time}
         kept = kept_rows(out, sizes, key) if args.resume else {}
     except (ValueError, OSError, ConfigError) as error:

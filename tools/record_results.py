@@ -6,6 +6,9 @@
     python tools/record_results.py --list                # the registry and what results.json holds
     python tools/record_results.py --from-bench bench.md --bench-command "python tools/bench.py ..."
                                                          # GPU figures from a tools/bench.py report
+    python tools/record_results.py --device cuda:0 --only isothermal_collapse_20000 --runs runs/record
+                                                         # a run longer than a sitting: call again
+                                                         # after a cut-off, it goes on from its last snapshot
 
 Each entry of docs/results.json is
 
@@ -73,6 +76,7 @@ class Context:
     device: str
     scratch: Path
     command: str
+    runs: Path | None = None  # --runs: scene runs kept here, and continued where cut off
 
 
 @dataclass
@@ -106,18 +110,18 @@ def sci(digits: int) -> Callable[[float], str]:
 
 def _run_scene(scene: str, ctx: Context, edit: Callable[[dict], None] | None = None, folder: str = "") -> Path:
     """Run a scene file into a fresh folder of the scratch space (named `folder`, default the
-    scene's stem) through warpsph's API; the folder."""
+    scene's stem) through warpsph's API; the folder. With --runs DIR the folder is DIR/<folder>
+    instead, and a run there cut off before its end by the same code on the same device with the
+    same configuration goes on from its last snapshot (warpsph/sittings.py)."""
     from warpsph.config import load_scene
-    from warpsph.simulation import Simulation
+    from warpsph.sittings import code_version, run_in_sittings
 
-    out = ctx.scratch / (folder or Path(scene).stem)
-    if edit is None:
-        sim = Simulation.from_scene(ROOT / scene, device=ctx.device, out=out)
-    else:
-        config = load_scene(ROOT / scene)
+    config = load_scene(ROOT / scene)
+    if edit is not None:
         edit(config)
-        sim = Simulation(config, device=ctx.device, out=out)
-    sim.run(progress=False, figure=False)
+    out = (ctx.runs or ctx.scratch) / (folder or Path(scene).stem)
+    key = {"code": code_version(ROOT / scene), "device": machine(ctx.device), "config": config}
+    run_in_sittings(config, out, ctx.device, key, resume=ctx.runs is not None)
     return out
 
 
@@ -326,6 +330,10 @@ def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context) -> dict:
         f"{name}.star_bias": Figure([r["star_bias"]["rho"] for r in runs],
                                     listed("{:+.1%}".format, "the star state's density left of the contact ",
                                            " of the exact")),
+        **{f"{name}.star_pressure_{which}": Figure(
+            [[h["time"], h["left"]["p"], h["right"]["p"]] for h in run["history"] if h["left"] and h["right"]],
+            lambda rows: "; ".join(f"t = {t:.4g} {left:+.2%} / {right:+.2%}" for t, left, right in rows))
+           for which, run in zip(("coarse", "fine"), runs)},
     }
 
 
@@ -618,6 +626,9 @@ def main(argv=None) -> int:
     ap.add_argument("--bench-command", default="python tools/bench.py (its arguments are not in the report)",
                     metavar="COMMAND", help="with --from-bench: the bench.py command line that wrote FILE")
     ap.add_argument("--device", default="cpu", help="Warp device for the measurements (default cpu)")
+    ap.add_argument("--runs", type=Path, default=None, metavar="DIR",
+                    help="keep the scene runs in DIR and continue one cut off (same code, device and "
+                         "configuration) from its last snapshot, for runs longer than one sitting")
     args = ap.parse_args(argv)
     results = load_results()
 
@@ -654,7 +665,7 @@ def main(argv=None) -> int:
         command = "python tools/record_results.py --only " + name + (
             "" if args.device == "cpu" else f" --device {args.device}")
         with tempfile.TemporaryDirectory(prefix=f"record_{name}_") as scratch:
-            ctx = Context(args.device, Path(scratch), command)
+            ctx = Context(args.device, Path(scratch), command, args.runs)
             print(f"{name}: {m.about}", flush=True)
             figures = m.func(ctx)
         results = load_results()  # as it is now: a measurement's entries are saved as soon as they are made
