@@ -8,7 +8,7 @@ import tomli_w
 from warpsph.analysis.shock_tube import measure
 from warpsph.config import ConfigError, load_scene, tomllib  # tomllib, or tomli before Python 3.11
 from warpsph.io import load_snapshot
-from warpsph.run_folder import RunFolder
+from warpsph.run_folder import RunFolder, read_log
 from warpsph.simulation import Simulation
 
 from conftest import SCENES, device, scene
@@ -208,3 +208,29 @@ def test_the_1d_star_state_right_of_the_contact_and_the_l1_by_region(resolutions
     for n in (160, 320, 640):
         shares = sum(share for _name, share, _mean, _count in resolutions[n]["regions"])
         assert abs(shares - resolutions[n]["errors"]["rho"]) <= 1e-12 * resolutions[n]["errors"]["rho"]
+
+
+def test_the_tube_has_no_length_but_the_spacing(tmp_path):
+    """Sod's problem has no length scale, and the tube's only one is the lattice spacing: the run
+    at spacing dx to time t is the run at dx/2 to t/2 with x doubled (the same number of steps,
+    each dt halved). Measured, 1D, n_left 160 to t = 0.1 against 320 to t = 0.05, the particles
+    in |x| < 1/2 of the first (beyond it the wrap's waves differ): dt the same to 1.4e-12, positions
+    to 1.7e-6 (3e-4 of a spacing), density to 5.8e-5, pressure to 8.1e-5 (the h solve stops at a
+    tolerance, not at the root); asked: 1e-3. This is why the 3D tube's star-state error, measured
+    at one t, moves with resolution as it moves in time (docs/physics.md, "Stretched lattices")."""
+    snaps, logs = [], []
+    for n_left, end in ((160, 0.1), (320, 0.05)):
+        _, out = tube(tmp_path, n_left, **{"run.end_time": end, "run.output_interval": end})
+        snaps.append(load_snapshot(RunFolder(out).snapshot_paths()[-1]))
+        logs.append(read_log(out))
+    assert len(logs[0]["dt"]) == len(logs[1]["dt"])
+    np.testing.assert_allclose(logs[0]["dt"], 2.0 * logs[1]["dt"], rtol=1e-10, atol=0.0)  # measured 1.4e-12
+    coarse, fine = (s.particles for s in snaps)
+    x_coarse, x_fine = coarse["position"][:, 0], 2.0 * fine["position"][:, 0]
+    inner = [np.abs(x) < 0.5 for x in (x_coarse, x_fine)]
+    order = [np.argsort(x[m]) for x, m in zip((x_coarse, x_fine), inner)]
+    pick = lambda q, k: (coarse, fine)[k][q][inner[k]][order[k]]  # noqa: E731
+    assert inner[0].sum() == inner[1].sum() > 80
+    assert np.max(np.abs(np.sort(x_coarse[inner[0]]) - np.sort(x_fine[inner[1]]))) < 1e-3 / 160
+    for q in ("density", "pressure"):
+        assert np.max(np.abs(pick(q, 0) / pick(q, 1) - 1.0)) < 1e-3, q

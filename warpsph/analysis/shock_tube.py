@@ -108,6 +108,22 @@ def star_bias(snap) -> dict | None:
                        solution)["left"]
 
 
+def star_history(folder: RunFolder) -> list[dict]:
+    """The star state either side of the contact (star_states) at each snapshot after t = 0:
+    [{"time", "left", "right"}]. A tube on lattices has no length but the spacing, so a run at
+    spacing dx at time t is the run at 2 dx at 2 t (docs/physics.md, "Stretched lattices"): the
+    history of one resolution is the other's at half (or twice) the time."""
+    rows = []
+    for path in folder.snapshot_paths():
+        snap = load_snapshot(path)
+        if snap.time > 0:
+            p = snap.particles
+            states = star_states(p["position"][:, 0], p["density"], p["pressure"], snap.time,
+                                 exact_solution(snap.config))
+            rows.append({"time": snap.time, **states})
+    return rows
+
+
 def measure(run_dir) -> dict:
     """Errors, L1(rho) by region and the star states either side of the contact at the last
     snapshot; conservation over the run."""
@@ -120,6 +136,7 @@ def measure(run_dir) -> dict:
     return {"time": last.time, "n_particles": len(last.particles["mass"]), "errors": errors(last),
             "star_bias": states["left"], "star_right": states["right"],
             "regions": l1_by_region(x, particles["density"], last.time, solution) if last.time > 0 else [],
+            "history": star_history(folder),
             "energy_drift": energy_drift(log), "momentum": momentum_drift(log, last.particles)}
 
 
@@ -133,6 +150,7 @@ def report(run_dir, config: dict) -> str:
         f"u {e['e']:.3e}",
         *region_lines(m["regions"]),
         star_line(m["star_bias"]), star_line(m["star_right"], "right"),
+        *history_lines(m["history"]),
         f"  energy: largest relative change {m['energy_drift']:.2e}; momentum: |sum m v|/sum m |v| <= "
         f"{m['momentum']:.2e}"])
 
@@ -143,6 +161,15 @@ def region_lines(rows) -> list[str]:
         return []
     return ["  L1(rho) by region: share of the whole [the region's own mean] particles",
             *(f"    {name:22s} {share:.2e} [{mean:.2e}] {count}" for name, share, mean, count in rows)]
+
+
+def history_lines(rows: list[dict]) -> list[str]:
+    """star_history's rows where both sides have particles: the pressure either side by time."""
+    shown = [r for r in rows if r["left"] is not None and r["right"] is not None]
+    if not shown:
+        return []
+    return ["  star pressure left / right of the contact, of P*, by snapshot: " + "; ".join(
+        f"t = {r['time']:.4g} {r['left']['p']:+.2%} / {r['right']['p']:+.2%}" for r in shown)]
 
 
 def star_line(bias: dict | None, side: str = "left") -> str:
