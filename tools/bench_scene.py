@@ -29,7 +29,8 @@ timed steps; candidates: the mean points a particle's query visits per sum (neig
 each a distance test), in the gather sums (radius q_max h_i: the h solve, div/curl v) and in the
 sums over pairs (radius q_max H_i, the search reach of warpsph/reach.py, or q_max h_max for the
 rules of one h: the force); h iterations: the mean Newton iterations a particle took in the timed steps' h solves
-(rule 'adaptive'). particle-steps/s = N x steps / (their time). `--over-run EVERY` times a whole run instead: from
+(rule 'adaptive'); tree interactions: the nodes and particles a particle's tree walk met in the last step
+(GravityTree.interactions_per_particle: its group's list on a GPU). particle-steps/s = N x steps / (their time). `--over-run EVERY` times a whole run instead: from
 the start (one step untimed) to the scene's end time, or `--limit-s` seconds of stepping (the
 `--out` file written again after every block), a row per
 block of EVERY steps with the time it ended at, for a cost that changes as the run goes on (the
@@ -200,6 +201,8 @@ def timed_block(step, clock: "PassClock", steps: int, end: float) -> dict:
     if adaptive is not None:
         row["h iterations"] = (adaptive.iterations() - iterations_before) / (taken * step.particles.gas_count)
     row["neighbours"], row["candidates (h_i)"], row["candidates (pairs)"] = mean_neighbours(step)
+    tree = getattr(step, "tree", None)
+    row["tree interactions"] = tree.interactions_per_particle() if tree is not None else None
     return row
 
 
@@ -232,10 +235,11 @@ def report_table(rows: list[dict], times: bool = False) -> str:
     """The rows as a markdown table (with the time each block ended at, `times`)."""
     shown = [name for name in PASSES if any(r["passes"][name] > 0.0 for r in rows) or name == "other"]
     header = ["t"] * times + ["N", "gravity", "neighbours", "candidates (h_i)", "candidates (pairs)", "h iterations",
-                              "particle-steps/s", "ms/step", *shown]
+                              "tree interactions", "particle-steps/s", "ms/step", *shown]
     lines = [[f"{r['t']:.4g}"] * times + [f"{r['N']:,}", r["gravity"], f"{r['neighbours']:.1f}", f"{r['candidates (h_i)']:.0f}",
               f"{r['candidates (pairs)']:.0f}",
               "-" if r["h iterations"] is None else f"{r['h iterations']:.2f}",
+              "-" if r["tree interactions"] is None else f"{r['tree interactions']:.0f}",
               f"{r['N'] * r['steps'] / r['seconds']:.3g}", f"{1e3 * r['seconds'] / r['steps']:.1f}",
               *(f"{1e3 * r['passes'][name]:.1f}" for name in shown)] for r in rows]
     return markdown_table(header, lines)
