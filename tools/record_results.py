@@ -296,7 +296,7 @@ def shock_tube_3d(ctx: Context) -> dict:
     """Sod's tube in 3D (beyond the paper): scenes/shock_tube.toml at 128 particles a unit length of
     the left state (82 944 particles) and at 64 (18 432: the box 0.25 wide, as the search radius
     must stay below half its width) to t = 0.2 (about 5 minutes on a 2-core CPU)."""
-    return _tube_3d("scenes/shock_tube.toml", "shock_tube_3d", (64, 8), ctx)
+    return _tube_3d("scenes/shock_tube.toml", "shock_tube_3d", (64, 8), ctx, history=True)
 
 
 @measurement("shock_tube_3d_close_packed", expensive=True)
@@ -306,9 +306,10 @@ def shock_tube_3d_close_packed(ctx: Context) -> dict:
     return _tube_3d("scenes/shock_tube_close_packed.toml", "shock_tube_3d_close_packed", (36, 5), ctx)
 
 
-def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context) -> dict:
+def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context, history: bool = False) -> dict:
     """A 3D tube scene at a coarser lattice (`coarse`: n_left and cross_section, the box as wide as
-    that many right-hand cells) and as it stands: its L1(rho), energy and momentum figures."""
+    that many right-hand cells) and as it stands: its L1(rho), energy and momentum figures (and
+    with `history` the star pressure either side of the contact at each snapshot of both)."""
     from warpsph.analysis.shock_tube import measure
     from warpsph.scenes.shock_tube import box_width
 
@@ -333,7 +334,7 @@ def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context) -> dict:
         **{f"{name}.star_pressure_{which}": Figure(
             [[h["time"], h["left"]["p"], h["right"]["p"]] for h in run["history"] if h["left"] and h["right"]],
             lambda rows: "; ".join(f"t = {t:.4g} {left:+.2%} / {right:+.2%}" for t, left, right in rows))
-           for which, run in zip(("coarse", "fine"), runs)},
+           for which, run in zip(("coarse", "fine"), runs) if history},
     }
 
 

@@ -3,7 +3,7 @@
 Per particle the device holds 18 scalars of the run's precision (position, half-step velocity,
 acceleration and smoothed velocity as vec3, mass, h, density, pressure, sound speed, potential)
 and 63 bytes of flags, ids, neighbour-grid keys, orders and scratch (135 bytes in all in float32,
-as measured at millions of particles: README), and with the tree 380 bytes more (README). The host holds about twice that at the peaks (the builder's float64
+as measured at millions of particles: README), and with the tree 390 bytes more (README). The host holds about twice that at the peaks (the builder's float64
 arrays; a snapshot's numpy copies and its file image), and on the CPU device both share one
 memory. A run estimated to need more than is available is refused with a ConfigError; an estimate
 cannot be exact, so this catches the N that cannot fit, not the one that only just does.
@@ -13,7 +13,7 @@ import os
 
 from .config import ConfigError
 
-TREE_BYTES = 380
+TREE_BYTES = 390
 OTHER_BYTES = 63
 HOST_FACTOR = 2
 
