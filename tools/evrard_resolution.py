@@ -35,6 +35,7 @@ from warpsph.run_folder import read_log  # noqa: E402
 from warpsph.sittings import code_version, run_in_sittings  # noqa: E402
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "evrard_collapse.toml"
+CHECKPOINTS = 30  # snapshots over a run: where a run cut off goes on from (--resume)
 CURVES = {"kinetic": "kinetic", "internal": "thermal", "gravitational": "gravitational", "energy": "total"}
 
 
@@ -49,9 +50,6 @@ def kept_rows(out: Path, sizes: list[int], key: dict) -> dict[int, dict]:
     except (ValueError, KeyError, TypeError):
         raise ValueError(f"{path} is not a resolution.json this tool wrote; move it or leave out --resume") from None
     return {n: rows[n] for n in sizes if n in rows}
-
-
-CHECKPOINTS = 30  # snapshots over a run: where a run cut off goes on from (--resume)
 
 
 def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: dict, resume: bool) -> dict:
