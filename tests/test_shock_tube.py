@@ -102,7 +102,7 @@ def test_3d_tube_matches_the_1d_one(tmp_path):
     changes = {"initial.n_left": 32, "initial.cross_section": 6, "sph.kernel": "cubic_spline",
                "smoothing_length.eta": 1.2, "domain.size": [2.0, 0.375, 0.375]}
     out = tmp_path / "tube3d"
-    Simulation(scene("shock_tube", **changes), device=device(), out=out).run(figure=False)
+    Simulation(scene("shock_tube_cubic", **changes), device=device(), out=out).run(figure=False)
     three = measure(out)
     one, _ = tube(tmp_path, 32)
     assert three["n_particles"] == 32 * 12 ** 2 + 16 * 6 ** 2
@@ -132,11 +132,10 @@ def stretched_lattice_force(monkeypatch, tmp_path, eta: float, stretch: int = 2,
 
     n, across = 32, 12
     dx = 1.0 / n
-    sites = builder.SITES[lattice]
-    spacing = dx / len(sites) ** (1 / 3)  # (m/rho)^(1/3) before the stretch
+    spacing = dx * builder.VOLUME[lattice] ** (1 / 3)  # (m/rho)^(1/3) before the stretch
 
     def build(initial, config):
-        x = builder.lattice(np.array([-1.0, 0.0, 0.0]), [2 * n // stretch, across, across], dx, sites)
+        x = builder.points(lattice, np.array([-1.0, 0.0, 0.0]), [2 * n // stretch, across, across], dx)
         x[:, 0] = -1.0 + (x[:, 0] + 1.0) * stretch
         m = np.full(len(x), spacing ** 3)
         u = 2.5 * (1.0 + 0.01 * np.sin(np.pi * x[:, 0]))
@@ -144,7 +143,8 @@ def stretched_lattice_force(monkeypatch, tmp_path, eta: float, stretch: int = 2,
                 "smoothing_length": np.full(len(x), eta * spacing * stretch ** (1 / 3)), "internal_energy": u}
 
     monkeypatch.setattr(builder, "build", build)
-    config = scene("shock_tube", **{"initial.n_left": n, "domain.size": [2.0, across * dx, across * dx],
+    pitch = builder.ROW_PITCH if lattice == "hexagonal" else np.ones(3)
+    config = scene("shock_tube", **{"initial.n_left": n, "domain.size": [2.0, *(across * dx * pitch[1:])],
                                     "smoothing_length.eta": eta, "run.end_time": 1e-9, "run.output_interval": 1e-9})
     out = tmp_path / f"stretched_{lattice}_{eta}"
     Simulation(config, device=device(), out=out).run(figure=False)
@@ -234,3 +234,39 @@ def test_the_tube_has_no_length_but_the_spacing(tmp_path):
     assert np.max(np.abs(np.sort(x_coarse[inner[0]]) - np.sort(x_fine[inner[1]]))) < 1e-3 / 160
     for q in ("density", "pressure"):
         assert np.max(np.abs(pick(q, 0) / pick(q, 1) - 1.0)) < 1e-3, q
+
+
+def test_a_stretched_hexagonal_lattice_keeps_its_sums_best(monkeypatch, tmp_path):
+    """The same stretch on the hexagonal close-packed lattice with its rows along x (`lattice =
+    "hexagonal"`, Phantom's start): measured density 1.00007 and pressure force 0.9964 of -grad P/rho
+    at h = 1.0 (m/rho)^(1/3), where the face-centred lattice gives 1.0009 and 0.986 and the cubic one
+    (at 1.2) 1.0025 and 0.965. Asked: density within 0.03%, force within 1%."""
+    density, force = stretched_lattice_force(monkeypatch, tmp_path, 1.0, lattice="hexagonal")
+    assert abs(density - 1.0) < 3e-4 and abs(force - 1.0) < 0.01, (density, force)
+
+
+def test_the_hexagonal_tube_has_twelve_neighbours_at_its_spacing_and_its_states_density():
+    """The hexagonal lattice: each state's mass over its volume is its density; every particle has
+    its twelve nearest neighbours at the state's spacing (1/16 on the left, 1/8 on the right, across
+    the periodic box), the next ones farther; an odd cross_section is refused in one line."""
+    import warpsph.scenes.shock_tube as builder
+
+    initial = {"n_left": 16, "cross_section": 4, "lattice": "hexagonal", "rho_left": 1.0, "rho_right": 0.125}
+    size = builder.box_size(initial)
+    config = scene("shock_tube", **{f"initial.{k}": v for k, v in initial.items()} | {"domain.size": [2.0, *size]})
+    p = builder.build(config["initial"], config)
+    x, m = p["position"], p["mass"]
+    assert len(x) == 16 * 8 ** 2 + 8 * 4 ** 2 and np.all(m == m[0])
+    area = size[0] * size[1]
+    assert abs(m[x[:, 0] < 0].sum() / area - 1.0) < 1e-12 and abs(m[x[:, 0] > 0].sum() / area - 0.125) < 1e-12
+    box = np.array([2.0, *size])
+    for side, spacing in ((x[:, 0] < 0, 1 / 16), (x[:, 0] > 0, 1 / 8)):
+        own = x[side]
+        inner = own[np.abs(own[:, 0] + (0.5 if spacing < 0.1 else -0.5)) < 0.2]  # away from the interfaces
+        d = inner[:, None, :] - own[None, :, :]
+        d -= box * np.round(d / box)
+        r = np.sort(np.linalg.norm(d, axis=2), axis=1)[:, 1:14] / spacing
+        assert np.allclose(r[:, :12], 1.0, atol=1e-9) and np.all(r[:, 12] > 1.4)
+    with pytest.raises(ConfigError, match="cross_section = 5: the hexagonal lattice's rows and layers alternate; "
+                                          "allowed: an even number"):
+        Simulation(scene("shock_tube", **{"initial.lattice": "hexagonal", "initial.cross_section": 5}), device=device())

@@ -293,10 +293,40 @@ def shock_tube_1d(ctx: Context) -> dict:
 
 @measurement("shock_tube_3d", expensive=True)
 def shock_tube_3d(ctx: Context) -> dict:
-    """Sod's tube in 3D (beyond the paper): scenes/shock_tube.toml at 128 particles a unit length of
-    the left state (82 944 particles) and at 64 (18 432: the box 0.25 wide, as the search radius
-    must stay below half its width) to t = 0.2 (about 5 minutes on a 2-core CPU)."""
+    """Sod's tube in 3D (beyond the paper): scenes/shock_tube.toml (hexagonal lattices) at 128
+    particles a unit length of the left state (82 944 particles) and at 64 (18 432: the box 8 rows
+    wide, as the search radius must stay below half its width) to t = 0.2 (about 4 minutes on a
+    2-core CPU)."""
     return _tube_3d("scenes/shock_tube.toml", "shock_tube_3d", (64, 8), ctx, history=True)
+
+
+@measurement("shock_tube_3d_cubic", expensive=True)
+def shock_tube_3d_cubic(ctx: Context) -> dict:
+    """The 3D tube from cubic lattices: scenes/shock_tube_cubic.toml (82 944 particles) and at 64
+    cells a unit length (18 432) to t = 0.2 (about 5 minutes on a 2-core CPU)."""
+    return _tube_3d("scenes/shock_tube_cubic.toml", "shock_tube_3d_cubic", (64, 8), ctx, history=True)
+
+
+@measurement("shock_tube_3d_phantom_spacing", expensive=True)
+def shock_tube_3d_phantom_spacing(ctx: Context) -> dict:
+    """scenes/shock_tube.toml at 112 particles a unit length of the left state, 12 rows across (72 576
+    particles): the spacing and count of Phantom's tube in `XHALF=1 tools/phantom_sod.sh 112`
+    (about 2 minutes on a 2-core CPU)."""
+    from warpsph.analysis.shock_tube import measure
+    from warpsph.scenes.shock_tube import box_size
+
+    def edit(config):
+        config["initial"].update(n_left=112, cross_section=12)
+        config["domain"]["size"] = [2.0, *box_size(config["initial"])]
+
+    name = "shock_tube_3d_phantom_spacing"
+    m = measure(_run_scene("scenes/shock_tube.toml", ctx, edit, folder=name))
+    return {
+        f"{name}.l1_density": Figure(m["errors"]["rho"], "L1(rho) {:.2e}"),
+        f"{name}.star": Figure([m["star_bias"]["rho"], m["star_bias"]["p"], m["star_right"]["rho"], m["star_right"]["p"]],
+                               lambda v: f"star state left of the contact {v[0]:+.2%} / {v[1]:+.2%}, right of it "
+                                         f"{v[2]:+.2%} / {v[3]:+.2%} (density / pressure)"),
+    }
 
 
 @measurement("shock_tube_3d_close_packed", expensive=True)
@@ -311,13 +341,12 @@ def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context, history: bool =
     that many right-hand cells) and as it stands: its L1(rho), energy and momentum figures (and
     with `history` the star pressure either side of the contact at each snapshot of both)."""
     from warpsph.analysis.shock_tube import measure
-    from warpsph.scenes.shock_tube import box_width
+    from warpsph.scenes.shock_tube import box_size
 
     def edit(config):
         n_left, across = coarse
         config["initial"].update(n_left=n_left, cross_section=across)
-        width = box_width(config["initial"])
-        config["domain"]["size"] = [2.0, width, width]
+        config["domain"]["size"] = [2.0, *box_size(config["initial"])]
 
     stem = Path(scene).stem
     runs = [measure(_run_scene(scene, ctx, edit, folder=f"{stem}_coarse")), measure(_run_scene(scene, ctx))]
