@@ -20,7 +20,9 @@
 #   warpsph's 1/128; nx = 56 (N = 36 288) matches warpsph's spacing, and XHALF=1 with nx = 112
 #   (N = 72 576) does so in a tube -1 < x < 1 as long as warpsph's (36 288 of them in |x| < 0.5),
 #   which keeps the fixed end particles away from the shock (at nx = 56 the right-hand ones start
-#   at x = 0.39, a kernel radius from the shock at 0.35).
+#   at x = 0.39, a kernel radius from the shock at 0.35). warpsph's scenes/shock_tube.toml (the same
+#   hexagonal lattice) at n_left = 112 and 12 rows across has that tube's lattice, spacing and count
+#   in |x| < 1 (tools/record_results.py --only shock_tube_3d_phantom_spacing.).
 #
 # What it prints
 #   N, Phantom's energy error (relative change of etot in the .ev file), the t = 0.2 dump's path,
