@@ -307,26 +307,41 @@ def shock_tube_3d_cubic(ctx: Context) -> dict:
     return _tube_3d("scenes/shock_tube_cubic.toml", "shock_tube_3d_cubic", (64, 8), ctx, history=True)
 
 
+def _tube_at(name: str, n_left: int, cross_section: int, ctx: Context) -> dict:
+    """scenes/shock_tube.toml at n_left particles a unit length of the left state and cross_section
+    rows across: its L1(rho), energy, and star states either side of the contact."""
+    from warpsph.analysis.shock_tube import measure
+    from warpsph.scenes.shock_tube import box_size
+
+    def edit(config):
+        config["initial"].update(n_left=n_left, cross_section=cross_section)
+        config["domain"]["size"] = [2.0, *box_size(config["initial"])]
+
+    m = measure(_run_scene("scenes/shock_tube.toml", ctx, edit, folder=name))
+    return {
+        f"{name}.l1_density": Figure([m["errors"]["rho"], m["n_particles"]],
+                                     lambda v: f"L1(rho) {v[0]:.2e} at {v[1]:,} particles".replace(",", " ")),
+        f"{name}.energy_drift": Figure(m["energy_drift"], "energy kept to {:.1e}"),
+        f"{name}.star": Figure([m["star_bias"]["rho"], m["star_bias"]["p"], m["star_right"]["rho"], m["star_right"]["p"]],
+                               lambda v: f"star state left of the contact {v[0]:+.2%} / {v[1]:+.2%}, right of it "
+                                         f"{v[2]:+.2%} / {v[3]:+.2%} (density / pressure)"),
+    }
+
+
 @measurement("shock_tube_3d_phantom_spacing", expensive=True)
 def shock_tube_3d_phantom_spacing(ctx: Context) -> dict:
     """scenes/shock_tube.toml at 112 particles a unit length of the left state, 12 rows across (72 576
     particles): the spacing and count of Phantom's tube in `XHALF=1 tools/phantom_sod.sh 112`
     (about 2 minutes on a 2-core CPU)."""
-    from warpsph.analysis.shock_tube import measure
-    from warpsph.scenes.shock_tube import box_size
+    return _tube_at("shock_tube_3d_phantom_spacing", 112, 12, ctx)
 
-    def edit(config):
-        config["initial"].update(n_left=112, cross_section=12)
-        config["domain"]["size"] = [2.0, *box_size(config["initial"])]
 
-    name = "shock_tube_3d_phantom_spacing"
-    m = measure(_run_scene("scenes/shock_tube.toml", ctx, edit, folder=name))
-    return {
-        f"{name}.l1_density": Figure(m["errors"]["rho"], "L1(rho) {:.2e}"),
-        f"{name}.star": Figure([m["star_bias"]["rho"], m["star_bias"]["p"], m["star_right"]["rho"], m["star_right"]["p"]],
-                               lambda v: f"star state left of the contact {v[0]:+.2%} / {v[1]:+.2%}, right of it "
-                                         f"{v[2]:+.2%} / {v[3]:+.2%} (density / pressure)"),
-    }
+@measurement("shock_tube_3d_narrow", expensive=True)
+def shock_tube_3d_narrow(ctx: Context) -> dict:
+    """scenes/shock_tube.toml at 256 particles a unit length of the left state in a box 8 rows across
+    (73 728 particles; a planar flow on lattices does not depend on the width, which must only hold
+    two search radii): the finest tube of ~80 000 particles (about 7 minutes on a 2-core CPU)."""
+    return _tube_at("shock_tube_3d_narrow", 256, 8, ctx)
 
 
 @measurement("shock_tube_3d_close_packed", expensive=True)
