@@ -270,3 +270,18 @@ def test_the_hexagonal_tube_has_twelve_neighbours_at_its_spacing_and_its_states_
     with pytest.raises(ConfigError, match="cross_section = 5: the hexagonal lattice's rows and layers alternate; "
                                           "allowed: an even number"):
         Simulation(scene("shock_tube", **{"initial.lattice": "hexagonal", "initial.cross_section": 5}), device=device())
+
+
+def test_a_wrong_box_is_refused_with_the_size_that_fits():
+    """A hexagonal tube in a box of the wrong size: one line naming the size it needs, digits enough
+    that the size pasted back into the scene builds."""
+    import re
+
+    import warpsph.scenes.shock_tube as builder
+
+    changes = {"initial.n_left": 16, "initial.cross_section": 4, "domain.size": [2.0, 0.2, 0.2]}
+    with pytest.raises(ConfigError) as refused:
+        builder.build(scene("shock_tube", **changes)["initial"], scene("shock_tube", **changes))
+    size = [float(v) for v in re.search(r"size = \[([^\]]*)\]", str(refused.value)).group(1).split(",")]
+    fixed = scene("shock_tube", **{**changes, "domain.size": size})
+    assert len(builder.build(fixed["initial"], fixed)["position"]) == 16 * 8 ** 2 + 8 * 4 ** 2

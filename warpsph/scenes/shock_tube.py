@@ -121,7 +121,7 @@ def build(initial: dict, config: dict) -> dict:
     if sorted(domain["periodic"]) != list(AXES[:dim]) or not np.allclose(domain["size"], size, rtol=1e-12) \
             or not np.allclose(domain["lower"] or [0.0] * dim, lower, rtol=0, atol=1e-12):
         raise ConfigError(f"[initial] builder 'shock_tube' fills the periodic box of lower = {lower}, size = "
-                          f"{[float(f'{v:.12g}') for v in size]}; allowed: [domain] periodic = {list(AXES[:dim])} "
+                          f"{[float(f'{v:.15g}') for v in size]}; allowed: [domain] periodic = {list(AXES[:dim])} "
                           f"with that lower and size")
     left = points(kind, np.array([-1.0, 0.0, 0.0]), [initial["n_left"], across_left, across_left], dx_left)
     right = points(kind, np.zeros(3), [n_right, across_right, across_right], dx_right)
