@@ -120,8 +120,9 @@ def _run_scene(scene: str, ctx: Context, edit: Callable[[dict], None] | None = N
     if edit is not None:
         edit(config)
     out = (ctx.runs or ctx.scratch) / (folder or Path(scene).stem)
-    key = {"code": code_version(ROOT / scene), "device": machine(ctx.device), "config": config}
-    run_in_sittings(config, out, ctx.device, key, resume=ctx.runs is not None)
+    kept = ctx.runs is not None  # the key matters only where a run may be continued
+    key = {"code": code_version(ROOT / scene), "device": machine(ctx.device), "config": config} if kept else {}
+    run_in_sittings(config, out, ctx.device, key, resume=kept)
     return out
 
 
@@ -311,13 +312,8 @@ def _tube_at(name: str, n_left: int, cross_section: int, ctx: Context) -> dict:
     """scenes/shock_tube.toml at n_left particles a unit length of the left state and cross_section
     rows across: its L1(rho), energy, and star states either side of the contact."""
     from warpsph.analysis.shock_tube import measure
-    from warpsph.scenes.shock_tube import box_size
 
-    def edit(config):
-        config["initial"].update(n_left=n_left, cross_section=cross_section)
-        config["domain"]["size"] = [2.0, *box_size(config["initial"])]
-
-    m = measure(_run_scene("scenes/shock_tube.toml", ctx, edit, folder=name))
+    m = measure(_run_scene("scenes/shock_tube.toml", ctx, _tube_lattice(n_left, cross_section), folder=name))
     return {
         f"{name}.l1_density": Figure([m["errors"]["rho"], m["n_particles"]],
                                      lambda v: f"L1(rho) {v[0]:.2e} at {v[1]:,} particles".replace(",", " ")),
@@ -351,20 +347,27 @@ def shock_tube_3d_close_packed(ctx: Context) -> dict:
     return _tube_3d("scenes/shock_tube_close_packed.toml", "shock_tube_3d_close_packed", (36, 5), ctx)
 
 
+def _tube_lattice(n_left: int, cross_section: int) -> Callable[[dict], None]:
+    """The edit of a 3D tube scene to n_left sites a unit length on the left and cross_section
+    right-hand rows across, in the box those fill (warpsph.scenes.shock_tube.box_size)."""
+    from warpsph.scenes.shock_tube import box_size
+
+    def edit(config):
+        config["initial"].update(n_left=n_left, cross_section=cross_section)
+        config["domain"]["size"] = [2.0, *box_size(config["initial"])]
+
+    return edit
+
+
 def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context, history: bool = False) -> dict:
     """A 3D tube scene at a coarser lattice (`coarse`: n_left and cross_section, the box as wide as
     that many right-hand cells) and as it stands: its L1(rho), energy and momentum figures (and
     with `history` the star pressure either side of the contact at each snapshot of both)."""
     from warpsph.analysis.shock_tube import measure
-    from warpsph.scenes.shock_tube import box_size
-
-    def edit(config):
-        n_left, across = coarse
-        config["initial"].update(n_left=n_left, cross_section=across)
-        config["domain"]["size"] = [2.0, *box_size(config["initial"])]
 
     stem = Path(scene).stem
-    runs = [measure(_run_scene(scene, ctx, edit, folder=f"{stem}_coarse")), measure(_run_scene(scene, ctx))]
+    runs = [measure(_run_scene(scene, ctx, _tube_lattice(*coarse), folder=f"{stem}_coarse")),
+            measure(_run_scene(scene, ctx))]
     counts = [r["n_particles"] for r in runs]
     return {
         f"{name}.l1_density": Figure([r["errors"]["rho"] for r in runs],

@@ -68,7 +68,8 @@ def hexagonal(lower: np.ndarray, counts: list, spacing: float) -> np.ndarray:
     return lower + np.stack([along, across, k + 0.25], axis=1) * ROW_PITCH * spacing
 
 
-VOLUME = {"cubic": 1.0, "close_packed": 0.25, "hexagonal": 1.0 / np.sqrt(2.0)}  # a particle's, in spacing^3
+# A particle's volume in spacing^3: a cell over its sites; the hexagonal lattice's 1/sqrt(2).
+VOLUME = {**{kind: 1.0 / len(sites) for kind, sites in SITES.items()}, "hexagonal": 1.0 / np.sqrt(2.0)}
 
 
 def points(kind: str, lower: np.ndarray, counts: list, spacing: float) -> np.ndarray:
