@@ -184,6 +184,24 @@ def test_hydro_with_the_reach_is_the_h_max_query():
     assert np.max(np.abs(signal - with_reach["signal_speed"]) / signal) <= 1e-12
 
 
+def test_the_solve_gives_the_velocity_gradient_passes_div_and_curl():
+    """Evrard sphere, N = 2000, three steps in (the gas falling in): the div v and |curl v| the h
+    solve sums at its root (rule 'adaptive', the switch on) equal those of the velocity-gradient
+    pass over the rebuilt grid to rounding (measured: equal bit for bit, the solve's list holding
+    the pairs in the rebuilt grid's order here; bound 1e-13 of the largest |value| as above, for
+    grids whose orders differ); and the values are not trivially zero (largest |div v| 0.70)."""
+    step = evrard_step(2000)
+    p, k = step.particles, step.kernel
+    assert step.smoothing.adaptive.gradient
+    solved = {name: getattr(p, name).numpy().copy() for name in ("div_v", "curl_v")}
+    step.hydro.velocity_gradient(step.grid, k, step.smoothing.h_max, None, step.reach.reach)
+    for name, value in solved.items():
+        passed = getattr(p, name).numpy()
+        assert np.max(np.abs(passed)) > 0.1 and np.count_nonzero(passed) == p.gas_count
+        worst = np.max(np.abs(value - passed)) / np.max(np.abs(passed))
+        assert worst <= 1e-13, (name, worst)
+
+
 def test_levels_cost_little_where_h_varies_smoothly():
     """Evrard, N = 2000, near its start (h smooth, 4x from centre to edge; no wide outer spheres
     yet): the pair sums' queries on the grid of h levels visit no more than 1.3x the candidates of

@@ -99,6 +99,8 @@ class Step:
         if self.eos.evolves_energy:
             self.hydro = Hydro(particles, code["viscosity"], gravity["enabled"], fresh=grid_shape is None,
                                gradient=run["time_steps"] == "individual")
+        if adaptive is not None and self.hydro is not None and self.hydro.needs_gradient:
+            adaptive.gradient = True  # div v and curl v summed at the solve's root: no pass of their own
         self.diagnostics = Diagnostics(particles, self.eos, self.potential)
         self.ordering = CellOrder(particles, self.grid) if run["sort_interval"] > 0 else None
         self.blocks = None
@@ -143,7 +145,8 @@ class Step:
         compute_pressure(self.eos, p)
         if self.hydro is not None:
             if self.hydro.needs_gradient:
-                self.hydro.velocity_gradient(self.grid, k, h_max, receivers, reach)
+                if not gather:
+                    self.hydro.velocity_gradient(self.grid, k, h_max, receivers, reach)
                 self.refresh_ghosts("gradient")
             self.hydro.forces(self.grid, k, h_max, receivers, reach)
         else:

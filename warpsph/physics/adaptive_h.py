@@ -39,6 +39,10 @@ whose pair term is dearer than the density's, is needed at the root alone: a sum
 where the previous residual was within NEAR_ROOT (Newton's next step then all but surely lands
 on the root), and a solve that ends at a sum without it takes one more sum for it. Either way b
 is summed at the final h in the same order, so the results do not depend on where it was taken.
+Where the adiabatic gas's switch or limiter reads div v and |curl v| (physics/hydro.py), the
+sums that take b take their pair terms too, from the predicted velocities, in place of a pass of
+their own over the grid (Step sets `gradient`): on the Evrard sphere at N = 10 659 that pass cost
+38 ms a step on one CPU thread, the solve 11 ms more with them (tools/BENCH_NOTES.md).
 """
 
 from typing import Any
@@ -46,7 +50,7 @@ from typing import Any
 import warp as wp
 
 from ..gather import fill, listing_sum, neighbour_sum, precision_struct
-from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_w_dh
+from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_grad_factor, kernel_w_dh
 from ..launch import launch_receivers
 from ..neighbors import CellGrid, same_query
 from .gravity import FOUR_PI, kernel_potential_b
@@ -64,23 +68,38 @@ LIST_REACH = 1.05
 
 OwnHPairs = precision_struct("OwnHPairs", lambda s: {
     "m": wp.array(dtype=s),
+    "v": wp.array(dtype=wp.types.vector(3, s)),
     "kernel": KernelConstants(s),
     "gravity": int,
+    "gradient": int,
 })
 
 
 @wp.func
 def own_h_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: Any, r2: Any, acc: Any):
-    """Neighbour j's terms of (rho_i(h), drho_i/dh, sum_(j != i) m_j B(r_ij/h)) at h = own[0] (B: the
-    Gaussian's, 0 beyond its cut; only with gravity and where own[1] != 0)."""
+    """Neighbour j's terms of (rho_i(h), drho_i/dh, sum_(j != i) m_j B(r_ij/h), m_j v_ij . grad W,
+    m_j v_ij x grad W) at h = own[0]: the root's terms, B (the Gaussian's, 0 beyond its cut; with
+    gravity) and the velocity gradient's (physics/hydro.py; with `gradient`), only where own[1] != 0."""
     c = data.kernel
     h = own[0]
+    zero = h - h
     r = wp.sqrt(r2)
     w, dw_dh = kernel_w_dh(c.kind, c.dim, c.q_max, c.norm, c.edge, r, h)
-    b = h - h
-    if data.gravity != 0 and own[1] != h - h and j != i:
-        b = data.m[j] * kernel_potential_b(r / h, c.q_max, c.edge)
-    return acc + wp.vector(data.m[j] * w, data.m[j] * dw_dh, b)
+    out = acc
+    out[0] = acc[0] + data.m[j] * w
+    out[1] = acc[1] + data.m[j] * dw_dh
+    if own[1] != zero and j != i:
+        if data.gravity != 0:
+            out[2] = acc[2] + data.m[j] * kernel_potential_b(r / h, c.q_max, c.edge)
+        if data.gradient != 0:
+            grad = kernel_grad_factor(c.kind, c.dim, c.q_max, c.norm, c.edge, r, h) * rij
+            vij = data.v[i] - data.v[j]
+            cross = wp.cross(vij, grad)
+            out[3] = acc[3] + data.m[j] * wp.dot(vij, grad)
+            out[4] = acc[4] + data.m[j] * cross[0]
+            out[5] = acc[5] + data.m[j] * cross[1]
+            out[6] = acc[6] + data.m[j] * cross[2]
+    return out
 
 
 own_h_neighbour_sum = neighbour_sum(own_h_pair)
@@ -88,29 +107,30 @@ own_h_listing_sum, own_h_listed_sum = listing_sum(own_h_pair, LIST_CAPACITY)
 
 
 @wp.func
-def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any, with_b: int):
-    """rho_i(h), drho_i/dh and, with gravity and `with_b`, sum_(j != i) m_j B(r_ij/h) (else 0),
-    over the neighbours within q_max h of particle i."""
+def no_sums(h: Any):
+    """The sums' start: zero in each of own_h_pair's seven."""
     zero = h - h
-    own = wp.vector(h, type(h)(with_b))
-    radius = data.kernel.q_max * h
-    sums = own_h_neighbour_sum(cells, x, x[i], radius, radius, data, own, i, wp.vector(zero, zero, zero))
-    return sums[0], sums[1], sums[2]
+    return wp.vector(zero, zero, zero, zero, zero, zero, zero)
 
 
 @wp.func
-def own_h_again(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any, with_b: int, found: Any,
+def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any, at_root: int):
+    """own_h_pair's sums over the neighbours within q_max h of particle i, the root's terms with
+    `at_root` (else 0)."""
+    radius = data.kernel.q_max * h
+    return own_h_neighbour_sum(cells, x, x[i], radius, radius, data, wp.vector(h, type(h)(at_root)), i, no_sums(h))
+
+
+@wp.func
+def own_h_again(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any, at_root: int, found: Any,
                 count: int, radius: Any, reach: Any):
     """own_h_sums at h after a first sum at `radius` that listed its candidates within `reach`
     (gather.listing_sum): over that list where it holds every pair in the grid's order (the same
     sums, bit for bit), else over the grid."""
     r = data.kernel.q_max * h
     if count <= LIST_CAPACITY and r <= reach and same_query(cells, radius, r):
-        zero = h - h
-        sums = own_h_listed_sum(cells, x, x[i], r, found, count, data, wp.vector(h, type(h)(with_b)), i,
-                                wp.vector(zero, zero, zero))
-        return sums[0], sums[1], sums[2]
-    return own_h_sums(cells, x, data, i, h, with_b)
+        return own_h_listed_sum(cells, x, x[i], r, found, count, data, wp.vector(h, type(h)(at_root)), i, no_sums(h))
+    return own_h_sums(cells, x, data, i, h, at_root)
 
 
 def solve_kernel(listed: bool):
@@ -120,12 +140,14 @@ def solve_kernel(listed: bool):
     @wp.kernel
     def adaptive_h_kernel(cells: CellGrid, x: wp.array(dtype=Any), data: Any, eta_d: Any, iterations: int,
                           tolerance: Any, near_root: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any),
-                          omega: wp.array(dtype=Any), zeta: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
+                          omega: wp.array(dtype=Any), zeta: wp.array(dtype=Any), div_v: wp.array(dtype=Any),
+                          curl_v: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
                           newton_steps: wp.array(dtype=wp.int64), receivers: wp.array(dtype=wp.int32)):
         """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
         whose solve does not converge in `iterations` is counted in failed[0], and the Newton (or
-        bisection) steps it took are added to newton_steps[0]. Thread t solves particle receivers[t]
-        where that list is given (individual time steps), else particle t."""
+        bisection) steps it took are added to newton_steps[0]. With data.gradient, div v and |curl v|
+        at the root too. Thread t solves particle receivers[t] where that list is given (individual
+        time steps), else particle t."""
         i = wp.tid()
         if receivers.shape[0] > 0:
             i = receivers[i]
@@ -136,31 +158,30 @@ def solve_kernel(listed: bool):
         low = zero
         high = zero  # 0: no upper bracket yet
         d = type(hi)(dim)
-        with_b = int(0)  # whether b of the sums is at hi: computed only near the root (module docstring)
+        at_root = int(0)  # whether the sums hold the root's terms: only near the root (module docstring)
+        root_terms = int(data.gravity != 0 or data.gradient != 0)
         if wp.static(listed):
             radius = data.kernel.q_max * hi
             reach = radius * type(hi)(LIST_REACH)
-            first, found, count = own_h_listing_sum(cells, x, x[i], radius, reach, data,
-                                                    wp.vector(hi, type(hi)(with_b)), i, wp.vector(zero, zero, zero))
-            density = first[0]
-            drho = first[1]
-            b = first[2]
+            sums, found, count = own_h_listing_sum(cells, x, x[i], radius, reach, data,
+                                                   wp.vector(hi, type(hi)(at_root)), i, no_sums(hi))
         else:
-            density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
+            sums = own_h_sums(cells, x, data, i, hi, at_root)
         converged = int(0)
         taken = int(0)
         for _it in range(iterations):
+            density = sums[0]
             target = m[i] * eta_d * inv_h_power(hi, dim)
             f = density - target
             if wp.abs(f) <= tolerance * target:
                 converged = 1
                 break
-            with_b = int(wp.abs(f) <= near_root * target)
+            at_root = root_terms * int(wp.abs(f) <= near_root * target)
             if f > zero:  # more mass than eta asks for: h is too large
                 high = hi
             else:
                 low = hi
-            slope = d + hi * drho / density  # d ln f_rho/d ln h, f_rho = rho h^d/(m eta^d): d Omega
+            slope = d + hi * sums[1] / density  # d ln f_rho/d ln h, f_rho = rho h^d/(m eta^d): d Omega
             ln_2 = type(hi)(0.6931471805599453)
             h_new = hi * wp.exp(wp.clamp(-wp.log(density / target) / slope, -ln_2, ln_2))
             inside = slope > zero and h_new > low and (high == zero or h_new < high)
@@ -173,25 +194,30 @@ def solve_kernel(listed: bool):
                     h_new = type(hi)(0.5) * (low + high)
             hi = h_new
             if wp.static(listed):
-                density, drho, b = own_h_again(cells, x, data, i, hi, with_b, found, count, radius, reach)
+                sums = own_h_again(cells, x, data, i, hi, at_root, found, count, radius, reach)
             else:
-                density, drho, b = own_h_sums(cells, x, data, i, hi, with_b)
+                sums = own_h_sums(cells, x, data, i, hi, at_root)
             taken += 1
-        if data.gravity != 0 and with_b == 0:
+        density = sums[0]
+        root = sums
+        if root_terms != 0 and at_root == 0:
             if wp.static(listed):
-                _rho, _drho, b = own_h_again(cells, x, data, i, hi, 1, found, count, radius, reach)
+                root = own_h_again(cells, x, data, i, hi, 1, found, count, radius, reach)
             else:
-                _rho, _drho, b = own_h_sums(cells, x, data, i, hi, 1)
+                root = own_h_sums(cells, x, data, i, hi, 1)
         if converged == 0:
             wp.atomic_add(failed, 0, 1)
         wp.atomic_add(newton_steps, 0, wp.int64(taken))
         h[i] = hi
         rho[i] = density
-        omega[i] = type(hi)(1.0) + hi / (d * density) * drho
+        omega[i] = type(hi)(1.0) + hi / (d * density) * sums[1]
         z = zero
         if data.gravity != 0:
-            z = type(hi)(FOUR_PI) * data.kernel.norm * b / (type(hi)(3.0) * density * hi)
+            z = type(hi)(FOUR_PI) * data.kernel.norm * root[2] / (type(hi)(3.0) * density * hi)
         zeta[i] = z
+        if data.gradient != 0:  # physics/hydro.py's div v and |curl v|, from the same pairs
+            div_v[i] = -root[3] / density
+            curl_v[i] = wp.length(wp.vector(root[4], root[5], root[6])) / density
 
     return adaptive_h_kernel
 
@@ -202,12 +228,15 @@ SOLVE_KERNELS = {True: solve_kernel(True), False: solve_kernel(False)}
 class AdaptiveH:
     """The 'adaptive' h rule for one Particles set: solve() sets h, rho, Omega and zeta of the gas."""
 
-    def __init__(self, particles, grid, kernel, eta: float, gravity: bool):
+    def __init__(self, particles, grid, kernel, eta: float, gravity: bool, gradient: bool = False):
+        """`gradient`: each solve also gives div v and |curl v| from the predicted velocities
+        (physics/hydro.py's velocity gradient, summed at the root in place of its own pass)."""
         if gravity and (kernel.name != "gaussian" or kernel.dim != 3):
             raise ValueError("the h rule 'adaptive' with gravity needs the 3D 'gaussian' kernel")
         self.particles, self.grid, self.kernel = particles, grid, kernel
         self.eta_d = float(eta) ** kernel.dim
         self.gravity = gravity
+        self.gradient = gradient
         n = particles.count
         particles.omega = wp.ones(n, dtype=particles.scalar, device=particles.device)
         particles.zeta = wp.zeros(n, dtype=particles.scalar, device=particles.device)
@@ -221,12 +250,13 @@ class AdaptiveH:
         p, k = self.particles, self.kernel
         s = p.scalar
         self._failed.zero_()
-        data = fill(OwnHPairs(s), m=p.mass, kernel=kernel_constants(k, s), gravity=int(self.gravity))
+        data = fill(OwnHPairs(s), m=p.mass, v=p.velocity_predicted, kernel=kernel_constants(k, s),
+                    gravity=int(self.gravity), gradient=int(self.gradient))
         kernel = SOLVE_KERNELS[not wp.get_device(p.device).is_cuda]
         launch_receivers(kernel, p.gas_count, receivers, device=p.device,
                          inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS,
                                  s(TOLERANCE[p.precision]), s(NEAR_ROOT[p.precision]), p.smoothing_length, p.density,
-                                 p.omega, p.zeta, self._failed, self._newton_steps])
+                                 p.omega, p.zeta, p.div_v, p.curl_v, self._failed, self._newton_steps])
 
     def iterations(self) -> int:
         """The Newton steps all particles have taken in all solves so far, each one more sum

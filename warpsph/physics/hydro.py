@@ -23,7 +23,8 @@ time). The velocities and u are those predicted for the present positions (integ
 
 The same pass keeps each particle's largest pair signal speed c_a + c_b - 2 min(w, 0) over its
 pairs, |r_ab| < q_max max(h_a, h_b), for the time step, and the velocity-gradient pass gives div v
-and |curl v| (for the switch and the limiter), over each particle's own sphere q_max h_a:
+and |curl v| (for the switch and the limiter), over each particle's own sphere q_max h_a (for the
+h rule 'adaptive' the h solve sums them at its root instead, physics/adaptive_h.py):
 
     div v_a = -(1/rho_a) sum_b m_b v_ab . grad_a W(r_ab, h_a),   curl v_a = -(1/rho_a) sum_b m_b v_ab x grad_a W.
 
