@@ -42,7 +42,7 @@ def particles():
     return cloud(3001)  # not a power of two
 
 
-WALKS = ["group", "particle"]
+WALKS = ["group", "particle", "cell"]
 
 
 @pytest.mark.parametrize("walk", WALKS)
@@ -80,8 +80,9 @@ def test_both_walks_follow_the_direct_sum_on_the_evrard_sphere(walk):
     """The Evrard sphere of 4000 particles (rho ~ 1/r, h = 0.8 (m/rho)^(1/3), the kernel softening),
     theta = 0.5: each walk's force error against the direct sum within the target of issue 6
     (median below 1e-3) and its 99th percentile below 1.5e-3, twice the larger measured on the CPU.
-    Measured, median and 99th percentile: group walk 2.7e-5 and 1.2e-4; particle walk (the CPU's,
-    each decision at the particle's own position, so more nodes accepted) 2.5e-4 and 7.3e-4."""
+    Measured, median and 99th percentile: group walk 6.7e-5 and 2.5e-4; particle walk (each
+    decision at the particle's own position, so more nodes accepted) 2.5e-4 and 7.3e-4; cell walk
+    (the CPU's: the particle walk's decisions near a group, its expansion beyond) 2.5e-4 and 7.4e-4."""
     from warpsph.scenes.evrard_sphere import build
 
     initial = build({"mass": 1.0, "radius": 1.0, "u_factor": 0.05, "n_particles": 4000},
@@ -95,10 +96,10 @@ def test_both_walks_follow_the_direct_sum_on_the_evrard_sphere(walk):
 
 
 def test_the_walk_is_chosen_by_device():
-    """The particle walk on the CPU, the group walk on a GPU; an unknown walk is refused by name."""
+    """The cell walk on the CPU, the group walk on a GPU; an unknown walk is refused by name."""
     p = cloud(10)
-    assert GravityTree(p).walk_kind == ("group" if on_cuda() else "particle")
-    with pytest.raises(ValueError, match="tree walk 'stack' is unknown; allowed: group, particle"):
+    assert GravityTree(p).walk_kind == ("group" if on_cuda() else "cell")
+    with pytest.raises(ValueError, match="tree walk 'stack' is unknown; allowed: group, particle, cell"):
         GravityTree(p, 0.5, "stack")
 
 
@@ -278,3 +279,46 @@ def test_the_group_walks_near_field_reaches_each_nodes_own_h_not_the_largest_of_
     assert tree.interactions_per_particle() < 1000
     err = np.linalg.norm(acc.numpy() - a_ref, axis=1) / np.linalg.norm(a_ref, axis=1)
     assert np.median(err) < 1e-3 and np.percentile(err, 99) < 2e-3
+
+
+@wp.kernel
+def expansion_error_kernel(records: wp.array(dtype=tree_gravity.WalkNode), quads: wp.array(dtype=tree_gravity.far_record),
+                           centre: wp.vec3f, offsets: wp.array(dtype=wp.vec3f), errors: wp.array(dtype=wp.vec2f)):
+    """|a_expansion - a_node| / |a_node| and the same for phi at centre + offsets[t]."""
+    t = wp.tid()
+    one = wp.float32(1.0)
+    expansion = tree_gravity.node_taylor(records[0], quads[0], centre, one)
+    a_e, phi_e = tree_gravity.taylor_field(expansion, offsets[t])
+    a_n, phi_n = tree_gravity.node_field(records[0], quads[0], centre + offsets[t], one)
+    errors[t] = wp.vec2f(wp.length(a_e - a_n) / wp.length(a_n), wp.abs(phi_e - phi_n) / wp.abs(phi_n))
+
+
+@pytest.mark.parametrize("part", ["monopole", "quadrupole"])
+def test_the_cell_walks_expansion_has_its_order(part):
+    """The cell walk's expansion of one node's field about a group's centre, against the node's
+    field itself at offsets e of 0.2, 0.1, 0.05 of the distance (float32, the worst of 24
+    directions): the monopole's acceleration is expanded to second order in e and its potential to
+    third, so their errors fall as e^3 and e^4 (measured 8.3-8.6x and 16.4-16.6x a halving; asked
+    6.5-10x and 13-20x); the quadrupole's (its mass zero) one order less, e^2 and e^3 (measured
+    4.4-4.9x and 8.9-9.9x; asked 3.2-6x and 6.5-12x). A wrong derivative of either leaves an error
+    of lower order: its ratio falls to 2 or 4."""
+    record = tree_gravity.WalkNode()
+    record.com = wp.vec3f(0.1, -0.2, 0.05)
+    record.mass = 0.0 if part == "quadrupole" else 1.0
+    q = np.array([0.3, -0.1, -0.2, 0.15, -0.05, 0.08]) if part == "quadrupole" else np.zeros(6)
+    quads = wp.array([np.concatenate([q, [0.0, 0.0]])], dtype=tree_gravity.far_record, device=device())
+    records = wp.array([record], dtype=tree_gravity.WalkNode, device=device())
+    centre = np.array([1.1, 0.5, -0.6], dtype=np.float32)
+    distance = np.linalg.norm(centre - np.array([0.1, -0.2, 0.05]))
+    directions = np.random.default_rng(7).normal(size=(24, 3))
+    directions /= np.linalg.norm(directions, axis=1)[:, None]
+    scales = np.array([0.2, 0.1, 0.05]) * distance
+    offsets = (scales[:, None, None] * directions[None]).reshape(-1, 3).astype(np.float32)
+    errors = wp.zeros(len(offsets), dtype=wp.vec2f, device=device())
+    wp.launch(expansion_error_kernel, dim=len(offsets), device=device(),
+              inputs=[records, quads, wp.vec3f(*centre), wp.array(offsets, dtype=wp.vec3f, device=device()), errors])
+    err = errors.numpy().reshape(len(scales), len(directions), 2).max(axis=1)  # the worst direction
+    ratios = err[:-1] / err[1:]  # per halving of e
+    (a_low, a_high), (phi_low, phi_high) = ((6.5, 10.0), (13.0, 20.0)) if part == "monopole" else ((3.2, 6.0), (6.5, 12.0))
+    assert np.all((ratios[:, 0] > a_low) & (ratios[:, 0] < a_high)), ratios[:, 0]
+    assert np.all((ratios[:, 1] > phi_low) & (ratios[:, 1] < phi_high)), ratios[:, 1]

@@ -4,7 +4,7 @@
 
 Warp's CPU backend runs a launch on one thread, and releases Python's GIL while it runs. The
 passes that take a list of receivers (the adaptive h solve, the adiabatic gas's velocity gradient
-and force, the direct gravity sum and the tree's particle walk: the lists of individual time
+and force, the direct gravity sum and the tree's particle walk, not its cell walk: the lists of individual time
 steps, warpsph/block_steps.py) can therefore be launched over the two halves of the gas at once
 from two Python threads (what `[run] cpu_threads` does in a run: warpsph/launch.py's
 launch_receivers). Each particle's sums are its own, so the result is the one-launch
@@ -32,13 +32,17 @@ import warp as wp  # noqa: E402
 
 from warpsph.config import ConfigError, load_scene  # noqa: E402
 from warpsph.launch import set_cpu_threads  # noqa: E402
+from warpsph.physics.tree_gravity import GravityTree  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
 
 
 def passes(step) -> dict:
     """name -> (run(receivers), the arrays it writes) of the passes that take a list of receivers."""
     p, k, grid, h_max = step.particles, step.kernel, step.grid, step.smoothing.h_max
-    out = {"h solve": (lambda r: step.smoothing.adaptive.solve(r), (p.smoothing_length, p.density, p.omega, p.zeta))}
+    solved = (p.smoothing_length, p.density, p.omega, p.zeta)
+    if step.smoothing.adaptive.gradient:
+        solved += (p.div_v, p.curl_v)
+    out = {"h solve": (lambda r: step.smoothing.adaptive.solve(r), solved)}
     if step.hydro is not None:
         reach = step.reach.reach if step.reach is not None else None  # the search reach of the last forces
         out["div/curl v"] = (lambda r: step.hydro.velocity_gradient(grid, k, h_max, r, reach), (p.div_v, p.curl_v))
@@ -48,8 +52,11 @@ def passes(step) -> dict:
     if gravity["enabled"]:
         softening = gravity["softening"]
         if step.tree is not None:  # (the direct sum is a tile kernel: not launched from two threads, above)
-            out["tree walk"] = (lambda r: step.tree.walk(p.acceleration, 1.0, softening, h_max, potential=step.potential,
-                                                         kernel=k, receivers=r), (p.acceleration, step.potential))
+            # the particle walk, the one that takes a list (a run's cell walk splits its groups itself)
+            tree = GravityTree(p, gravity["opening_angle"], "particle")
+            tree.build()
+            out["tree walk"] = (lambda r: tree.walk(p.acceleration, 1.0, softening, h_max, potential=step.potential,
+                                                    kernel=k, receivers=r), (p.acceleration, step.potential))
     return out
 
 

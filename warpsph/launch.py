@@ -87,15 +87,15 @@ def loaded(kernel, inputs) -> bool:
     return _key(kernel, inputs) in _OVERLOADS
 
 
-def cpu_parts(count: int, receivers, device):
+def cpu_parts(count: int, receivers, device, smallest: int = SPLIT_SMALLEST):
     """The list of receivers (every one of `count` particles for None) in CPU_THREADS contiguous
-    parts, where a CPU pass is split: more than one thread, enough receivers, not a GPU, and no
+    parts, where a CPU pass is split: more than one thread, `smallest` receivers or more, not a GPU, and no
     capture under way (a captured step, step_graph.py, records the launches of this thread alone:
     measured, a launch from a worker thread runs at once and is missing from the replays); else None."""
     threads = _SPLIT["threads"]
     n = count if receivers is None else len(receivers)
     target = wp.get_device(device)
-    if threads < 2 or n < SPLIT_SMALLEST or target.is_cuda or target.is_capturing:
+    if threads < 2 or n < smallest or target.is_cuda or target.is_capturing:
         return None
     listed = every_index(count, device) if receivers is None else receivers
     bounds = [n * t // threads for t in range(threads + 1)]
@@ -110,12 +110,12 @@ def run_parts(calls) -> None:
         future.result()
 
 
-def launch_receivers(kernel, count: int, receivers, inputs, device) -> None:
+def launch_receivers(kernel, count: int, receivers, inputs, device, smallest: int = SPLIT_SMALLEST) -> None:
     """launch(kernel) of a pass whose last input is its list of receivers: over `receivers`, or over
     every one of `count` particles for None; on the CPU split into parts launched at once from
-    worker threads where there are CPU_THREADS > 1 and enough receivers (every particle's result
-    the same, whatever the parts)."""
-    parts = cpu_parts(count, receivers, device)
+    worker threads where there are CPU_THREADS > 1 and `smallest` receivers or more (every
+    particle's result the same, whatever the parts; a receiver may be a group of particles)."""
+    parts = cpu_parts(count, receivers, device, smallest)
     if parts is None:
         n = count if receivers is None else len(receivers)
         launch(kernel, dim=n, inputs=[*inputs, every(receivers, device)], device=device)

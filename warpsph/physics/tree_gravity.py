@@ -54,20 +54,39 @@ the GPU, tools/BENCH_NOTES.md: listing first and then summing is much faster tha
 block itself, whose threads would take each decision together, one node's read after another, with
 few walks in flight on the card.)
 
-Walk, CPU (`walk="particle"`, the default on the CPU, where a launch runs on one thread): each
-sorted particle walks the tree alone, in Morton order, and sums each node it accepts or leaf it
-reaches as it goes, with the same node and pair fields as the GPU's sum (node_field, leaf_field):
-no lists, no second walk, nothing read back. Each decision is taken at the particle's own position
-(the distance d from it to the centre of mass), and the near radius from its own h and the node's
-largest h (node_h_kernel): max(h_k, h_node) for the kernel softening, which is Newton's exactly
-beyond q_max max(h_k, h_j), so its near field ends at q_max of them; sqrt(h_k^2 + h_node^2) for
-the per-particle softening, NEAR_SOFTENING_LENGTHS of them. On the CPU the GPU's walk is slower
-than the direct sum at N ~ 1e4 (its list machinery, and a group's box that opens more nodes for
-all its particles); this one is about 3 times faster than it there. A particle's own distance accepts
-more nodes than its group's box does, so at one theta its errors are larger: at 0.5 on the Evrard
-sphere a median 2.5e-4 against 2.7e-5 (N = 4000) and 2.9e-4 against 6.7e-5 (N = 10 659), within
-the target of 1e-3; at N = 10 659 theta 0.35 here gives the group walk's errors at 0.5, still
-2.3 times faster (tools/BENCH_NOTES.md).
+Walk, CPU, per particle (`walk="particle"`, for individual time steps, whose active particles
+are scattered): each sorted particle walks the tree alone (subtree_field), in Morton order, and
+sums each node it accepts or leaf it reaches as it goes, with the same node and pair fields as
+the GPU's sum (node_field, leaf_field): no lists, no second walk, nothing read back. Each decision
+is taken at the particle's own position (the distance d from it to the centre of mass), and the
+near radius from its own h and the node's largest h (node_h_kernel): max(h_k, h_node) for the
+kernel softening, which is Newton's exactly beyond q_max max(h_k, h_j), so its near field ends at
+q_max of them; sqrt(h_k^2 + h_node^2) for the per-particle softening, NEAR_SOFTENING_LENGTHS of
+them; in float32, one test against the larger of the two radii. On the CPU the GPU's walk is
+slower than the direct sum at N ~ 1e4 (its list machinery, and a group's box that opens more nodes
+for all its particles); this one is about 3 times faster than it there. A particle's own distance
+accepts more nodes than its group's box does, so at one theta its errors are larger: at 0.5 on the
+Evrard sphere a median 2.5e-4 against 6.7e-5 (N = 4000) and 2.9e-4 against 6.7e-5 (N = 10 659),
+within the target of 1e-3 (tools/BENCH_NOTES.md).
+
+Walk, CPU, by cells (`walk="cell"`, the default on the CPU): the far field is the same for
+neighbouring particles, so a group of at most CELL_GROUP = 32 (the largest tree nodes of that many
+or fewer) takes it once, as Phantom does: one thread walks the tree for the group's box with the
+group walk's test, and a node that passes it and lies at least 1/CELL_RATIO = 5 box radii from the
+box's centre c goes into a Taylor expansion about c of the potential,
+
+    phi(c + e) = phi + phi_a e_a + (1/2) phi_ab e_a e_b + (1/6) phi_abc e_a e_b e_c,
+    a(c + e)   = -(phi_a + phi_ab e_b + (1/2) phi_abc e_b e_c),
+
+summed over those nodes (node_taylor: the monopole's derivatives to the third, the quadrupole's to
+the second; the acceleration's error so falls as (e/d)^3 and the quadrupole's as (s/d)^2 (e/d)^2,
+tested), and each particle of the group evaluates it at its own offset e (taylor_field). A node
+the group cannot take, of at most CELL_HANDOVER = 4 box radii (or a leaf), each particle of the
+group walks itself as in the particle walk (subtree_field), with its own decisions; a larger one
+the group opens. On the Evrard sphere at N = 10 659 (theta 0.5, one thread): 120 ms against the
+particle walk's 143, force errors a median 2.1e-4 and 99th percentile 6.7e-4 against 2.9e-4 and
+6.8e-4 (at N = 39 293 1.27 times faster; tools/BENCH_NOTES.md). The groups are split over the
+CPU's threads, each group's sums its own.
 """
 
 from typing import Any
@@ -86,6 +105,10 @@ wp.set_module_options({"fast_math": True})
 
 WALK_GROUP = wp.constant(64)  # particles that walk the tree together: a block of two GPU warps
 NEAR_SOFTENING_LENGTHS = 4.0
+CELL_GROUP = 32  # the CPU cell walk's groups: at most this many particles share one walk
+CELL_RATIO = 0.2  # its expansion takes a node whose distance from the box's centre is 5 box radii or more
+CELL_HANDOVER = 4.0  # and hands a node it opens of at most 4 box radii to the group's particles
+CELL_SPLIT_SMALLEST = 64  # groups, the fewest split over the CPU's threads (a group is up to 32 walks)
 LIST_ENTRIES = 32  # interaction-list entries held at once, per particle (128 bytes); more go in batches
 LIST_ENTRIES_MOST = 1 << 30  # and at most this many (4 GB): a batch's entries are indexed by int32
 
@@ -419,7 +442,7 @@ def node_h_kernel(hs: wp.array(dtype=wp.float64), parent: wp.array(dtype=wp.int3
 
 
 @wp.func
-def near_h(h_k: wp.float64, h_node: wp.float64, softening: int, g_single: wp.float64):
+def near_h(h_k: Any, h_node: Any, softening: int, g_single: Any):
     """The softening length whose near field decides a node's acceptance for receivers of largest
     h h_k (a particle's, or a group's): the single h; sqrt(h_k^2 + h_node^2) for the per-particle
     softening; max(h_k, h_node) for the kernel's, Newton's exactly beyond q_max of it (h_node: the
@@ -428,7 +451,7 @@ def near_h(h_k: wp.float64, h_node: wp.float64, softening: int, g_single: wp.flo
         return wp.sqrt(h_k * h_k + h_node * h_node)
     if softening == KERNEL:
         return wp.max(h_k, h_node)
-    return wp.float64(1.0) / g_single
+    return type(h_k)(1.0) / g_single
 
 
 def near_lengths(softening: str, cut) -> float:
@@ -440,19 +463,19 @@ def near_lengths(softening: str, cut) -> float:
 @wp.kernel
 def group_start_kernel(n: int, left: wp.array(dtype=wp.int32), right: wp.array(dtype=wp.int32),
                        first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-                       start: wp.array(dtype=wp.int32)):
-    """Mark the first particle of each walk group: the children of at most WALK_GROUP particles of
-    internal node i when i holds more (the largest nodes of WALK_GROUP or fewer: they cover every
+                       size: int, start: wp.array(dtype=wp.int32)):
+    """Mark the first particle of each walk group: the children of at most `size` particles of
+    internal node i when i holds more (the largest nodes of `size` or fewer: they cover every
     particle once)."""
     i = wp.tid()
-    if last[i] - first[i] + 1 > WALK_GROUP:
+    if last[i] - first[i] + 1 > size:
         for side in range(2):
             c = left[i]
             if side == 1:
                 c = right[i]
             if c >= n - 1:
                 start[c - (n - 1)] = 1
-            elif last[c] - first[c] + 1 <= WALK_GROUP:
+            elif last[c] - first[c] + 1 <= size:
                 start[first[c]] = 1
 
 
@@ -590,6 +613,51 @@ def sorted_of_kernel(index: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=
     sorted_of[index[k]] = k
 
 
+@wp.func
+def subtree_field(k: int, xk: wp.vec3d, hk: wp.float64, start: int, end: int, xs: wp.array(dtype=wp.vec3d),
+                  ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64), n: int,
+                  nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record),
+                  node_h: wp.array(dtype=wp.float32), after_split: wp.array(dtype=wp.int32),
+                  near: wp.float64, softening: int, g_single: wp.float64, G32: wp.float32, cut: wp.vec3d):
+    """Sorted particle k's walk of the subtree from node `start` (the nodes before `end`, the node
+    after that subtree: -1 for the whole tree), each decision at its own position with the near
+    radius from its own h and the node's largest ("Walk, CPU"): its acceleration, potential and
+    the nodes and particles it met."""
+    x32 = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
+    hk32 = wp.float32(hk)
+    g32 = wp.float32(g_single)
+    near32 = wp.float32(near)
+    a_k = wp.vec3f()
+    phi_k = wp.float32(0.0)
+    met = int(0)
+    node = start
+    while node != end:  # depth first, without a stack, as group_list_kernel
+        after = int(-1)
+        if node >= n - 1:
+            j = node - (n - 1)
+            if j != k:
+                a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk32, hs[j], softening, g32, G32, cut)
+                a_k += a_kj
+                phi_k += phi_kj
+            met += 1
+            if j < n - 1:
+                after = after_split[j]
+        else:
+            record = nodes[node]
+            dvec = x32 - record.com
+            d2 = wp.dot(dvec, dvec)
+            bound = wp.max(record.open, record.reach + near32 * near_h(hk32, node_h[node], softening, g32))
+            after = record.left
+            if d2 > bound * bound:
+                a_kn, phi_kn = node_field(record, quad[node], x32, G32)
+                a_k += a_kn
+                phi_k += phi_kn
+                met += 1
+                after = record.after
+        node = after
+    return a_k, phi_k, met
+
+
 @wp.kernel
 def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64),
                          hs: wp.array(dtype=wp.float64), index: wp.array(dtype=wp.int32), n: int,
@@ -607,44 +675,159 @@ def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.flo
     k = wp.tid()
     if receivers.shape[0] > 0:
         k = sorted_of[receivers[k]]
-    xk = xs[k]
-    hk = hs[k]
-    x32 = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2]))
-    hk32 = wp.float32(hk)
-    G32 = wp.float32(G)
+    root = int(0)
+    if n == 1:
+        root = n - 1  # one particle: the root is its leaf
+    a_k, phi_k, met = subtree_field(k, xs[k], hs[k], root, -1, xs, ms, hs, n, nodes, quad, node_h, after_split,
+                                    near, softening, g_single, wp.float32(G), cut)
+    counts[k] = met
+    write_field(index[k], a_k, phi_k, accumulate, acc, phi)
+
+
+taylor_record = wp.types.vector(length=20, dtype=wp.float32)  # phi, its gradient (3), second (6), third (10) derivatives
+
+
+@wp.func
+def node_taylor(record: WalkNode, q: far_record, c: wp.vec3f, G: wp.float32):
+    """An accepted node's potential at c and its derivatives there to the third (the cell walk's
+    expansion; module docstring): phi; d_a phi; d_ab phi as (xx, yy, zz, xy, xz, yz); d_abc phi
+    as (xxx, yyy, zzz, xxy, xxz, xyy, yyz, xzz, yzz, xyz), the monopole's to the third, the
+    quadrupole's to the second."""
+    x = c - record.com
+    r2 = wp.dot(x, x)
+    inv = wp.float32(1.0) / wp.sqrt(r2)
+    inv2 = inv * inv
+    gm3 = G * record.mass * inv * inv2  # G M / r^3
+    g5 = G * inv * inv2 * inv2  # G / r^5
+    qx = quadrupole_dot(q, x)
+    s = wp.dot(x, qx)
+    s7 = wp.float32(2.5) * s * g5 * inv2  # (5/2) G s / r^7
+    grad = gm3 * x - g5 * qx + s7 * x
+    # second: G M (delta/r^3 - 3 x x/r^5) - G Q/r^5 + 5 G (q x + x q)/r^7 + (5/2) G s delta/r^7 - (35/2) G s x x/r^9
+    m5 = wp.float32(3.0) * gm3 * inv2
+    q7 = wp.float32(5.0) * g5 * inv2
+    xx9 = wp.float32(7.0) * s7 * inv2 + m5
+    diag = gm3 + s7
+    # third (monopole): -3 G M (delta x + ...)/r^5 + 15 G M x x x/r^7
+    a = -m5
+    b = wp.float32(5.0) * m5 * inv2
+    t = taylor_record()
+    t[0] = -G * record.mass * inv - wp.float32(0.5) * s * g5
+    t[1] = grad[0]
+    t[2] = grad[1]
+    t[3] = grad[2]
+    t[4] = diag - xx9 * x[0] * x[0] - g5 * q[0] + wp.float32(2.0) * q7 * qx[0] * x[0]
+    t[5] = diag - xx9 * x[1] * x[1] - g5 * q[1] + wp.float32(2.0) * q7 * qx[1] * x[1]
+    t[6] = diag - xx9 * x[2] * x[2] - g5 * q[2] + wp.float32(2.0) * q7 * qx[2] * x[2]
+    t[7] = -xx9 * x[0] * x[1] - g5 * q[3] + q7 * (qx[0] * x[1] + qx[1] * x[0])
+    t[8] = -xx9 * x[0] * x[2] - g5 * q[4] + q7 * (qx[0] * x[2] + qx[2] * x[0])
+    t[9] = -xx9 * x[1] * x[2] - g5 * q[5] + q7 * (qx[1] * x[2] + qx[2] * x[1])
+    t[10] = x[0] * (wp.float32(3.0) * a + b * x[0] * x[0])
+    t[11] = x[1] * (wp.float32(3.0) * a + b * x[1] * x[1])
+    t[12] = x[2] * (wp.float32(3.0) * a + b * x[2] * x[2])
+    t[13] = x[1] * (a + b * x[0] * x[0])
+    t[14] = x[2] * (a + b * x[0] * x[0])
+    t[15] = x[0] * (a + b * x[1] * x[1])
+    t[16] = x[2] * (a + b * x[1] * x[1])
+    t[17] = x[0] * (a + b * x[2] * x[2])
+    t[18] = x[1] * (a + b * x[2] * x[2])
+    t[19] = b * x[0] * x[1] * x[2]
+    return t
+
+
+@wp.func
+def taylor_field(t: taylor_record, e: wp.vec3f):
+    """The expansion's acceleration -grad phi and potential phi at offset e from its centre."""
+    ex = e[0]
+    ey = e[1]
+    ez = e[2]
+    half = wp.float32(0.5)
+    hx = half * (t[10] * ex * ex + t[15] * ey * ey + t[17] * ez * ez) + t[13] * ex * ey + t[14] * ex * ez + t[19] * ey * ez
+    hy = half * (t[13] * ex * ex + t[11] * ey * ey + t[18] * ez * ez) + t[15] * ex * ey + t[19] * ex * ez + t[16] * ey * ez
+    hz = half * (t[14] * ex * ex + t[16] * ey * ey + t[12] * ez * ez) + t[19] * ex * ey + t[17] * ex * ez + t[18] * ey * ez
+    gx = t[1] + t[4] * ex + t[7] * ey + t[8] * ez
+    gy = t[2] + t[7] * ex + t[5] * ey + t[9] * ez
+    gz = t[3] + t[8] * ex + t[9] * ey + t[6] * ez
+    second = half * (t[4] * ex * ex + t[5] * ey * ey + t[6] * ez * ez) + t[7] * ex * ey + t[8] * ex * ez + t[9] * ey * ez
+    third = (hx * ex + hy * ey + hz * ez) / wp.float32(3.0)
+    phi = t[0] + t[1] * ex + t[2] * ey + t[3] * ez + second + third
+    return -wp.vec3f(gx + hx, gy + hy, gz + hz), phi
+
+
+@wp.kernel
+def cell_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64),
+                     index: wp.array(dtype=wp.int32), n: int, boxes: wp.array(dtype=node_record),
+                     group_first: wp.array(dtype=wp.int32), nodes: wp.array(dtype=WalkNode),
+                     quad: wp.array(dtype=far_record), node_h: wp.array(dtype=wp.float32),
+                     after_split: wp.array(dtype=wp.int32), near: wp.float64, softening: int,
+                     g_single: wp.float64, G: wp.float64, cut: wp.vec3d, ratio: wp.float32, handover: wp.float32,
+                     accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
+                     near_acc: wp.array(dtype=wp.vec3f), near_phi: wp.array(dtype=wp.float32),
+                     counts: wp.array(dtype=wp.int32), receivers: wp.array(dtype=wp.int32)):
+    """The cell walk for one thread of a CPU (module docstring, "Walk, CPU"), group receivers[t]
+    (or t): the group's box walks the tree; a node it accepts, whose distance from the box's centre
+    is at least its radius / `ratio`, goes into the expansion about that centre; one it does not, of
+    radius handover times the box's or less (or a leaf), each particle of the group walks itself
+    (subtree_field, into near_acc, near_phi by sorted particle); larger ones it opens."""
+    g = wp.tid()
+    if receivers.shape[0] > 0:
+        g = receivers[g]
+    box = boxes[g]
+    first = group_first[g]
+    last = group_first[g + 1]
+    centre = wp.vec3f(wp.float32(box[0]), wp.float32(box[1]), wp.float32(box[2]))
+    half = wp.vec3f(wp.float32(box[3]), wp.float32(box[4]), wp.float32(box[5]))
+    radius2 = wp.dot(half, half)
+    small = handover * handover * radius2
+    h_top = wp.float32(box[6])
+    near32 = wp.float32(near)
     g32 = wp.float32(g_single)
-    a_k = wp.vec3f()
-    phi_k = wp.float32(0.0)
-    met = int(0)
+    G32 = wp.float32(G)
+    for k in range(first, last):
+        near_acc[k] = wp.vec3f()
+        near_phi[k] = wp.float32(0.0)
+        counts[k] = 0
+    expansion = taylor_record()
+    far = int(0)
     node = int(0)
     if n == 1:
-        node = n - 1  # one particle: the root is its leaf
-    while node >= 0:  # depth first, without a stack, as group_list_kernel
+        node = n - 1
+    while node >= 0:
         after = int(-1)
+        hand = int(0)
         if node >= n - 1:
+            hand = 1
             j = node - (n - 1)
-            if j != k:
-                a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk32, hs[j], softening, g32, G32, cut)
-                a_k += a_kj
-                phi_k += phi_kj
-            met += 1
             if j < n - 1:
                 after = after_split[j]
         else:
             record = nodes[node]
-            dvec = x32 - record.com
-            d2 = wp.dot(dvec, dvec)
-            r_near = record.reach + wp.float32(near * near_h(hk, wp.float64(node_h[node]), softening, g_single))
+            gap = wp.max(wp.vec3f(), wp.abs(record.com - centre) - half)
+            d2 = wp.dot(gap, gap)
+            bound = wp.max(record.open, record.reach + near32 * near_h(h_top, node_h[node], softening, g32))
+            x = centre - record.com
             after = record.left
-            if d2 > record.open * record.open and d2 > r_near * r_near:
-                a_kn, phi_kn = node_field(record, quad[node], x32, G32)
-                a_k += a_kn
-                phi_k += phi_kn
-                met += 1
+            if d2 > bound * bound and radius2 < ratio * ratio * wp.dot(x, x):
+                expansion = expansion + node_taylor(record, quad[node], centre, G32)
+                far += 1
                 after = record.after
+            elif record.reach * record.reach <= small:
+                hand = 1
+                after = record.after
+        if hand != 0:
+            for k in range(first, last):
+                a_k, phi_k, met = subtree_field(k, xs[k], hs[k], node, after, xs, ms, hs, n, nodes, quad, node_h,
+                                                after_split, near, softening, g_single, G32, cut)
+                near_acc[k] = near_acc[k] + a_k
+                near_phi[k] = near_phi[k] + phi_k
+                counts[k] = counts[k] + met
         node = after
-    counts[k] = met
-    write_field(index[k], a_k, phi_k, accumulate, acc, phi)
+    for k in range(first, last):
+        xk = xs[k]
+        e = wp.vec3f(wp.float32(xk[0]), wp.float32(xk[1]), wp.float32(xk[2])) - centre
+        a_far, phi_far = taylor_field(expansion, e)
+        counts[k] = counts[k] + far
+        write_field(index[k], a_far + near_acc[k], phi_far + near_phi[k], accumulate, acc, phi)
 
 
 @wp.kernel
@@ -718,14 +901,14 @@ class GravityTree:
     walk: "group" (the lists of groups, made for a GPU) or "particle" (one thread a particle, made
     for the CPU); None chooses by the device, "particle" on the CPU."""
 
-    WALKS = ("group", "particle")
+    WALKS = ("group", "particle", "cell")
 
     def __init__(self, particles, theta: float = 0.5, walk: str | None = None):
         self.particles = particles
         self.theta = theta
         n, dev = particles.count, particles.device
         if walk is None:
-            walk = "group" if wp.get_device(dev).is_cuda else "particle"
+            walk = "group" if wp.get_device(dev).is_cuda else "cell"
         if walk not in self.WALKS:
             raise ValueError(f"tree walk {walk!r} is unknown; allowed: {', '.join(self.WALKS)}")
         self.walk_kind = walk
@@ -755,9 +938,11 @@ class GravityTree:
         self.far_counts = wp.zeros(0, dtype=wp.int32, device=dev)
         self.offsets = wp.zeros(1, dtype=wp.int64, device=dev)
         self.entries = wp.zeros(1, dtype=wp.int32, device=dev)
-        particle_walk = walk == "particle"
-        self.particle_counts = wp.zeros(n if particle_walk else 0, dtype=wp.int32, device=dev)
-        self.sorted_of = wp.zeros(n if particle_walk else 0, dtype=wp.int32, device=dev)
+        own_walks = walk != "group"  # each particle (or a cell's) walks: counts by particle
+        self.particle_counts = wp.zeros(n if own_walks else 0, dtype=wp.int32, device=dev)
+        self.sorted_of = wp.zeros(n if walk == "particle" else 0, dtype=wp.int32, device=dev)
+        self.near_acc = wp.zeros(n if walk == "cell" else 0, dtype=wp.vec3f, device=dev)
+        self.near_phi = wp.zeros(n if walk == "cell" else 0, dtype=wp.float32, device=dev)
 
     def build(self) -> None:
         p = self.particles
@@ -780,19 +965,20 @@ class GravityTree:
                            wp.float64(self.theta), self.after_split, n, self.nodes, self.quad])
             self.node_h.zero_()
             launch(node_h_kernel, dim=n, device=dev, inputs=[self.hs, self.parent, n, self.node_h])
-        if self.walk_kind == "group":
-            self._find_groups()
+        if self.walk_kind != "particle":
+            self._find_groups(int(WALK_GROUP) if self.walk_kind == "group" else CELL_GROUP)
         else:
             launch(sorted_of_kernel, dim=n, device=dev, inputs=[self.index, self.sorted_of])
 
-    def _find_groups(self) -> None:
-        """The walk groups (group_start_kernel) in sorted order, with their boxes; one read back."""
+    def _find_groups(self, size: int) -> None:
+        """The walk groups of at most `size` particles (group_start_kernel) in sorted order, with
+        their boxes; one read back."""
         n, dev = self.particles.count, self.particles.device
         self.group_start.zero_()
         self.group_start[0:1].fill_(1)
         if n > 1:
             launch(group_start_kernel, dim=n - 1, device=dev,
-                   inputs=[n, self.left, self.right, self.first, self.last, self.group_start])
+                   inputs=[n, self.left, self.right, self.first, self.last, size, self.group_start])
         wp.utils.array_scan(self.group_start, self.group_offset, inclusive=True)
         self.groups = int(self.group_offset[n - 1:n].numpy()[0])
         if len(self.boxes) < self.groups:
@@ -822,6 +1008,15 @@ class GravityTree:
                                      self.after_split, wp.float64(near_lengths(softening, cut)), SOFTENINGS[softening].id,
                                      wp.float64(1.0 / h if softening == "single" else 0.0), wp.float64(G), cut,
                                      int(accumulate), acceleration, phi, self.particle_counts, self.sorted_of])
+            return
+        if self.walk_kind == "cell":
+            launch_receivers(cell_walk_kernel, groups, None, device=dev,
+                             inputs=[self.xs, self.ms, self.hs, self.index, n, self.boxes, self.group_first, self.nodes,
+                                     self.quad, self.node_h, self.after_split, wp.float64(near_lengths(softening, cut)),
+                                     SOFTENINGS[softening].id, wp.float64(1.0 / h if softening == "single" else 0.0),
+                                     wp.float64(G), cut, wp.float32(CELL_RATIO), wp.float32(CELL_HANDOVER),
+                                     int(accumulate), acceleration, phi, self.near_acc, self.near_phi,
+                                     self.particle_counts], smallest=CELL_SPLIT_SMALLEST)
             return
         g_single = wp.float64(1.0 / h if softening == "single" else 0.0)
         walk_inputs = [n, self.boxes, self.nodes, self.node_h, self.after_split,
@@ -887,7 +1082,7 @@ class GravityTree:
     def interactions_per_particle(self) -> float:
         """The nodes and particles each particle met in the last walk, averaged over the particles
         (its group's list length, or its own walk's; reads the counts back)."""
-        if self.walk_kind == "particle":
+        if self.walk_kind != "group":
             return float(self.particle_counts.numpy().mean())
         counts = self.counts.numpy()[: self.groups]
         sizes = np.diff(self.group_first.numpy()[: self.groups + 1])
