@@ -16,7 +16,9 @@ pass runs over every gas particle with the h it has (individual time steps: the 
 too; the domain split: the owned particles and their ghosts, whose spheres reach the owned ones),
 as one launch; on the CPU's threads (Warp's CPU atomics are plain read-modify-writes, not atomic
 between launches from two threads) each thread's part raises an array of its own, and the arrays
-are then combined by their maximum. The test "i lies in j's sphere" is the neighbour loop's own,
+are then combined by their maximum (raised_in_parts). Where the rule 'adaptive' solves every gas
+particle on one rank, its h solve raises the reach itself, at each particle's solved h over the
+same sphere, in place of this pass (physics/adaptive_h.py; the result is the pass's exactly). The test "i lies in j's sphere" is the neighbour loop's own,
 |r_ij|^2 < (q_max h_j)^2.
 
 A pass queries particle i with `query_radius`: q_max H_i, formed in float64 and rounded once to
@@ -156,25 +158,32 @@ class SearchReach:
         queries up to q_max h_max); returns the reach array.
 
         One launch over every particle j; on a CPU with [run] cpu_threads > 1 the j are split in
-        parts launched at once from threads, each part raising its own array (no update shared
-        between threads), and the arrays are then combined by their maximum, the one launch's
-        result bit for bit."""
-        p, n = self.particles, self.particles.gas_count
+        parts launched at once from threads (raised_in_parts)."""
+        p = self.particles
         inputs = [grid.cells, p.position, p.smoothing_length, wp.float64(self.q_max)]
+        return self.raised_in_parts(reach_kernel, lambda target, sources: [*inputs, target, sources])
+
+    def raised_in_parts(self, kernel, inputs) -> wp.array:
+        """The reach raised, from zero, by a launch of `kernel` with inputs(target, sources) over
+        every gas particle j (sources: int32 indices of them; the empty list: all), which raises
+        target[i] to h_j for each i in j's sphere. On a CPU with [run] cpu_threads > 1 the sources
+        are split in parts launched at once from threads, each part raising its own array (no
+        update shared between threads: Warp's CPU atomics are not atomic between launches), and
+        the arrays are then combined by their maximum, the one launch's result bit for bit."""
+        p, n = self.particles, self.particles.gas_count
         self.reach.zero_()
         parts = cpu_parts(n, None, p.device)
-        if parts is None or not loaded(reach_kernel, [*inputs, self.reach, parts[0]]):
+        if parts is None or not loaded(kernel, inputs(self.reach, parts[0])):  # the first launch alone: it loads the module
             if n:
-                launch(reach_kernel, dim=n, device=p.device, inputs=[*inputs, self.reach, every(None, p.device)])
+                launch(kernel, dim=n, device=p.device, inputs=inputs(self.reach, every(None, p.device)))
             return self.reach
         while len(self._parts) < len(parts) - 1:
             self._parts.append(wp.zeros_like(self.reach))
         targets = [self.reach, *self._parts[: len(parts) - 1]]
         for target in targets[1:]:
             target.zero_()
-        run_parts([lambda part=part, target=target: launch(reach_kernel, len(part), [*inputs, target, part], p.device)
+        run_parts([lambda part=part, target=target: launch(kernel, len(part), inputs(target, part), p.device)
                    for part, target in zip(parts, targets)])
         for target in targets[1:]:
             launch(_raise_kernel, dim=n, device=p.device, inputs=[self.reach, target])
         return self.reach
-

@@ -132,13 +132,19 @@ class Step:
         """h, density, pressure and acceleration at the present positions (no re-sort), of every
         particle or (individual time steps) of the gas particles `receivers` lists."""
         p, k, gravity = self.particles, self.kernel, self.code["gravity"]
-        h_max = self.smoothing.solve(receivers)
-        gather = self.smoothing.rule == "adaptive"  # the solve gathered the density itself
+        gather = self.smoothing.rule == "adaptive"  # the solve gathers the density itself
+        # and the search reach with it, where it solves every particle whose sphere reaches one
+        # (not the active ones alone, nor without the ghosts of a domain split)
+        solved_reach = gather and self.reach is not None and receivers is None and self.ghosts is None
+        h_max = self.smoothing.solve(receivers, self.reach if solved_reach else None)
         if gather:
             self.refresh_ghosts("h")
             h_max = self.smoothing.h_max  # the split's: the largest over every rank
         self.grid.build(k.q_max * h_max, self.cell_radius())
-        reach = self.reach.compute(self.grid) if self.reach is not None else no_reach(p)
+        if self.reach is None:
+            reach = no_reach(p)
+        else:
+            reach = self.reach.reach if solved_reach else self.reach.compute(self.grid)
         if not gather:
             compute_density(p, self.grid, k, h_max, reach)
             self.refresh_ghosts("density")

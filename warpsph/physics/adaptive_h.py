@@ -42,7 +42,9 @@ is summed at the final h in the same order, so the results do not depend on wher
 Where the adiabatic gas's switch or limiter reads div v and |curl v| (physics/hydro.py), the
 sums that take b take their pair terms too, from the predicted velocities, in place of a pass of
 their own over the grid (Step sets `gradient`): on the Evrard sphere at N = 10 659 that pass cost
-38 ms a step on one CPU thread, the solve 11 ms more with them (tools/BENCH_NOTES.md).
+38 ms a step on one CPU thread, the solve 11 ms more with them (tools/BENCH_NOTES.md). Given the
+search reach (warpsph/reach.py), a solve of every particle raises it too, once at the root, over
+the list (or the grid) of the same sphere: the reach pass's 27 ms there, the solve's ~5.
 """
 
 from typing import Any
@@ -53,6 +55,7 @@ from ..gather import fill, listing_sum, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_grad_factor, kernel_w_dh
 from ..launch import launch_receivers
 from ..neighbors import CellGrid, same_query
+from ..reach import no_reach, reach_pair, reach_sum, search_radius
 from .gravity import FOUR_PI, kernel_potential_b
 
 ITERATIONS = 60
@@ -104,6 +107,7 @@ def own_h_pair(data: Any, own: Any, i: int, j: int, k: int, record: Any, rij: An
 
 own_h_neighbour_sum = neighbour_sum(own_h_pair)
 own_h_listing_sum, own_h_listed_sum = listing_sum(own_h_pair, LIST_CAPACITY)
+_, reach_listed_sum = listing_sum(reach_pair, LIST_CAPACITY)
 
 
 @wp.func
@@ -122,13 +126,20 @@ def own_h_sums(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: An
 
 
 @wp.func
+def list_holds(cells: CellGrid, count: int, radius: Any, reach: Any, r: Any):
+    """Whether the list of a first sum at `radius` of the candidates within `reach` (gather.listing_sum)
+    holds every pair within r in the grid's order."""
+    return count <= LIST_CAPACITY and r <= reach and same_query(cells, radius, r)
+
+
+@wp.func
 def own_h_again(cells: CellGrid, x: wp.array(dtype=Any), data: Any, i: int, h: Any, at_root: int, found: Any,
                 count: int, radius: Any, reach: Any):
     """own_h_sums at h after a first sum at `radius` that listed its candidates within `reach`
     (gather.listing_sum): over that list where it holds every pair in the grid's order (the same
     sums, bit for bit), else over the grid."""
     r = data.kernel.q_max * h
-    if count <= LIST_CAPACITY and r <= reach and same_query(cells, radius, r):
+    if list_holds(cells, count, radius, reach, r):
         return own_h_listed_sum(cells, x, x[i], r, found, count, data, wp.vector(h, type(h)(at_root)), i, no_sums(h))
     return own_h_sums(cells, x, data, i, h, at_root)
 
@@ -142,12 +153,14 @@ def solve_kernel(listed: bool):
                           tolerance: Any, near_root: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any),
                           omega: wp.array(dtype=Any), zeta: wp.array(dtype=Any), div_v: wp.array(dtype=Any),
                           curl_v: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
-                          newton_steps: wp.array(dtype=wp.int64), receivers: wp.array(dtype=wp.int32)):
+                          newton_steps: wp.array(dtype=wp.int64), q_max: wp.float64, search_reach: wp.array(dtype=Any),
+                          receivers: wp.array(dtype=wp.int32)):
         """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
         whose solve does not converge in `iterations` is counted in failed[0], and the Newton (or
         bisection) steps it took are added to newton_steps[0]. With data.gradient, div v and |curl v|
-        at the root too. Thread t solves particle receivers[t] where that list is given (individual
-        time steps), else particle t."""
+        at the root too; with a non-empty `search_reach`, its part of the search reach
+        (warpsph/reach.py): search_reach[j] raised to h_i for each j in i's sphere. Thread t solves
+        particle receivers[t] where that list is given (individual time steps), else particle t."""
         i = wp.tid()
         if receivers.shape[0] > 0:
             i = receivers[i]
@@ -218,6 +231,15 @@ def solve_kernel(listed: bool):
         if data.gradient != 0:  # physics/hydro.py's div v and |curl v|, from the same pairs
             div_v[i] = -root[3] / density
             curl_v[i] = wp.length(wp.vector(root[4], root[5], root[6])) / density
+        if search_reach.shape[0] > 0:  # reach.py's reach_kernel for particle i, over the same candidates
+            sphere = search_radius(q_max, hi)
+            if wp.static(listed):
+                if list_holds(cells, count, radius, reach, sphere):
+                    reach_listed_sum(cells, x, x[i], sphere, found, count, search_reach, hi, i, int(0))
+                else:
+                    reach_sum(cells, x, x[i], sphere, sphere, search_reach, hi, i, int(0))
+            else:
+                reach_sum(cells, x, x[i], sphere, sphere, search_reach, hi, i, int(0))
 
     return adaptive_h_kernel
 
@@ -243,20 +265,26 @@ class AdaptiveH:
         self._failed = wp.zeros(1, dtype=wp.int32, device=particles.device)
         self._newton_steps = wp.zeros(1, dtype=wp.int64, device=particles.device)
 
-    def solve(self, receivers=None) -> None:
+    def solve(self, receivers=None, reach=None) -> None:
         """h, density, Omega and zeta of every gas particle at the present positions (the grid built
         over them), or of the particles `receivers` lists (int32 indices) only; a particle whose
-        solve does not converge is counted (failures())."""
+        solve does not converge is counted (failures()). With a SearchReach `reach` (every gas
+        particle solved), its reach at the solved h too, in place of its own pass."""
         p, k = self.particles, self.kernel
         s = p.scalar
         self._failed.zero_()
         data = fill(OwnHPairs(s), m=p.mass, v=p.velocity_predicted, kernel=kernel_constants(k, s),
                     gravity=int(self.gravity), gradient=int(self.gradient))
         kernel = SOLVE_KERNELS[not wp.get_device(p.device).is_cuda]
-        launch_receivers(kernel, p.gas_count, receivers, device=p.device,
-                         inputs=[self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS,
-                                 s(TOLERANCE[p.precision]), s(NEAR_ROOT[p.precision]), p.smoothing_length, p.density,
-                                 p.omega, p.zeta, p.div_v, p.curl_v, self._failed, self._newton_steps])
+        inputs = [self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS, s(TOLERANCE[p.precision]),
+                  s(NEAR_ROOT[p.precision]), p.smoothing_length, p.density, p.omega, p.zeta, p.div_v, p.curl_v,
+                  self._failed, self._newton_steps, wp.float64(k.q_max)]
+        if reach is not None:
+            if receivers is not None:
+                raise ValueError("the search reach needs every gas particle solved")
+            reach.raised_in_parts(kernel, lambda target, sources: [*inputs, target, sources])
+            return
+        launch_receivers(kernel, p.gas_count, receivers, device=p.device, inputs=[*inputs, no_reach(p)])
 
     def iterations(self) -> int:
         """The Newton steps all particles have taken in all solves so far, each one more sum

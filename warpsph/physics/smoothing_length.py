@@ -223,9 +223,10 @@ class SmoothingLength:
                inputs=[self.grid.cells, p.position, p.smoothing_length, self._pairs(), count])
         return count.numpy()[: p.gas_count]
 
-    def solve(self, receivers=None) -> float:
+    def solve(self, receivers=None, reach=None) -> float:
         """Set h for the current positions (rules global/newton, gravitational, per_particle,
-        adaptive: of the particles `receivers` lists only where given); return h_max."""
+        adaptive: of the particles `receivers` lists only where given, and the SearchReach `reach`
+        at the solved h where given); return h_max."""
         p = self.particles
         self.h_start = self.h_max
         if self.rule == "global" and self.method == "newton":
@@ -245,7 +246,7 @@ class SmoothingLength:
             # the cells of the last build (a restart's are the snapshot's): the solve's sums, hence
             # its h, depend on the state alone
             self.grid.build(self.adaptive.kernel.q_max * self.h_max, self.grid.cell_radius, by_h=False)
-            self.adaptive.solve(receivers)
+            self.adaptive.solve(receivers, reach)
             self.h_max = largest(p.smoothing_length[: p.gas_count])
         elif self.rule == "per_particle":
             self.grid.build(self.q_max * self.h_max, self.grid.cell_radius, by_h=False)
