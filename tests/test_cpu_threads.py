@@ -1,5 +1,6 @@
 """[run] cpu_threads: the CPU device's pair passes split over threads (warpsph/launch.py,
-launch_receivers) give the one-thread run bit for bit: each particle's sums are its own."""
+launch_receivers) give the one-thread run bit for bit: each particle's sums are its own, and so
+are the h solve's counts."""
 
 import numpy as np
 import pytest
@@ -21,15 +22,18 @@ CASES = {
 @pytest.mark.parametrize("case", CASES)
 def test_two_threads_repeat_one_bit_for_bit(case):
     name, changes = CASES[case]
-    states = []
+    states, newton_steps = [], []
     for threads in (1, 2):
         sim = Simulation(scene(name, **changes, **{"run.cpu_threads": threads}), device=device())
         sim.run(figure=False)
         states.append(sim.state())
+        newton_steps.append(sim.step.smoothing.adaptive.iterations())
     one, two = states
     assert sim.step_count > 1
     for key in one:
         assert np.array_equal(one[key], two[key]), key
+    # the h solve's count of its Newton steps too (each particle's own: none lost between threads)
+    assert newton_steps[0] == newton_steps[1] > 0
 
 
 @pytest.mark.skipif(device() != "cpu", reason="threads of the CPU device's launches")

@@ -53,7 +53,7 @@ import warp as wp
 
 from ..gather import fill, listing_sum, neighbour_sum, precision_struct
 from ..kernels import KernelConstants, inv_h_power, kernel_constants, kernel_grad_factor, kernel_w_dh
-from ..launch import launch_receivers
+from ..launch import launch, launch_receivers
 from ..neighbors import CellGrid, same_query
 from ..reach import no_reach, reach_pair, reach_sum, search_radius
 from .gravity import FOUR_PI, kernel_potential_b
@@ -153,11 +153,12 @@ def solve_kernel(listed: bool):
                           tolerance: Any, near_root: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any),
                           omega: wp.array(dtype=Any), zeta: wp.array(dtype=Any), div_v: wp.array(dtype=Any),
                           curl_v: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
-                          newton_steps: wp.array(dtype=wp.int64), q_max: wp.float64, search_reach: wp.array(dtype=Any),
+                          newton_steps: wp.array(dtype=wp.int32), q_max: wp.float64, search_reach: wp.array(dtype=Any),
                           receivers: wp.array(dtype=wp.int32)):
         """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
-        whose solve does not converge in `iterations` is counted in failed[0], and the Newton (or
-        bisection) steps it took are added to newton_steps[0]. With data.gradient, div v and |curl v|
+        whose solve does not converge in `iterations` has failed[i] = 1 (else 0), and the Newton (or
+        bisection) steps it took are added to newton_steps[i] (each particle's own entries: no
+        update shared between the CPU's threads). With data.gradient, div v and |curl v|
         at the root too; with a non-empty `search_reach`, its part of the search reach
         (warpsph/reach.py): search_reach[j] raised to h_i for each j in i's sphere. Thread t solves
         particle receivers[t] where that list is given (individual time steps), else particle t."""
@@ -218,9 +219,8 @@ def solve_kernel(listed: bool):
                 root = own_h_again(cells, x, data, i, hi, 1, found, count, radius, reach)
             else:
                 root = own_h_sums(cells, x, data, i, hi, 1)
-        if converged == 0:
-            wp.atomic_add(failed, 0, 1)
-        wp.atomic_add(newton_steps, 0, wp.int64(taken))
+        failed[i] = 1 - converged
+        newton_steps[i] = newton_steps[i] + taken
         h[i] = hi
         rho[i] = density
         omega[i] = type(hi)(1.0) + hi / (d * density) * sums[1]
@@ -247,6 +247,12 @@ def solve_kernel(listed: bool):
 SOLVE_KERNELS = {True: solve_kernel(True), False: solve_kernel(False)}
 
 
+@wp.kernel
+def count_sum_kernel(counts: wp.array(dtype=wp.int32), total: wp.array(dtype=wp.int64)):
+    """total[0] += counts[i] (one launch: on the CPU one thread)."""
+    wp.atomic_add(total, 0, wp.int64(counts[wp.tid()]))
+
+
 class AdaptiveH:
     """The 'adaptive' h rule for one Particles set: solve() sets h, rho, Omega and zeta of the gas."""
 
@@ -262,8 +268,9 @@ class AdaptiveH:
         n = particles.count
         particles.omega = wp.ones(n, dtype=particles.scalar, device=particles.device)
         particles.zeta = wp.zeros(n, dtype=particles.scalar, device=particles.device)
-        self._failed = wp.zeros(1, dtype=wp.int32, device=particles.device)
-        self._newton_steps = wp.zeros(1, dtype=wp.int64, device=particles.device)
+        self._failed = wp.zeros(n, dtype=wp.int32, device=particles.device)  # of the last solve
+        self._newton_steps = wp.zeros(n, dtype=wp.int32, device=particles.device)  # of all its solves
+        self._total = wp.zeros(1, dtype=wp.int64, device=particles.device)
 
     def solve(self, receivers=None, reach=None) -> None:
         """h, density, Omega and zeta of every gas particle at the present positions (the grid built
@@ -272,10 +279,10 @@ class AdaptiveH:
         particle solved), its reach at the solved h too, in place of its own pass."""
         p, k = self.particles, self.kernel
         s = p.scalar
-        self._failed.zero_()
         data = fill(OwnHPairs(s), m=p.mass, v=p.velocity_predicted, kernel=kernel_constants(k, s),
                     gravity=int(self.gravity), gradient=int(self.gradient))
         kernel = SOLVE_KERNELS[not wp.get_device(p.device).is_cuda]
+        self._failed.zero_()
         inputs = [self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS, s(TOLERANCE[p.precision]),
                   s(NEAR_ROOT[p.precision]), p.smoothing_length, p.density, p.omega, p.zeta, p.div_v, p.curl_v,
                   self._failed, self._newton_steps, wp.float64(k.q_max)]
@@ -289,8 +296,15 @@ class AdaptiveH:
     def iterations(self) -> int:
         """The Newton steps all particles have taken in all solves so far, each one more sum
         over the neighbours than the first (one read back)."""
-        return int(self._newton_steps.numpy()[0])
+        return self._sum(self._newton_steps)
 
     def failures(self) -> int:
-        """Particles whose last solve did not converge (one read back)."""
-        return int(self._failed.numpy()[0])
+        """Particles whose solve did not converge in the last solve (one read back)."""
+        return self._sum(self._failed)
+
+    def _sum(self, counts) -> int:
+        """The sum of a per-particle count over the gas: one launch, one number read back."""
+        self._total.zero_()
+        launch(count_sum_kernel, dim=self.particles.gas_count, device=self.particles.device,
+               inputs=[counts, self._total])
+        return int(self._total.numpy()[0])
