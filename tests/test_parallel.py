@@ -199,8 +199,8 @@ def test_essential_trees_against_the_direct_sum(ranks):
     Morton ranges over 2 ranks, and over 3 with the last holding none: the force against the
     one-rank direct sum within the tree's target (median 1e-3, 99th percentile 1.5e-3, as
     tests/test_tree_gravity.py asks of one rank) and no worse than twice the one-rank tree's median
-    (measured: median 1.21e-4, 99th percentile 2.5e-4, the one-rank particle walk 1.55e-4 and
-    3.8e-4: the boxes' test is the stricter); potentials within 1e-4 (measured 1.2e-5)."""
+    (measured: median 1.26e-4, 99th percentile 2.8e-4, the one-rank tree, the CPU's cell walk,
+    1.71e-4 and 5.4e-4: the boxes' test is the stricter); potentials within 1e-4 (measured 1.2e-5)."""
     done = launch(ranks, ROOT / "tests" / "mpi" / "essential_trees.py")
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith(f"essential trees {ranks} ") and done.stdout.strip().endswith("ok")

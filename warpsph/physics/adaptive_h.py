@@ -44,7 +44,7 @@ sums that take b take their pair terms too, from the predicted velocities, in pl
 their own over the grid (Step sets `gradient`): on the Evrard sphere at N = 10 659 that pass cost
 38 ms a step on one CPU thread, the solve 11 ms more with them (tools/BENCH_NOTES.md). Given the
 search reach (warpsph/reach.py), a solve of every particle raises it too, once at the root, over
-the list (or the grid) of the same sphere: the reach pass's 27 ms there, the solve's ~5.
+the list (or the grid) of the same sphere: the reach pass's 27 ms there, the solve's ~3.
 """
 
 from typing import Any

@@ -83,9 +83,9 @@ the second; the acceleration's error so falls as (e/d)^3 and the quadrupole's as
 tested), and each particle of the group evaluates it at its own offset e (taylor_field). A node
 the group cannot take, of at most CELL_HANDOVER = 4 box radii (or a leaf), each particle of the
 group walks itself as in the particle walk (subtree_field), with its own decisions; a larger one
-the group opens. On the Evrard sphere at N = 10 659 (theta 0.5, one thread): 120 ms against the
-particle walk's 143, force errors a median 2.1e-4 and 99th percentile 6.7e-4 against 2.9e-4 and
-6.8e-4 (at N = 39 293 1.27 times faster; tools/BENCH_NOTES.md). The groups are split over the
+the group opens. On the Evrard sphere at N = 10 659 (theta 0.5, one thread): 125-128 ms against
+the particle walk's 148-155, force errors a median 2.1e-4 and 99th percentile 6.7e-4 against 2.9e-4
+and 6.8e-4 (at N = 39 293 500 ms against 658; tools/BENCH_NOTES.md). The groups are split over the
 CPU's threads, each group's sums its own.
 """
 
