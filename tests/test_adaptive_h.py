@@ -189,20 +189,28 @@ def test_solve_from_a_perturbed_h_finds_the_same_root_in_few_steps():
     assert steps <= 3.5, steps
 
 
-def test_the_listed_solve_is_the_grid_solve_bit_for_bit(monkeypatch, tmp_path):
+LISTED_CASES = {
+    # a grid of few cells, whose queries cover whole axes or not as h shrinks
+    "dust": ("pressureless_collapse", {"initial.n_particles": 100, "smoothing_length.h": 1.8e14,
+                                       "run.end_time": 4e11, "run.output_interval": 1e11}),
+    # the adiabatic gas: div v and curl v (the switch's) and the search reach summed at the root too
+    "evrard": ("evrard_collapse", {"initial.n_particles": 300, "run.end_time": 0.2, "run.output_interval": 0.05}),
+}
+
+
+@pytest.mark.parametrize("case", LISTED_CASES)
+def test_the_listed_solve_is_the_grid_solve_bit_for_bit(monkeypatch, tmp_path, case):
     """The CPU's solve sums its Newton steps over its first sum's list (physics/adaptive_h.py). A
-    dust collapse of 100 particles (a grid of few cells, whose queries cover whole axes or not as h
-    shrinks) run to 0.4 t_ff with the listed solve and with the grid's, on the session's device:
-    every snapshot the same bit for bit (a list summed in another order fails here, at the first
-    snapshot's acceleration)."""
+    dust collapse of 100 particles run to 0.4 t_ff, and an Evrard sphere of 300 to t = 0.2, with the
+    listed solve and with the grid's (a GPU's), on the session's device: every snapshot the same bit
+    for bit (a list summed in another order fails here, at the first snapshot's acceleration)."""
     from warpsph.physics import adaptive_h
 
+    name, changes = LISTED_CASES[case]
     runs = {}
     for listed in (True, False):
         monkeypatch.setitem(adaptive_h.SOLVE_KERNELS, not on_cuda(), adaptive_h.SOLVE_KERNELS[listed])
-        config = scene("pressureless_collapse", **{"initial.n_particles": 100, "smoothing_length.h": 1.8e14,
-                                                   "run.end_time": 4e11, "run.output_interval": 1e11})
-        sim = Simulation(config, out=tmp_path / str(listed))
+        sim = Simulation(scene(name, **changes), out=tmp_path / str(listed))
         sim.run(progress=False, figure=False)
         runs[listed] = sim.out.snapshot_paths()
     assert len(runs[True]) == 5

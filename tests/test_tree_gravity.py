@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 from warpsph.physics.gravity import compute_gravity
-from warpsph.physics import tree_gravity
+from warpsph.physics import gravity, tree_gravity
 from warpsph.physics.tree_gravity import GravityTree
 from warpsph.config import resolve
 from warpsph.kernels import kernel_spec
@@ -322,3 +322,40 @@ def test_the_cell_walks_expansion_has_its_order(part):
     (a_low, a_high), (phi_low, phi_high) = ((6.5, 10.0), (13.0, 20.0)) if part == "monopole" else ((3.2, 6.0), (6.5, 12.0))
     assert np.all((ratios[:, 0] > a_low) & (ratios[:, 0] < a_high)), ratios[:, 0]
     assert np.all((ratios[:, 1] > phi_low) & (ratios[:, 1] < phi_high)), ratios[:, 1]
+
+
+@wp.kernel
+def pair_table_error_kernel(table: wp.array(dtype=wp.vec2f), cut: wp.vec3d, u: wp.array(dtype=wp.float32),
+                            errors: wp.array(dtype=wp.vec2f)):
+    """The tabled half pair against kernel_pair's in float64, at separation u[t] for h = 1."""
+    t = wp.tid()
+    r = wp.vec3f(u[t], 0.0, 0.0)
+    a_t, phi_t = tree_gravity.tabled_half(table, r, u[t], wp.float32(1.0), wp.float32(1.0), wp.float32(cut[0]),
+                                          wp.float32(1.0))
+    r64 = wp.vec3d(wp.float64(u[t]), 0.0, 0.0)
+    a_e, phi_e = gravity.kernel_pair(r64, wp.float64(u[t]), wp.float64(1.0), wp.float64(1.0), cut[0], cut[1], cut[2],
+                                     wp.float64(1.0))
+    errors[t] = wp.vec2f(wp.float32(wp.abs(wp.float64(a_t[0]) - a_e[0]) / wp.abs(a_e[0] + wp.float64(1e-300))),
+                         wp.float32(wp.abs(wp.float64(phi_t) - phi_e) / wp.abs(phi_e)))
+
+
+def test_the_cpu_walks_pair_table_is_the_kernel_softenings_pair():
+    """The CPU walks' table of the kernel softening's pair (PAIR_TABLE intervals of q, interpolated
+    linearly in float32) against the pair evaluated in float64 (physics/gravity.py's kernel_pair) at
+    20 000 separations over 0 < q < 3.3 (across the cut): largest relative error of the
+    acceleration and of the potential 2.4e-7 and 1.5e-7 measured (asked 1e-6: float32's rounding
+    ~6e-8 a term, the interpolation's ~(dq)^2/8 |f''/f| ~ 7e-8 at dq = 3/4096); beyond the cut,
+    Newton's pair."""
+    cut = gravity.kernel_cut("kernel", KERNEL)
+    p = cloud(10)
+    tree = GravityTree(p, 0.5, "particle")
+    table = tree.pair_table(cut)
+    if on_cuda():
+        table = wp.zeros(tree_gravity.PAIR_TABLE + 1, dtype=wp.vec2f, device=device())
+        wp.launch(tree_gravity.pair_table_kernel, dim=len(table), device=device(), inputs=[cut, table])
+    u = np.linspace(1e-3, 1.1 * KERNEL.q_max, 20000).astype(np.float32)
+    errors = wp.zeros(len(u), dtype=wp.vec2f, device=device())
+    wp.launch(pair_table_error_kernel, dim=len(u), device=device(),
+              inputs=[table, cut, wp.array(u, dtype=wp.float32, device=device()), errors])
+    err = errors.numpy()
+    assert np.all(err.max(axis=0) < 1e-6), err.max(axis=0)

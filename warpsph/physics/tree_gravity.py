@@ -70,7 +70,8 @@ Evrard sphere a median 2.5e-4 against 6.7e-5 (N = 4000) and 2.9e-4 against 6.7e-
 within the target of 1e-3 (tools/BENCH_NOTES.md).
 
 Walk, CPU, by cells (`walk="cell"`, the default on the CPU): the far field is the same for
-neighbouring particles, so a group of at most CELL_GROUP = 32 (the largest tree nodes of that many
+neighbouring particles, so a group of at most PAIR_TABLE = 4096  # intervals of the CPU walks' table of the kernel softening's pair over 0 <= q <= q_max
+CELL_GROUP = 32 (the largest tree nodes of that many
 or fewer) takes it once, as Phantom does: one thread walks the tree for the group's box with the
 group walk's test, and a node that passes it and lies at least 1/CELL_RATIO = 5 box radii from the
 box's centre c goes into a Taylor expansion about c of the potential,
@@ -85,7 +86,14 @@ the group cannot take, of at most CELL_HANDOVER = 4 box radii (or a leaf), each 
 group walks itself as in the particle walk (subtree_field), with its own decisions; a larger one
 the group opens. On the Evrard sphere at N = 10 659 (theta 0.5, one thread): 125-128 ms against
 the particle walk's 148-155, force errors a median 2.1e-4 and 99th percentile 6.7e-4 against 2.9e-4
-and 6.8e-4 (at N = 39 293 500 ms against 658; tools/BENCH_NOTES.md). The groups are split over the
+and 6.8e-4 (at N = 39 293 500 ms against 658; tools/BENCH_NOTES.md).
+
+On the CPU both walks take a leaf's kernel-softened pair within its support from a table of
+PAIR_TABLE = 4096 intervals of q (M(q)/q^3 and the potential's shape, interpolated linearly in
+float32: within 2.4e-7 of the pair evaluated, tested), where its erf and exps cost a third of the
+cell walk's time: at N = 10 659 the cell walk 125 -> 100 ms, the particle walk 150 -> 121, their
+errors unchanged to the digits above. A GPU evaluates the pair (its fast-math erf and exp are cheap
+beside a table's reads; not measured). The groups are split over the
 CPU's threads, each group's sums its own.
 """
 
@@ -96,7 +104,7 @@ import warp as wp
 
 from ..launch import launch, launch_receivers
 from ..registry import SOFTENINGS
-from .gravity import KERNEL, PER_PARTICLE, kernel_cut, softened_pair
+from .gravity import FOUR_PI, KERNEL, PER_PARTICLE, kernel_cut, kernel_mass_over_q3, kernel_potential_b, softened_pair
 
 # CUDA only: float32 division, square root, exp and erf by the fast hardware approximations (a few
 # ulp; float64 and the CPU are untouched), as in physics/density.py. On an H200 at 8.4 M particles
@@ -105,6 +113,7 @@ wp.set_module_options({"fast_math": True})
 
 WALK_GROUP = wp.constant(64)  # particles that walk the tree together: a block of two GPU warps
 NEAR_SOFTENING_LENGTHS = 4.0
+PAIR_TABLE = 4096  # intervals of the CPU walks' table of the kernel softening's pair over 0 <= q <= q_max
 CELL_GROUP = 32  # the CPU cell walk's groups: at most this many particles share one walk
 CELL_RATIO = 0.2  # its expansion takes a node whose distance from the box's centre is 5 box radii or more
 CELL_HANDOVER = 4.0  # and hands a node it opens of at most 4 box radii to the group's particles
@@ -391,20 +400,61 @@ def node_field(record: WalkNode, q: far_record, x: wp.vec3f, G: wp.float32):
             -G * record.mass * inv - wp.float32(0.5) * G * dqd * inv5)
 
 
+@wp.kernel
+def pair_table_kernel(cut: wp.vec3d, table: wp.array(dtype=wp.vec2f)):
+    """Entry k of the kernel softening's pair table: M(q)/q^3 and the potential's shape
+    q^2 M(q)/q^3 + 4 pi norm B(q) (physics/gravity.py's kernel_pair) at q = k q_max/PAIR_TABLE."""
+    k = wp.tid()
+    q = cut[0] * wp.float64(k) / wp.float64(PAIR_TABLE)
+    m_q3 = kernel_mass_over_q3(q, cut[0], cut[1], cut[2])
+    shape = q * q * m_q3 + wp.float64(FOUR_PI) * cut[1] * kernel_potential_b(q, cut[0], cut[2])
+    table[k] = wp.vec2f(wp.float32(m_q3), wp.float32(shape))
+
+
+@wp.func
+def tabled_half(table: wp.array(dtype=wp.vec2f), r: wp.vec3f, u: wp.float32, m: wp.float32, h: wp.float32,
+                q_max: wp.float32, G: wp.float32):
+    """kernel_pair of physics/gravity.py for one of the two h's (half the pair's acceleration and
+    potential), its M(q)/q^3 and shape interpolated linearly in the pair table below q_max."""
+    q = u / h
+    ih = wp.float32(1.0) / h
+    m_q3 = wp.float32(0.0)
+    shape = wp.float32(0.0)
+    if q >= q_max:
+        shape = wp.float32(1.0) / q
+        m_q3 = shape * shape * shape
+    else:
+        x = q * (wp.float32(PAIR_TABLE) / q_max)
+        k = int(x)
+        f = x - wp.float32(k)
+        a = table[k]
+        b = table[k + 1]
+        m_q3 = a[0] + f * (b[0] - a[0])
+        shape = a[1] + f * (b[1] - a[1])
+    half = wp.float32(0.5) * G * m
+    return -half * m_q3 * ih * ih * ih * r, -half * shape * ih
+
+
 @wp.func
 def leaf_field(r_kj: wp.vec3d, m_j: wp.float64, h_k: wp.float32, h_j: wp.float64, softening: int,
-               g_single: wp.float32, G: wp.float32, cut: wp.vec3d):
+               g_single: wp.float32, G: wp.float32, cut: wp.vec3d, table: wp.array(dtype=wp.vec2f)):
     """A leaf particle j's softened pair at k (physics/gravity.py), its separation taken in float64
     and the pair in float32; beyond the kernel softening's support, q_max max(h_k, h_j), Newton's
-    pair itself (what the softened pair is there), the kernel not evaluated."""
+    pair itself (what the softened pair is there), the kernel not evaluated; within it, from the
+    pair table where one is given (the CPU walks'), else evaluated."""
     r32 = wp.vec3f(wp.float32(r_kj[0]), wp.float32(r_kj[1]), wp.float32(r_kj[2]))
     h_j32 = wp.float32(h_j)
     if softening == KERNEL:
         u = wp.length(r32)
-        if u > wp.float32(cut[0]) * wp.max(h_k, h_j32):
+        q_max = wp.float32(cut[0])
+        if u > q_max * wp.max(h_k, h_j32):
             inv = wp.float32(1.0) / u
             gm = G * wp.float32(m_j) * inv
             return -gm * inv * inv * r32, -gm
+        if table.shape[0] > 0:
+            a_k, phi_k = tabled_half(table, r32, u, wp.float32(m_j), h_k, q_max, G)
+            a_j, phi_j = tabled_half(table, r32, u, wp.float32(m_j), h_j32, q_max, G)
+            return a_k + a_j, phi_k + phi_j
     return softened_pair(r32, wp.float32(m_j), h_k, h_j32, softening, g_single, G, cut)
 
 
@@ -563,8 +613,8 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
                       first_group: int, offsets: wp.array(dtype=wp.int64), base: wp.int64,
                       far_counts: wp.array(dtype=wp.int32), entries: wp.array(dtype=wp.int32),
                       nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record), G: wp.float64,
-                      softening: int, g_single: wp.float64, cut: wp.vec3d, accumulate: int, acc: wp.array(dtype=Any),
-                      phi: wp.array(dtype=Any)):
+                      softening: int, g_single: wp.float64, cut: wp.vec3d, table: wp.array(dtype=wp.vec2f),
+                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
     """Acceleration and potential of the sorted particle of lane t mod WALK_GROUP of group
     first_group + t / WALK_GROUP (written at its original index), from its group's list. A block
     is a group: its threads gather WALK_GROUP nodes (or particles) of the list at a time into
@@ -599,7 +649,7 @@ def list_force_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float6
         h_near = wp.tile_load_indexed(hs, indices=ids, shape=(WALK_GROUP,), offset=(0,), axis=0, storage="shared")
         for s in range(wp.min(int(WALK_GROUP), end - chunk)):
             if ids[s] != k:
-                a_kj, phi_kj = leaf_field(xk - x_near[s], m_near[s], hk, h_near[s], softening, g32, G32, cut)
+                a_kj, phi_kj = leaf_field(xk - x_near[s], m_near[s], hk, h_near[s], softening, g32, G32, cut, table)
                 a_k += a_kj
                 phi_k += phi_kj
     if t - local * WALK_GROUP < group_first[g + 1] - begin:
@@ -618,7 +668,8 @@ def subtree_field(k: int, xk: wp.vec3d, hk: wp.float64, start: int, end: int, xs
                   ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64), n: int,
                   nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record),
                   node_h: wp.array(dtype=wp.float32), after_split: wp.array(dtype=wp.int32),
-                  near: wp.float64, softening: int, g_single: wp.float64, G32: wp.float32, cut: wp.vec3d):
+                  near: wp.float64, softening: int, g_single: wp.float64, G32: wp.float32, cut: wp.vec3d,
+                  table: wp.array(dtype=wp.vec2f)):
     """Sorted particle k's walk of the subtree from node `start` (the nodes before `end`, the node
     after that subtree: -1 for the whole tree), each decision at its own position with the near
     radius from its own h and the node's largest ("Walk, CPU"): its acceleration, potential and
@@ -636,7 +687,7 @@ def subtree_field(k: int, xk: wp.vec3d, hk: wp.float64, start: int, end: int, xs
         if node >= n - 1:
             j = node - (n - 1)
             if j != k:
-                a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk32, hs[j], softening, g32, G32, cut)
+                a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk32, hs[j], softening, g32, G32, cut, table)
                 a_k += a_kj
                 phi_k += phi_kj
             met += 1
@@ -664,8 +715,8 @@ def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.flo
                          nodes: wp.array(dtype=WalkNode), quad: wp.array(dtype=far_record),
                          node_h: wp.array(dtype=wp.float32), after_split: wp.array(dtype=wp.int32),
                          near: wp.float64, softening: int, g_single: wp.float64, G: wp.float64, cut: wp.vec3d,
-                         accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
-                         counts: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=wp.int32),
+                         table: wp.array(dtype=wp.vec2f), accumulate: int, acc: wp.array(dtype=Any),
+                         phi: wp.array(dtype=Any), counts: wp.array(dtype=wp.int32), sorted_of: wp.array(dtype=wp.int32),
                          receivers: wp.array(dtype=wp.int32)):
     """The walk for one thread of a CPU (module docstring, "Walk, CPU"): sorted particle k walks
     the tree alone and sums as it goes, each decision taken at its own position, with the near
@@ -679,7 +730,7 @@ def particle_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.flo
     if n == 1:
         root = n - 1  # one particle: the root is its leaf
     a_k, phi_k, met = subtree_field(k, xs[k], hs[k], root, -1, xs, ms, hs, n, nodes, quad, node_h, after_split,
-                                    near, softening, g_single, wp.float32(G), cut)
+                                    near, softening, g_single, wp.float32(G), cut, table)
     counts[k] = met
     write_field(index[k], a_k, phi_k, accumulate, acc, phi)
 
@@ -760,7 +811,8 @@ def cell_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
                      group_first: wp.array(dtype=wp.int32), nodes: wp.array(dtype=WalkNode),
                      quad: wp.array(dtype=far_record), node_h: wp.array(dtype=wp.float32),
                      after_split: wp.array(dtype=wp.int32), near: wp.float64, softening: int,
-                     g_single: wp.float64, G: wp.float64, cut: wp.vec3d, ratio: wp.float32, handover: wp.float32,
+                     g_single: wp.float64, G: wp.float64, cut: wp.vec3d, table: wp.array(dtype=wp.vec2f),
+                     ratio: wp.float32, handover: wp.float32,
                      accumulate: int, acc: wp.array(dtype=Any), phi: wp.array(dtype=Any),
                      near_acc: wp.array(dtype=wp.vec3f), near_phi: wp.array(dtype=wp.float32),
                      counts: wp.array(dtype=wp.int32), receivers: wp.array(dtype=wp.int32)):
@@ -817,7 +869,7 @@ def cell_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
         if hand != 0:
             for k in range(first, last):
                 a_k, phi_k, met = subtree_field(k, xs[k], hs[k], node, after, xs, ms, hs, n, nodes, quad, node_h,
-                                                after_split, near, softening, g_single, G32, cut)
+                                                after_split, near, softening, g_single, G32, cut, table)
                 near_acc[k] = near_acc[k] + a_k
                 near_phi[k] = near_phi[k] + phi_k
                 counts[k] = counts[k] + met
@@ -848,8 +900,8 @@ def essential_field_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), origi
                            com: wp.array(dtype=wp.vec3d), mass: wp.array(dtype=wp.float64),
                            moments: wp.array(dtype=far_record), xs: wp.array(dtype=wp.vec3d),
                            ms: wp.array(dtype=wp.float64), hs: wp.array(dtype=wp.float64), G: wp.float64,
-                           softening: int, g_single: wp.float64, cut: wp.vec3d, acc: wp.array(dtype=Any),
-                           phi: wp.array(dtype=Any)):
+                           softening: int, g_single: wp.float64, cut: wp.vec3d, table: wp.array(dtype=wp.vec2f),
+                           acc: wp.array(dtype=Any), phi: wp.array(dtype=Any)):
     """Particle k's acceleration and potential from another rank's essential tree (its accepted
     nodes, then its leaves' particles: the fields of the walks, node_field and leaf_field), added
     to acc[k] and phi[k]; node distances taken in float32 from `origin` (a point near the receivers)."""
@@ -870,7 +922,7 @@ def essential_field_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), origi
         phi_k += phi_n
     hk = wp.float32(h[k])
     for j in range(xs.shape[0]):
-        a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk, hs[j], softening, wp.float32(g_single), G32, cut)
+        a_kj, phi_kj = leaf_field(xk - xs[j], ms[j], hk, hs[j], softening, wp.float32(g_single), G32, cut, table)
         a_k += a_kj
         phi_k += phi_kj
     out = acc[k]
@@ -892,7 +944,7 @@ def essential_field(x, h, essential: dict, acceleration, potential, G: float, so
                    as_array(essential["moments"], far_record), as_array(essential["position"], wp.vec3d),
                    as_array(essential["particle_mass"], wp.float64), as_array(essential["particle_h"], wp.float64),
                    wp.float64(G), SOFTENINGS[softening].id, wp.float64(1.0 / h_single if softening == "single" else 0.0),
-                   kernel_cut(softening, kernel), acceleration, potential])
+                   kernel_cut(softening, kernel), no_table(dev), acceleration, potential])
 
 
 class GravityTree:
@@ -942,6 +994,7 @@ class GravityTree:
         self.particle_counts = wp.zeros(n if own_walks else 0, dtype=wp.int32, device=dev)
         self.sorted_of = wp.zeros(n if walk == "particle" else 0, dtype=wp.int32, device=dev)
         self.near_acc = wp.zeros(n if walk == "cell" else 0, dtype=wp.vec3f, device=dev)
+        self._table, self._table_key = None, None
         self.near_phi = wp.zeros(n if walk == "cell" else 0, dtype=wp.float32, device=dev)
 
     def build(self) -> None:
@@ -1007,14 +1060,16 @@ class GravityTree:
                              inputs=[self.xs, self.ms, self.hs, self.index, n, self.nodes, self.quad, self.node_h,
                                      self.after_split, wp.float64(near_lengths(softening, cut)), SOFTENINGS[softening].id,
                                      wp.float64(1.0 / h if softening == "single" else 0.0), wp.float64(G), cut,
-                                     int(accumulate), acceleration, phi, self.particle_counts, self.sorted_of])
+                                     self.pair_table(cut), int(accumulate), acceleration, phi, self.particle_counts,
+                                     self.sorted_of])
             return
         if self.walk_kind == "cell":
             launch_receivers(cell_walk_kernel, groups, None, device=dev,
                              inputs=[self.xs, self.ms, self.hs, self.index, n, self.boxes, self.group_first, self.nodes,
                                      self.quad, self.node_h, self.after_split, wp.float64(near_lengths(softening, cut)),
                                      SOFTENINGS[softening].id, wp.float64(1.0 / h if softening == "single" else 0.0),
-                                     wp.float64(G), cut, wp.float32(CELL_RATIO), wp.float32(CELL_HANDOVER),
+                                     wp.float64(G), cut, self.pair_table(cut), wp.float32(CELL_RATIO),
+                                     wp.float32(CELL_HANDOVER),
                                      int(accumulate), acceleration, phi, self.near_acc, self.near_phi,
                                      self.particle_counts], smallest=CELL_SPLIT_SMALLEST)
             return
@@ -1038,7 +1093,21 @@ class GravityTree:
             launch(list_force_kernel, dim=(g1 - g0) * int(WALK_GROUP), block_dim=int(WALK_GROUP), device=dev,
                    inputs=[self.xs, self.ms, self.hs, self.index, self.group_first, g0, self.offsets, wp.int64(base),
                            self.far_counts, self.entries, self.nodes, self.quad, wp.float64(G),
-                           SOFTENINGS[softening].id, g_single, cut, int(accumulate), acceleration, phi])
+                           SOFTENINGS[softening].id, g_single, cut, no_table(dev), int(accumulate), acceleration, phi])
+
+    def pair_table(self, cut: wp.vec3d):
+        """The kernel softening's pair table for the walks by particle (pair_table_kernel; made once
+        per kernel cut), on the CPU, where it is faster than the pair's erf and exp (tools/BENCH_NOTES.md);
+        empty (the pair evaluated) on a GPU and for the other softenings."""
+        dev = self.particles.device
+        if cut[0] == 0.0 or wp.get_device(dev).is_cuda:
+            return no_table(dev)
+        key = (float(cut[0]), float(cut[1]), float(cut[2]))
+        if self._table_key != key:
+            self._table = wp.zeros(PAIR_TABLE + 1, dtype=wp.vec2f, device=dev)
+            launch(pair_table_kernel, dim=PAIR_TABLE + 1, device=dev, inputs=[cut, self._table])
+            self._table_key = key
+        return self._table
 
     def essential(self, lower, upper, h_top: float, h: float | None, softening: str, kernel=None) -> dict:
         """This tree's part that every point of the box [lower, upper] needs (its locally essential
@@ -1087,6 +1156,17 @@ class GravityTree:
         counts = self.counts.numpy()[: self.groups]
         sizes = np.diff(self.group_first.numpy()[: self.groups + 1])
         return float((counts * sizes).sum() / self.particles.count)
+
+
+_NO_TABLE = {}
+
+
+def no_table(device) -> wp.array:
+    """The empty pair table: leaf_field evaluates the kernel softening's pair."""
+    key = str(device)
+    if key not in _NO_TABLE:
+        _NO_TABLE[key] = wp.empty(0, dtype=wp.vec2f, device=device)
+    return _NO_TABLE[key]
 
 
 def list_batches(offsets: np.ndarray, capacity: int):
