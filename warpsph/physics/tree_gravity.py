@@ -555,6 +555,17 @@ def group_box_kernel(xs: wp.array(dtype=wp.vec3d), hs: wp.array(dtype=wp.float64
         boxes[g] = node_record(c[0], c[1], c[2], b[0], b[1], b[2], h_top, wp.float64(0.0))
 
 
+@wp.func
+def box_accepts(record: WalkNode, centre: wp.vec3f, half: wp.vec3f, h_top: wp.float32, h_node: wp.float32,
+                near: wp.float32, softening: int, g_single: wp.float32):
+    """Whether a box (centre, half-sides; its particles' largest h h_top) takes a node whole:
+    the box's nearest point to the centre of mass lies beyond the node's opening radius and its
+    near field (module docstring), in float32, one test against the larger of the two."""
+    gap = wp.max(wp.vec3f(), wp.abs(record.com - centre) - half)
+    bound = wp.max(record.open, record.reach + near * near_h(h_top, h_node, softening, g_single))
+    return wp.dot(gap, gap) > bound * bound
+
+
 @wp.kernel
 def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.array(dtype=WalkNode),
                       node_h: wp.array(dtype=wp.float32), after_split: wp.array(dtype=wp.int32),
@@ -570,6 +581,9 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.arra
     box = boxes[g]
     centre = wp.vec3f(wp.float32(box[0]), wp.float32(box[1]), wp.float32(box[2]))
     half = wp.vec3f(wp.float32(box[3]), wp.float32(box[4]), wp.float32(box[5]))
+    h_top = wp.float32(box[6])
+    near32 = wp.float32(near)
+    g32 = wp.float32(g_single)
     out_far = int(0)
     out_near = int(0)
     if fill != 0:
@@ -591,12 +605,8 @@ def group_list_kernel(n: int, boxes: wp.array(dtype=node_record), nodes: wp.arra
                 after = after_split[j]
         else:
             record = nodes[node]
-            # The group's nearest point to the centre of mass decides for all its particles.
-            gap = wp.max(wp.vec3f(), wp.abs(record.com - centre) - half)
-            d2 = wp.dot(gap, gap)
-            r_near = record.reach + wp.float32(near * near_h(box[6], wp.float64(node_h[node]), softening, g_single))
             after = record.left
-            if d2 > record.open * record.open and d2 > r_near * r_near:
+            if box_accepts(record, centre, half, h_top, node_h[node], near32, softening, g32):
                 if fill != 0:
                     entries[out_far + far] = node
                 far += 1
@@ -854,12 +864,10 @@ def cell_walk_kernel(xs: wp.array(dtype=wp.vec3d), ms: wp.array(dtype=wp.float64
                 after = after_split[j]
         else:
             record = nodes[node]
-            gap = wp.max(wp.vec3f(), wp.abs(record.com - centre) - half)
-            d2 = wp.dot(gap, gap)
-            bound = wp.max(record.open, record.reach + near32 * near_h(h_top, node_h[node], softening, g32))
             x = centre - record.com
             after = record.left
-            if d2 > bound * bound and radius2 < ratio * ratio * wp.dot(x, x):
+            if (box_accepts(record, centre, half, h_top, node_h[node], near32, softening, g32)
+                    and radius2 < ratio * ratio * wp.dot(x, x)):
                 expansion = expansion + node_taylor(record, quad[node], centre, G32)
                 far += 1
                 after = record.after
