@@ -489,18 +489,30 @@ def evrard_resolution(ctx: Context) -> dict:
     """Evrard's collapse at N = 10 659 and 8x (85 272) to t = 3, tree gravity at theta 0.5:
     tools/evrard_resolution.py into runs/evrard_resolution (minutes on a GPU, many hours on a CPU),
     keeping a size it finished before on the same code (--resume)."""
-    out = ROOT / "runs" / "evrard_resolution"
+    return _evrard_resolution(ctx, "evrard_resolution", (10659, 85272))
+
+
+@measurement("evrard_resolution_small", expensive=True)
+def evrard_resolution_small(ctx: Context) -> dict:
+    """The same at N = 1332 and 8x (10 659), tools/evrard_resolution.py into
+    runs/evrard_resolution_small (some 15 minutes on a 2-core CPU)."""
+    return _evrard_resolution(ctx, "evrard_resolution_small", (1332, 10659))
+
+
+def _evrard_resolution(ctx: Context, name: str, sizes: tuple) -> dict:
+    out = ROOT / "runs" / name
     command = [sys.executable, str(ROOT / "tools" / "evrard_resolution.py"), "--device", ctx.device,
-               "--sizes", "10659,85272", "--resume", "--out", str(out)]
+               "--sizes", ",".join(str(n) for n in sizes), "--resume", "--out", str(out)]
     subprocess.run(command, check=True, cwd=ROOT)
     data = json.loads((out / "resolution.json").read_text())
     rows, pair = data["rows"], data["differences"][0]
+    spelled = [f"{n:,}".replace(",", " ") for n in sizes]
     return {
-        "evrard_resolution.energy_error": Figure([r["energy_error_max"] for r in rows],
-                                                 listed(sci(2), "|E - E0|/|E0| at most ", " at N = 10 659, 85 272")),
-        "evrard_resolution.curve_difference": Figure(
+        f"{name}.energy_error": Figure([r["energy_error_max"] for r in rows],
+                                       listed(sci(2), "|E - E0|/|E0| at most ", f" at N = {', '.join(spelled)}")),
+        f"{name}.curve_difference": Figure(
             [pair["kinetic"], pair["internal"], pair["gravitational"]],
-            listed(sci(2), "K, U and W of N = 10 659 within ", " of |W(0)| of the 8x run's")),
+            listed(sci(2), f"K, U and W of N = {spelled[0]} within ", " of |W(0)| of the 8x run's")),
     }
 
 
