@@ -354,6 +354,7 @@ def test_the_cpu_walks_pair_table_is_the_kernel_softenings_pair():
         table = wp.zeros(tree_gravity.PAIR_TABLE + 1, dtype=wp.vec2f, device=device())
         wp.launch(tree_gravity.pair_table_kernel, dim=len(table), device=device(), inputs=[cut, table])
     u = np.linspace(1e-3, 1.1 * KERNEL.q_max, 20000).astype(np.float32)
+    u = np.append(u, np.nextafter(np.float32(KERNEL.q_max), np.float32(0.0)))  # the table's last interval
     errors = wp.zeros(len(u), dtype=wp.vec2f, device=device())
     wp.launch(pair_table_error_kernel, dim=len(u), device=device(),
               inputs=[table, cut, wp.array(u, dtype=wp.float32, device=device()), errors])

@@ -425,7 +425,7 @@ def tabled_half(table: wp.array(dtype=wp.vec2f), r: wp.vec3f, u: wp.float32, m: 
         m_q3 = shape * shape * shape
     else:
         x = q * (wp.float32(PAIR_TABLE) / q_max)
-        k = int(x)
+        k = wp.min(int(x), PAIR_TABLE - 1)  # q just below q_max may round x up to PAIR_TABLE
         f = x - wp.float32(k)
         a = table[k]
         b = table[k + 1]
