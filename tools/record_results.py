@@ -363,7 +363,7 @@ def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context, history: bool =
     """A 3D tube scene at a coarser lattice (`coarse`: n_left and cross_section, the box as wide as
     that many right-hand cells) and as it stands: its L1(rho), energy and momentum figures (and
     with `history` the star pressure either side of the contact at each snapshot of both)."""
-    from warpsph.analysis.shock_tube import measure
+    from warpsph.analysis.shock_tube import measure, star_pressure_text, star_pressures
 
     stem = Path(scene).stem
     runs = [measure(_run_scene(scene, ctx, _tube_lattice(*coarse), folder=f"{stem}_coarse")),
@@ -378,9 +378,7 @@ def _tube_3d(scene: str, name: str, coarse: tuple, ctx: Context, history: bool =
         f"{name}.star_bias": Figure([r["star_bias"]["rho"] for r in runs],
                                     listed("{:+.1%}".format, "the star state's density left of the contact ",
                                            " of the exact")),
-        **{f"{name}.star_pressure_{which}": Figure(
-            [[h["time"], h["left"]["p"], h["right"]["p"]] for h in run["history"] if h["left"] and h["right"]],
-            lambda rows: "; ".join(f"t = {t:.4g} {left:+.2%} / {right:+.2%}" for t, left, right in rows))
+        **{f"{name}.star_pressure_{which}": Figure(star_pressures(run["history"]), star_pressure_text)
            for which, run in zip(("coarse", "fine"), runs) if history},
     }
 

@@ -76,10 +76,16 @@ class Step:
             self.grid.radius = grid_radius
             self.grid.cell_radius = integ.get("grid_cell_radius") or grid_radius
         self.entry_grid = (self.grid.radius, self.grid.cell_radius)  # what a restart at this state re-sorts with
+        self.hydro = None
+        if self.eos.evolves_energy:
+            self.hydro = Hydro(particles, code["viscosity"], gravity["enabled"], fresh=grid_shape is None,
+                               gradient=run["time_steps"] == "individual")
         adaptive = None
         if hcfg["rule"] == "adaptive":
             try:
-                adaptive = AdaptiveH(particles, self.grid, self.kernel, hcfg["eta"], gravity["enabled"])
+                # div v and curl v summed at the solve's root where they are read: no pass of their own
+                adaptive = AdaptiveH(particles, self.grid, self.kernel, hcfg["eta"], gravity["enabled"],
+                                     gradient=self.hydro is not None and self.hydro.needs_gradient)
             except ValueError as e:
                 raise ConfigError(str(e)) from None
         self.smoothing = SmoothingLength(hcfg["rule"], hcfg["method"], sph["gaussian_cutoff"], particles, self.grid,
@@ -95,12 +101,6 @@ class Step:
                 # individual time steps walk for the active particles: the particle walk, on any device
                 self.tree = GravityTree(particles, gravity["opening_angle"],
                                         "particle" if run["time_steps"] == "individual" else None)
-        self.hydro = None
-        if self.eos.evolves_energy:
-            self.hydro = Hydro(particles, code["viscosity"], gravity["enabled"], fresh=grid_shape is None,
-                               gradient=run["time_steps"] == "individual")
-        if adaptive is not None and self.hydro is not None and self.hydro.needs_gradient:
-            adaptive.gradient = True  # div v and curl v summed at the solve's root: no pass of their own
         self.diagnostics = Diagnostics(particles, self.eos, self.potential)
         self.ordering = CellOrder(particles, self.grid) if run["sort_interval"] > 0 else None
         self.blocks = None

@@ -163,13 +163,23 @@ def region_lines(rows) -> list[str]:
             *(f"    {name:22s} {share:.2e} [{mean:.2e}] {count}" for name, share, mean, count in rows)]
 
 
+def star_pressures(rows: list[dict]) -> list[list[float]]:
+    """star_history's rows where both sides have particles, as [time, left, right] star pressure
+    biases."""
+    return [[r["time"], r["left"]["p"], r["right"]["p"]] for r in rows if r["left"] is not None and r["right"] is not None]
+
+
+def star_pressure_text(rows: list[list[float]]) -> str:
+    """star_pressures' rows as text: 't = 0.05 -0.95% / -0.41%; ...'."""
+    return "; ".join(f"t = {t:.4g} {left:+.2%} / {right:+.2%}" for t, left, right in rows)
+
+
 def history_lines(rows: list[dict]) -> list[str]:
     """star_history's rows where both sides have particles: the pressure either side by time."""
-    shown = [r for r in rows if r["left"] is not None and r["right"] is not None]
+    shown = star_pressures(rows)
     if not shown:
         return []
-    return ["  star pressure left / right of the contact, of P*, by snapshot: " + "; ".join(
-        f"t = {r['time']:.4g} {r['left']['p']:+.2%} / {r['right']['p']:+.2%}" for r in shown)]
+    return ["  star pressure left / right of the contact, of P*, by snapshot: " + star_pressure_text(shown)]
 
 
 def star_line(bias: dict | None, side: str = "left") -> str:
