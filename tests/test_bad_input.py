@@ -45,6 +45,9 @@ CASES = {
     "SI unit too small": (edited("[run]", '[units]\nsystem = "si"\nlength = 1e-300\n\n[run]'), "[units] length"),
     "SI value beyond code range": (edited("h = 3.0", "h = 1e16").replace(
         "[run]", '[units]\nsystem = "si"\nlength = 1e-15\n\n[run]'), "h = 1e+16 is 1e+31 in code units"),
+    # a value that underflows to 0 in the conversion (5e-324 m in lengths of 1e15 m): refused, not taken as 0
+    "SI value lost in code units": (edited("h = 3.0", "h = 5e-324").replace(
+        "[run]", '[units]\nsystem = "si"\nlength = 1e15\n\n[run]'), "h = 5e-324 is 0 in code units"),
     "empty device": (edited('precision = "float64"', 'precision = "float64"\ndevice = ""'), "[run] device = ''"),
     "tiny Gaussian cut": (edited("gaussian_cutoff = 3.0", "gaussian_cutoff = 1e-30"), "allowed: a number in [1, 10]"),
     "builder not a string": (edited('builder = "isothermal_shock"', "builder = [1]"), "builder = [1]"),

@@ -342,17 +342,20 @@ def _check_domain(out: dict) -> None:
 
 
 def check_code_units(config: dict) -> None:
-    """Every number of a resolved configuration, converted to code units, is 0 or within CODE_RANGE."""
+    """Every number of a resolved configuration, converted to code units, is 0 where the scene's is
+    0, else within CODE_RANGE (a number that underflows to 0 in the conversion is out of range)."""
     from .units import config_to_code
 
     low, high = CODE_RANGE
     code = config_to_code(config, section_keys(config))
     for section, table in code.items():
         for key, value in table.items():
-            for number in (value if isinstance(value, list) else [value]):
+            given = config[section][key]
+            pairs = zip(value, given) if isinstance(value, list) else [(value, given)]
+            for number, stated in pairs:
                 if section == "units" or isinstance(number, bool) or not isinstance(number, (int, float)):
                     continue
-                if not (number == 0 or low <= abs(number) <= high):
+                if not (stated == 0 or low <= abs(number) <= high):
                     raise ConfigError(f"[{section}] {key} = {config[section][key]!r} is {number:.3g} in code units; "
                                       f"allowed: 0 or a magnitude in {low:g} ... {high:g} in code units (set [units] "
                                       f"length and mass near the problem's scales)")
