@@ -118,7 +118,7 @@ SHOCK = {  # edit -> what the one-line error says
     "wrong dtype": (array("particles/position", lambda x: x.astype(np.float32)), "dtype float32; allowed: float64"),
     "wrong shape": (array("particles/position", lambda x: x[:, :2]), "shape (114, 2); allowed: (N, 3)"),
     "count apart": (array("particles/mass", lambda m: m[:-1]), "holds 113 particles"),
-    "repeated ids": (array("particles/id", lambda i: 0 * i), "not a permutation"),
+    "repeated ids": (array("particles/id", lambda i: 0 * i), "/particles/id is not in increasing order"),
     "flag of 2": (array("particles/fixed", lambda k: k + 2), "values other than 0 and 1"),
     "external storage": (external_storage, "/particles/fixed is stored outside the file"),
     "external link": (external_link, "/particles/fixed is a ExternalLink"),

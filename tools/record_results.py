@@ -229,7 +229,11 @@ def _isothermal_collapse(scene: str, ctx: Context, n: int | None = None) -> dict
     m, name, row = _measured_scene(scene, ctx, measure, n)
     pct = lambda v: "none compared" if v is None else f"{100 * v:.1f}%"
     pair = lambda key: [m["at_tff"][key], m["last"][key]]
-    return {
+    sinks = {} if m["last"]["run_sink_mass_fraction"] == 0 else {f"{name}.sink_mass": Figure(
+        [m["last"]["run_sink_mass_fraction"], m["last"]["sink_mass_fraction"]],
+        lambda v: f"its sink holds {100 * v[0]:.1f}% of the mass at 1.5 t_ff (the reference's {100 * v[1]:.1f}%)",
+        line=row)}
+    return {**sinks,
         f"{name}.density_error_all": Figure(pair("median_all"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error": Figure(pair("median"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error_smoothed": Figure(pair("median_smoothed"), lambda v: f"{pct(v[0])}, {pct(v[1])}",
@@ -248,6 +252,12 @@ def isothermal_collapse(ctx: Context) -> dict:
 def isothermal_collapse_400(ctx: Context) -> dict:
     """Isothermal collapse (Sec. 5c), N = 400 to 1.5 t_ff, h per particle (seconds)."""
     return _isothermal_collapse("scenes/isothermal_collapse_400.toml", ctx)
+
+
+@measurement("isothermal_collapse_8000", expensive=True)
+def isothermal_collapse_8000(ctx: Context) -> dict:
+    """Isothermal collapse (Sec. 5c), the default scene at N = 8000, direct gravity (~30 min on 2 CPU cores)."""
+    return _isothermal_collapse("scenes/isothermal_collapse.toml", ctx, n=8000)
 
 
 @measurement("isothermal_collapse_20000", expensive=True)

@@ -182,6 +182,12 @@ SECTIONS = {
         Key("conductivity", float, 0.0, "a number in [0, 10]", lambda v: 0 <= v <= 10,
             doc="alpha_u of Price (2008)'s artificial conductivity, signal speed sqrt(|P_i - P_j|/rho_ij) (0: none)"),
     ],
+    "sinks": [
+        Key("accretion_radius", float, 0.0, "a number >= 0 (0: no sinks)", lambda v: v >= 0 and math.isfinite(v),
+            unit="length", doc="point masses take in the bound gas within this radius (warpsph/sinks.py)"),
+        Key("density_threshold", float, 0.0, "a number >= 0 (0: none form)", lambda v: v >= 0 and math.isfinite(v),
+            unit="density", doc="a sink forms at the densest gas particle once it is denser than this"),
+    ],
 }
 
 
@@ -250,6 +256,7 @@ def resolve(data: dict) -> dict:
     if out["run"]["block_step"] == 0.0:
         out["run"]["block_step"] = out["run"]["output_interval"] / 16.0
     _check_individual_steps(out)
+    _check_sinks(out)
     if out["run"]["end_time"] / out["run"]["output_interval"] > MAX_OUTPUTS:
         raise ConfigError(f"[run] end_time / output_interval = {out['run']['end_time'] / out['run']['output_interval']:.3g}"
                           f" snapshots; allowed: at most {MAX_OUTPUTS}")
@@ -321,6 +328,23 @@ def _check_individual_steps(out: dict) -> None:
     if missing:
         raise ConfigError("[run] time_steps = 'individual' needs " + " and ".join(missing)
                           + "; allowed otherwise: time_steps = 'global'")
+
+
+def _check_sinks(out: dict) -> None:
+    """Sinks pull by gravity and are made on the host between whole steps."""
+    sinks = out["sinks"]
+    if sinks["density_threshold"] > 0.0 and sinks["accretion_radius"] == 0.0:
+        raise ConfigError("[sinks] density_threshold > 0 forms sinks of the accretion radius; required with it: "
+                          "accretion_radius > 0")
+    if sinks["accretion_radius"] == 0.0:
+        return
+    needs = [(out["gravity"]["enabled"], "[gravity] enabled = true"),
+             (out["run"]["time_steps"] == "global", "[run] time_steps = 'global'"),
+             (out["run"]["graph"] != "on", "[run] graph = 'auto' or 'off'")]
+    missing = [text for ok, text in needs if not ok]
+    if missing:
+        raise ConfigError("[sinks] accretion_radius > 0 needs " + " and ".join(missing)
+                          + "; allowed otherwise: accretion_radius = 0")
 
 
 def _check_domain(out: dict) -> None:

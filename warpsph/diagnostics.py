@@ -8,7 +8,8 @@ leapfrog without damping). The sums are
     gravitational    1/2 sum_k!=j E_kj, the pair energies of physics/gravity.py (0 without gravity)
     point_mass_potential  sum over point masses of m_k phi_k (= W_gp + 2 W_pp), so that the gas's
                      own energy is W_gg = W - (that) + W_pp
-    energy           kinetic + internal + gravitational  (conserved by (2.23) with constant h)
+    energy           kinetic + internal + gravitational  (conserved by (2.23) with constant h); the
+                     run's log adds the energy sinks have taken in (warpsph/sinks.py, `accreted`)
     momentum_x/y/z   sum m v
     angular_x/y/z    sum m r x v
     shock_invariant  sum (v^2/2 + c^2 ln rho)     Sec. 5a's invariant, per unit particle mass.
@@ -34,7 +35,7 @@ COLUMNS = ("kinetic", "internal", "gravitational", "energy", "momentum_x", "mome
 DESCRIPTIONS = {
     "kinetic": "kinetic energy, sum m v^2/2", "internal": "internal energy, sum m U(rho)",
     "gravitational": "gravitational energy, 1/2 sum over pairs of the pair energies (0 without gravity)",
-    "energy": "kinetic + internal + gravitational",
+    "energy": "kinetic + internal + gravitational (+ accreted, in the log)",
     **{f"momentum_{a}": f"momentum, sum m v_{a}" for a in "xyz"},
     **{f"angular_{a}": f"angular momentum, sum m (r x v)_{a}" for a in "xyz"},
     "shock_invariant": "Sec. 5a's invariant per unit particle mass, sum (v^2/2 + c^2 ln rho)",
@@ -47,7 +48,8 @@ QUANTITIES = {"kinetic": "energy", "internal": "energy", "gravitational": "energ
 # The run log's columns (RUN/diagnostics.csv): (name, quantity of warpsph.units, or "" for a count; what it is).
 LOG = (("step", "", "steps taken"), ("time", "time", "simulated time"), ("dt", "time", "the last step's length"),
        ("h_max", "length", "the largest smoothing length"),
-       *((name, QUANTITIES[name], DESCRIPTIONS[name]) for name in COLUMNS))
+       *((name, QUANTITIES[name], DESCRIPTIONS[name]) for name in COLUMNS),
+       ("accreted", "energy", "energy the sinks have taken in (warpsph/sinks.py), part of the log's energy"))
 LOG_COLUMNS = [name for name, _quantity, _text in LOG]
 
 

@@ -25,7 +25,8 @@ whose units (`code_length`, `code_mass`, `code_time`) have no physical scale: th
 is NaN. Units that depend on the dimension d of the run are given for d = 1 / 2 / 3. Integer
 fields are `dimensionless`.
 
-The rows of `/particles` are in id order (`id` = 0 ... N-1); `run_order` gives each row's place in
+The rows of `/particles` are in id order (`id` = 0 ... N-1, or with gaps where sinks took gas in:
+a new sink's id is one above the run's largest); `run_order` gives each row's place in
 the run's memory, where the gas is kept in neighbour-grid order, so that a restart continues bit
 for bit. Point masses (`point_mass` = 1) come last. `warpsph export` writes the same data in the
 layouts of other codes (SWIFT, Gadget, VTK, XDMF); its SWIFT and Gadget files hold their numbers in

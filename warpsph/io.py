@@ -9,7 +9,7 @@ docs/snapshot_format.md lists them all, written by warpsph.format_doc):
                              scene, config_toml (the resolved configuration)
     /particles/       rows in id order: position (N,3), velocity (N,3) at `time`, velocity_half_step
                       (N,3) the leapfrog's v^(n-1/2), acceleration (N,3), mass, smoothing_length,
-                      density, pressure, sound_speed (N,), id (N,) int32 (0 ... N-1), fixed (N,)
+                      density, pressure, sound_speed (N,), id (N,) int32 (0 ... N-1 unless sinks took gas in), fixed (N,)
                       int32 (1 = never moves), point_mass (N,) int32 (1 = a point mass: gravity
                       only, listed last), run_order (N,) int32 (each row's place in the run's memory)
     /config/<section> attrs: the resolved configuration, one attribute per key
@@ -90,6 +90,7 @@ INTEGRATOR_DESCRIPTIONS = {
     "h_start": "the largest h, where the next h solve starts", "w_initial": "the gravitational h rule's initial W",
     "w_last": "the gravitational h rule's W that set the present h", "h_initial": "the gravitational h rule's h0",
     "shortest_step": "individual time steps: the last block's shortest step (the log's dt)",
+    "accreted": "the energy the sinks have taken in (the log's `accreted`, part of its energy)",
 }
 
 

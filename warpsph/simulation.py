@@ -18,10 +18,12 @@ from .config import ConfigError, load_scene, section_keys
 from .diagnostics import LOG, LOG_COLUMNS
 from .domain import Domain
 from .io import load_snapshot, snapshot_image
+from .kernels import kernel_spec
 from .memory import check_fits
 from .progress import Progress
 from .run_folder import RunFolder
 from .scenes import build_initial
+from .sinks import SinkRule, joined_rows, plan_joins
 from .state import Particles
 from .step import Step
 from .step_graph import StepGraph, graph_blocker
@@ -89,15 +91,13 @@ class Simulation:
             time, steps, self.next_output = 0.0, 0, 0
             integ, grid_shape = {"dt_previous": 0.0, "sigma": hcfg["sigma"] or None}, None
             grid_radius = None
+            self.accreted = 0.0
         else:
             arrays = snapshot.in_run_order(snapshot.restart)
             flags = snapshot.in_run_order({k: snapshot.particles[k] for k in ("fixed", "id")})
-            self.particles = Particles(arrays["position"], arrays["velocity_half_step"], arrays["mass"],
-                                       arrays["smoothing_length"], flags["fixed"], flags["id"], run["precision"],
-                                       self.device, int(snapshot.particles["point_mass"].sum()),
-                                       arrays.get("internal_energy_half_step"))
-            self.particles.set_arrays(arrays)
+            self.particles = self.particles_of({**arrays, **flags}, int(snapshot.particles["point_mass"].sum()))
             integ = snapshot.integrator
+            self.accreted = integ.get("accreted", 0.0)
             time, steps = integ["time_code"], snapshot.step
             self.next_output = integ["next_output_index"]
             grid_shape = tuple(integ["grid_shape"])
@@ -109,9 +109,21 @@ class Simulation:
                               "energy (h = h0 W0/W); allowed: at least 2 gas particles, or another rule")
         self.step = self.make_step(code, self.particles, Domain.from_config(code["domain"]), integ, time, steps,
                                    grid_shape, grid_radius)
+        sph = code["sph"]
+        self.sinks = SinkRule.from_config(code["sinks"], kernel_spec(sph["kernel"], sph["dimension"],
+                                                                     sph["gaussian_cutoff"]).q_max)
         self._restarted_at = None if snapshot is None else steps
         self.graph = self._step_graph(run["graph"])
         self._stepped = False  # whether a step was launched from Python (its kernels are loaded)
+
+    def particles_of(self, rows: dict, point_masses: int) -> Particles:
+        """Particles holding `rows` (Particles.numpy()'s arrays, point masses last) bit for bit."""
+        run = self.code["run"]
+        particles = Particles(rows["position"], rows["velocity_half_step"], rows["mass"], rows["smoothing_length"],
+                              rows["fixed"], rows["id"], run["precision"], self.device, point_masses,
+                              rows.get("internal_energy_half_step"))
+        particles.set_arrays({k: v for k, v in rows.items() if k not in ("fixed", "id")})
+        return particles
 
     def make_step(self, code, particles, domain, integ, time, steps, grid_shape, grid_radius):
         """The Step of this run (the domain split's driver, warpsph/parallel/run.py, makes its own)."""
@@ -164,8 +176,9 @@ class Simulation:
         return arrays
 
     def snapshot_integrator(self) -> dict:
-        """What a snapshot keeps beside the particles: the step's restart state and the next output index."""
-        return {**self.step.restart_state(), "next_output_index": self.next_output + 1}
+        """What a snapshot keeps beside the particles: the step's restart state, the next output
+        index and the energy the sinks have booked."""
+        return {**self.step.restart_state(), "next_output_index": self.next_output + 1, "accreted": self.accreted}
 
     def snapshot_image(self) -> bytes:
         """The present state as the bytes of a snapshot file (warpsph.io)."""
@@ -179,7 +192,7 @@ class Simulation:
     def log_row(self, diag: dict) -> list:
         """One diagnostics.csv row, in the scene's units."""
         values = [self.step_count, self.time, self.step.logged_dt, self.step.smoothing.h_max,
-                  *diag.values()]
+                  *diag.values(), self.accreted]
         return [v * self.units.factor(q) if q else v for v, (_name, q, _text) in zip(values, LOG)]
 
     def run(self, progress: bool = False, figure: bool = True) -> dict:
@@ -198,7 +211,7 @@ class Simulation:
             self._bar.note("loading kernels (Warp compiles them on the first run only, which can take tens of "
                            "seconds) ...")
             self.step.evaluate_forces()
-            diag = self.step.diagnostics.measure(self.step.integrator.clock)
+            diag = self.measure()
             while self.record_state(diag):
                 diag = self.run_block() if self.graph is not None else self.eager_step()
             if figure and self.out is not None:
@@ -221,7 +234,35 @@ class Simulation:
         """One step launched from Python; the diagnostics of the new state."""
         self.step.take(self.output_time(self.next_output))
         self._stepped = True
-        return self.step.diagnostics.measure(self.step.integrator.clock)
+        diag = self.measure()
+        return self.accrete(diag) if self.sinks.enabled else diag
+
+    def measure(self) -> dict:
+        """The diagnostics of the present state (diagnostics.py), the energy with what the sinks booked."""
+        return self.booked(self.step.diagnostics.measure(self.step.integrator.clock))
+
+    def booked(self, diag: dict) -> dict:
+        """`diag` with the energy the sinks have taken in so far added to its total (warpsph/sinks.py)."""
+        return {**diag, "energy": diag["energy"] + self.accreted}
+
+    def accrete(self, diag: dict) -> dict:
+        """The sinks' formation and accretion after a step (warpsph/sinks.py): where gas joins a
+        point mass, the particles and the Step are made afresh from the joined rows (as a restart
+        from this state would make them), the forces evaluated again and the energy the join
+        removed from the sums booked; the diagnostics of the state the run goes on from."""
+        p = self.particles
+        target = plan_joins(self.state(), p.gas_count, self.sinks)
+        if target is None:
+            return diag
+        rows, points = joined_rows(p.numpy(), target, p.gas_count, self.sinks)
+        integ = self.step.restart_state()
+        self.particles = self.particles_of(rows, points)
+        self.step = self.make_step(self.code, self.particles, self.step.domain, integ, self.time, self.step_count,
+                                   tuple(integ["grid_shape"]), integ["grid_radius"])
+        self.step.evaluate_forces()
+        after = self.step.diagnostics.measure(self.step.integrator.clock)
+        self.accreted = diag["energy"] - after["energy"]  # diag's total holds what was booked before
+        return self.booked(after)
 
     def run_block(self) -> dict:
         """Steps replayed from the captured graph up to the next re-sort, output time or max_steps;
@@ -238,7 +279,7 @@ class Simulation:
         states = self.graph.replay(steps)
         for k, (step, t, dt_previous, folded) in enumerate(states):
             it.steps, it.time, it.dt_previous = step, t, dt_previous
-            diag = self.step.diagnostics.row(folded)
+            diag = self.booked(self.step.diagnostics.row(folded))
             if k < len(states) - 1:
                 self.record_state(diag)
         return diag

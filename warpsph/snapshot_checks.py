@@ -6,7 +6,8 @@ scene file (config.from_toml), with the file's dimension, precision and unit sys
 the names of a snapshot, one particle count N (1 ... config.MAX_PARTICLES) throughout, the shape
 (N, 3) or (N,), the dtype of the run (float64 for the SI arrays of /particles, int32 for the flags
 and ids), finite, masses and smoothing lengths > 0, unused dimensions zero, flags 0 or 1, point
-masses last, ids 0 ... N-1 in order, run_order a permutation of 0 ... N-1. Its integrator state: the step, time, dt and output
+masses last, ids distinct and increasing (0 ... N-1 unless sinks took gas in), run_order a
+permutation of 0 ... N-1. Its integrator state: the step, time, dt and output
 index of a run of its configuration, a neighbour grid of at least one bucket an axis, and the h
 rule's constants finite (and those the rule needs present). Any failure is a ConfigError saying
 what is wrong and what is allowed.
@@ -51,7 +52,7 @@ def restart_arrays(config: dict) -> tuple:
 POSITIVE = ("mass", "smoothing_length")
 NON_NEGATIVE = ("density", "pressure", "sound_speed", "alpha")
 INTEGRATOR_KEYS = ("time_code", "dt_previous", "next_output_index", "grid_shape", "grid_radius", "grid_cell_radius",
-                   "gamma", "sigma", "h_start", "w_initial", "w_last", "h_initial", "shortest_step")
+                   "gamma", "sigma", "h_start", "w_initial", "w_last", "h_initial", "shortest_step", "accreted")
 _FLOATS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 
 
@@ -152,11 +153,11 @@ def _check_flags(particles: dict) -> None:
     points = particles["point_mass"]
     if np.any(np.diff(points) < 0) or points[0] == 1:
         raise ConfigError("/particles/point_mass: point masses must come last, after at least one gas particle")
-    for name in ("id", "run_order"):
-        if not np.array_equal(np.sort(particles[name]), np.arange(n, dtype=np.int32)):
-            raise ConfigError(f"/particles/{name} is not a permutation of 0 ... {n - 1}")
-    if np.any(np.diff(particles["id"]) <= 0):
-        raise ConfigError("/particles/id is not in increasing order; allowed: rows in id order")
+    if not np.array_equal(np.sort(particles["run_order"]), np.arange(n, dtype=np.int32)):
+        raise ConfigError(f"/particles/run_order is not a permutation of 0 ... {n - 1}")
+    if np.any(np.diff(particles["id"]) <= 0) or particles["id"][0] < 0:
+        raise ConfigError("/particles/id is not in increasing order from 0 or more; allowed: distinct ids >= 0, "
+                          "rows in id order")
 
 
 def _integer(state: dict, key: str, low: int, high: int) -> int:
@@ -225,6 +226,7 @@ def check_snapshot(snap, has_restart: bool) -> None:
     for key in ("grid_radius", "grid_cell_radius", "gamma", "sigma", "h_start", "h_initial"):
         _real(state, key, 0.0, math.inf, optional=True, positive=True)
     _real(state, "shortest_step", 0.0, run["end_time"], optional=True)
+    _real(state, "accreted", -math.inf, math.inf, optional=True)
     for key in ("w_initial", "w_last"):
         if _real(state, key, -math.inf, math.inf, optional=True) == 0.0:
             raise ConfigError(f"/integrator {key} = 0.0; allowed: a non-zero gravitational energy")

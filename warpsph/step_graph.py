@@ -40,6 +40,8 @@ def graph_blocker(code: dict) -> str | None:
         return f"smoothing_length.rule '{rule}' sets h on the host each step (only 'fixed' can be captured)"
     if code["gravity"]["enabled"] and code["gravity"]["method"] == "tree":
         return "gravity.method 'tree' reads its bounds back at each build (only 'direct' can be captured)"
+    if code["sinks"]["accretion_radius"] > 0.0:
+        return "sinks take in gas on the host after each step"
     return None
 
 

@@ -34,7 +34,7 @@ from ..reference.lagrangian_collapse import run_collapse
 from ..reference.shells import smoothed_shell_density
 from ..run_folder import RunFolder, read_log, save_figure
 from ..units import Units
-from .spherical_collapse import _gravitational_constant, particle_radii, reference_cloud
+from .spherical_collapse import _gravitational_constant, gas_order, particle_radii, reference_cloud, sink_mass
 
 SHELLS = (50, 300)
 
@@ -87,14 +87,15 @@ def density_errors(snapshot, config: dict) -> dict:
     None where no particle qualifies."""
     ref = reference_cloud(config)
     r, _, rho, h = particle_radii(snapshot)
-    mass = snapshot.particles["mass"][np.argsort(snapshot.particles["id"])]
+    mass = snapshot.particles["mass"][gas_order(snapshot)]
     r_ref, rho_ref, _, sink, _, shell_mass = reference_profiles(config, snapshot.time, SHELLS[-1])
+    held = sink_mass(snapshot)  # by the run's own sinks
     rho_ref_at = np.exp(np.interp(np.log(r), np.log(r_ref), np.log(rho_ref)))
     h_med = float(np.median(h))
     outside = r > 2.0 * h
-    resolved = ref.mass / len(r) / rho_ref_at < (np.sqrt(np.pi) * h_med) ** 3
+    resolved = np.median(mass) / rho_ref_at < (np.sqrt(np.pi) * h_med) ** 3
     compared = outside & resolved
-    r_sink = sink_region_radius(r, mass, sink)
+    r_sink = sink_region_radius(r, mass, max(sink - held, 0.0))
     beyond = r > r_sink + 2.0 * h
     error = np.abs(rho / rho_ref_at - 1)
 
@@ -102,7 +103,8 @@ def density_errors(snapshot, config: dict) -> dict:
         return float(np.median(error[mask])) if mask.any() else None
 
     out = {"time": snapshot.time, "t_over_tff": snapshot.time / ref.t_ff, "compared": int(compared.sum()),
-           "h_median": h_med, "sink_mass_fraction": sink / ref.mass, "median": None, "median_smoothed": None,
+           "h_median": h_med, "sink_mass_fraction": sink / ref.mass, "run_sink_mass_fraction": held / ref.mass,
+           "median": None, "median_smoothed": None,
            "median_all": median(outside), "outside": int(outside.sum()),
            "r_sink": r_sink, "beyond_sink": int(beyond.sum()), "compared_beyond_sink": int((beyond & resolved).sum()),
            "median_all_beyond_sink": median(beyond), "median_beyond_sink": median(beyond & resolved)}
@@ -122,7 +124,7 @@ def measure(run_dir, config: dict) -> dict:
     nearest = min(snapshots[1:] or snapshots, key=lambda snap: abs(snap.time / ref.t_ff - 1.0))
     log = read_log(run_dir)
     return {
-        "n_particles": len(snapshots[-1].particles["mass"]),
+        "n_particles": len(snapshots[0].particles["mass"]),
         "at_tff": density_errors(nearest, config), "last": density_errors(snapshots[-1], config),
         "energy_drift": float(np.max(np.abs(log["energy"] - log["energy"][0])) / np.max(np.abs(log["gravitational"]))),
     }
@@ -150,7 +152,9 @@ def report(run_dir, config: dict) -> str:
                          f" its mass): {_percent(at['median_all_beyond_sink'])} of {at['beyond_sink']};"
                          f" {_percent(at['median_beyond_sink'])} of the {at['compared_beyond_sink']} resolved")
     lines += [f"  reference: {100 * m['last']['sink_mass_fraction']:.1f}% of the mass in its central sink"
-              f" (inside 1e-3 R) at the end",
+              f" (inside 1e-3 R) at the end"
+              + (f"; the run's sinks: {100 * m['last']['run_sink_mass_fraction']:.1f}%"
+                 if m["last"]["run_sink_mass_fraction"] > 0 else ""),
               f"  energy drift: {100 * m['energy_drift']:.3f}% of |gravitational energy|"]
     return "\n".join(lines)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import ConfigError
 from ..io import load_snapshot
 from ..reference.shells import smoothed_shell_density
 from ..run_folder import RunFolder, read_log, save_figure
@@ -36,10 +37,23 @@ def reference_cloud(config: dict):
     return cloud(config["initial"], _gravitational_constant(config))
 
 
-def particle_radii(snap):
-    """Radius, radial velocity and density of every particle, ordered by id."""
+def gas_order(snap):
+    """The rows of the gas (no point masses: the sinks, warpsph/sinks.py), in id order."""
     p = snap.particles
     order = np.argsort(p["id"])
+    return order[p["point_mass"][order] == 0]
+
+
+def sink_mass(snap) -> float:
+    """The mass the point masses (the sinks) hold."""
+    p = snap.particles
+    return float(p["mass"][p["point_mass"] == 1].sum())
+
+
+def particle_radii(snap):
+    """Radius, radial velocity, density and h of every gas particle, ordered by id."""
+    p = snap.particles
+    order = gas_order(snap)
     x, v = p["position"][order], p["velocity"][order]
     r = np.linalg.norm(x, axis=1)
     v_r = np.einsum("ij,ij->i", x, v) / np.maximum(r, 1e-300)
@@ -71,8 +85,13 @@ def measure_pressureless(run_dir, config: dict) -> dict:
     first, last = load_snapshot(folder.initial_snapshot()), load_snapshot(folder.snapshot_paths()[-1])
     ref = reference_cloud(config)
     r0, _, _, _ = particle_radii(first)
+    r0 = r0[np.isin(first.particles["id"][gas_order(first)], last.particles["id"])]  # the gas no sink took in
     r, v_r, rho, h = particle_radii(last)
     t = last.time
+    crossing = ref.first_crossing_time()
+    if t > crossing:
+        raise ConfigError(f"the exact free fall, the reference, holds until its shells cross at t = {crossing:.6g}, "
+                          f"before this run's last snapshot (t = {t:.6g}); allowed: [run] end_time up to {crossing:.6g}")
     mass_fraction = ref.enclosed_mass(r0) / ref.mass
     grid_r, grid_rho, _, grid_rho_s, shell_mass = exact_free_fall(config, t, float(np.median(h)))
     smoothed = smoothed_at(r, h, grid_r, shell_mass)

@@ -58,6 +58,8 @@ def split_blocker(config: dict) -> str | None:
         return f"[smoothing_length] rule {rule!r} is not split; allowed: {', '.join(map(repr, SPLIT_H_RULES))}"
     if config["run"]["time_steps"] == "individual":
         return "[run] time_steps 'individual' is not split; allowed: 'global'"
+    if config["sinks"]["accretion_radius"] > 0.0:
+        return "[sinks] are not split; allowed: accretion_radius = 0"
     return None
 
 

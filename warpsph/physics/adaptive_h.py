@@ -22,7 +22,9 @@ side is still open), so the solve cannot diverge. At the root it keeps
     Omega_i = 1 + (h_i/(d rho_i)) sum_j m_j dW(r_ij, h_i)/dh       the grad-h factor, and
     zeta_i  = (4 pi norm/(3 rho_i h_i)) sum_(j != i) m_j B(r_ij/h_i)  with kernel-softened gravity,
 
-zeta_i = (dh_i/drho_i) sum_(j != i) m_j dpsi(r_ij, h_i)/dh_i, psi and B of physics/gravity.py.
+zeta_i = (dh_i/drho_i) sum_(j != i) m_j dpsi(r_ij, h_i)/dh_i, psi and B of physics/gravity.py, the
+sum over the point masses too (a point mass's pair with i is softened with h_i as well: without
+its term the gas near a sink lost 6% of |W| in the isothermal collapse's last 0.08 t_ff).
 With them the symmetric force (physics/force_forms.py, 'gather') is the exact gradient of the
 energy sum m (v^2/2 + U(rho)) + W, so momentum and that energy are conserved by construction
 (docs/physics.md, "Variable h"). The Newton sums run over q < q_max of each particle's own h,
@@ -153,15 +155,17 @@ def solve_kernel(listed: bool):
                           tolerance: Any, near_root: Any, h: wp.array(dtype=Any), rho: wp.array(dtype=Any),
                           omega: wp.array(dtype=Any), zeta: wp.array(dtype=Any), div_v: wp.array(dtype=Any),
                           curl_v: wp.array(dtype=Any), failed: wp.array(dtype=wp.int32),
-                          newton_steps: wp.array(dtype=wp.int32), q_max: wp.float64, search_reach: wp.array(dtype=Any),
-                          receivers: wp.array(dtype=wp.int32)):
+                          newton_steps: wp.array(dtype=wp.int32), q_max: wp.float64, points_start: int, points_end: int,
+                          search_reach: wp.array(dtype=Any), receivers: wp.array(dtype=wp.int32)):
         """Solve particle i's h and density together (module docstring); eta_d = eta^d. A particle
         whose solve does not converge in `iterations` has failed[i] = 1 (else 0), and the Newton (or
         bisection) steps it took are added to newton_steps[i] (each particle's own entries: no
         update shared between the CPU's threads). With data.gradient, div v and |curl v|
         at the root too; with a non-empty `search_reach`, its part of the search reach
         (warpsph/reach.py): search_reach[j] raised to h_i for each j in i's sphere. Thread t solves
-        particle receivers[t] where that list is given (individual time steps), else particle t."""
+        particle receivers[t] where that list is given (individual time steps), else particle t.
+        zeta's sum takes the point masses too (rows points_start ... points_end - 1):
+        their pairs with i are softened with h_i as well."""
         i = wp.tid()
         if receivers.shape[0] > 0:
             i = receivers[i]
@@ -226,7 +230,10 @@ def solve_kernel(listed: bool):
         omega[i] = type(hi)(1.0) + hi / (d * density) * sums[1]
         z = zero
         if data.gravity != 0:
-            z = type(hi)(FOUR_PI) * data.kernel.norm * root[2] / (type(hi)(3.0) * density * hi)
+            b = root[2]
+            for k in range(points_start, points_end):
+                b += m[k] * kernel_potential_b(wp.length(x[k] - x[i]) / hi, data.kernel.q_max, data.kernel.edge)
+            z = type(hi)(FOUR_PI) * data.kernel.norm * b / (type(hi)(3.0) * density * hi)
         zeta[i] = z
         if data.gradient != 0:  # physics/hydro.py's div v and |curl v|, from the same pairs
             div_v[i] = -root[3] / density
@@ -285,7 +292,7 @@ class AdaptiveH:
         self._failed.zero_()
         inputs = [self.grid.cells, p.position, data, s(self.eta_d), ITERATIONS, s(TOLERANCE[p.precision]),
                   s(NEAR_ROOT[p.precision]), p.smoothing_length, p.density, p.omega, p.zeta, p.div_v, p.curl_v,
-                  self._failed, self._newton_steps, wp.float64(k.q_max)]
+                  self._failed, self._newton_steps, wp.float64(k.q_max), p.gas_count, p.count]
         if reach is not None:
             if receivers is not None:
                 raise ValueError("the search reach needs every gas particle solved")

@@ -1,0 +1,157 @@
+"""Sink particles (warpsph/sinks.py): who joins which point mass, what a join keeps, and a dust
+collapse whose sink takes in the mass the exact free fall brings inside its accretion radius."""
+
+import numpy as np
+import pytest
+
+from warpsph.analysis.spherical_collapse import reference_cloud
+from warpsph.cli import main
+from warpsph.config import ConfigError, resolve
+from warpsph.io import load_snapshot
+from warpsph.run_folder import RunFolder, read_log
+from warpsph.simulation import Simulation
+from warpsph.sinks import SinkRule, joined_rows, plan_joins
+
+from conftest import device, scene
+
+RULE = SinkRule(radius=1.0, threshold=0.0, q_max=3.0)
+
+
+def rows(position, velocity, mass, density, points):
+    """numpy rows as a state carries them, the last `points` rows point masses."""
+    n = len(mass)
+    position = np.asarray(position, float).reshape(n, 3)
+    velocity = np.asarray(velocity, float).reshape(n, 3)
+    return {"position": position, "velocity": velocity, "velocity_half_step": velocity.copy(),
+            "mass": np.asarray(mass, float), "density": np.asarray(density, float),
+            "smoothing_length": np.full(n, 0.3), "fixed": np.zeros(n, np.int32),
+            "id": np.arange(n, dtype=np.int32), "acceleration": np.zeros((n, 3)),
+            "pressure": np.zeros(n), "sound_speed": np.zeros(n)}, n - points
+
+
+def test_bound_gas_within_the_radius_joins_its_nearest_point_mass():
+    """A point mass of mass 1 at the origin, another of mass 1 at x = 10 (G = 1, r_acc = 1): gas
+    at r = 0.5 moving at 1 (v^2/2 = 0.5 < m/r = 2: bound) joins the first; at r = 0.5 moving at 3
+    (4.5 > 2) does not; at r = 1.5 (outside) does not; at x = 9.2 (0.8 from the second) joins the
+    second; a fixed particle at r = 0.1 never joins."""
+    state, gas = rows([[0.5, 0, 0], [0, 0.5, 0], [1.5, 0, 0], [9.2, 0, 0], [0.1, 0, 0], [0, 0, 0], [10, 0, 0]],
+                      [[0, 1, 0], [3, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]],
+                      [0.01] * 5 + [1.0, 1.0], np.ones(7), points=2)
+    state["fixed"][4] = 1
+    assert plan_joins(state, gas, RULE).tolist() == [0, -1, -1, 1, -1, 0, 1]
+    state["velocity"][0] = [0, 2.1, 0]  # 2.205 > 2: unbound, and nothing else joins
+    state["position"][3] = [8.9, 0, 0]
+    assert plan_joins(state, gas, RULE) is None
+
+
+def test_a_sink_forms_at_the_densest_particle_above_the_threshold():
+    """Threshold 5: the densest (6) forms a sink with the gas within r_acc of it (0.9 away: in;
+    1.1 away: out); a lone particle above the threshold but within r_acc of a point mass forms none."""
+    rule = SinkRule(radius=1.0, threshold=5.0, q_max=3.0)
+    state, gas = rows([[0, 0, 0], [0.9, 0, 0], [0, 1.1, 0], [5, 5, 5]], np.zeros(12), [0.1] * 4, [6, 1, 1, 2], 0)
+    assert plan_joins(state, gas, rule).tolist() == [0, 0, -1, -1]
+    assert plan_joins(state, gas, SinkRule(1.0, 7.0, 3.0)) is None  # below the threshold
+    state, gas = rows([[0, 0, 0], [0.9, 0, 0], [0.5, 0, 0]], [[10, 0, 0]] * 2 + [[0, 0, 0]], [0.1, 0.1, 1.0],
+                      [6, 1, 0], 1)  # both gas particles unbound to the point mass (50 > 1/0.5)
+    assert plan_joins(state, gas, rule) is None
+
+
+def test_a_join_keeps_mass_momentum_and_centre_of_mass():
+    """Two gas particles join an existing point mass, three others form a new sink: the totals of
+    mass, momentum (half-step velocities) and m x are those before, to rounding; the point masses
+    come last, the existing one first, the new one with an id above every other and h = r_acc/q_max."""
+    rng = np.random.default_rng(3)
+    n = 8
+    state, gas = rows(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.uniform(0.5, 2, n), rng.uniform(1, 2, n), 1)
+    target = np.array([0, -1, 1, 1, -1, 0, 1, 0])  # row 7 is the point mass 0
+    out, points = joined_rows(state, target, gas, RULE)
+    assert points == 2 and len(out["mass"]) == 2 + 2
+    for name in ("mass",):
+        assert np.isclose(out[name].sum(), state[name].sum(), rtol=1e-15)
+    for moment in ("position", "velocity_half_step"):
+        before = np.sum(state["mass"][:, None] * state[moment], axis=0)
+        after = np.sum(out["mass"][:, None] * out[moment], axis=0)
+        assert np.allclose(after, before, rtol=0, atol=1e-14 * np.abs(before).max()), moment
+    assert out["id"].tolist() == [1, 4, 7, 8]
+    assert out["smoothing_length"][2:].tolist() == [0.3, 1.0 / 3.0]
+    assert np.array_equal(out["position"][:2], state["position"][[1, 4]])
+
+
+def test_sinks_need_gravity_and_global_steps():
+    config = scene("pressureless_collapse")
+    data = {name: dict(table) for name, table in config.items()}
+    data["gravity"]["enabled"] = False
+    data["smoothing_length"]["rule"] = "fixed"
+    data["sinks"] = {"accretion_radius": 1e13}
+    with pytest.raises(ConfigError, match=r"\[sinks\] accretion_radius > 0 needs \[gravity\] enabled = true"):
+        resolve(data)
+    data["sinks"] = {"density_threshold": 1e-13}
+    with pytest.raises(ConfigError, match="required with it: accretion_radius > 0"):
+        resolve(data)
+
+
+def exact_mass_inside(config, r0, mass, t, radius):
+    """The mass the exact free fall holds inside `radius` at time t, of particles starting at r0:
+    those whose shells have reached the centre, and those still falling inside it."""
+    cloud = reference_cloud(config)
+    arrived = cloud.collapse_time(r0) <= t
+    inside = arrived.copy()
+    inside[~arrived] = cloud.radius(r0[~arrived], t) < radius
+    return float(mass[inside].sum())
+
+
+def dust_collapse_with_sink(out, n, courant):
+    """The dust collapse of N particles to 1.1 t_ff (t_ff = 1.0026e12 s) with a sink of r_acc =
+    6e13 m (0.08 R) formed at 20 times the initial central density; per snapshot after the first,
+    the sink's mass less the exact free fall's inside r_acc (exact_mass_inside, over the run's own
+    particles from their initial radii) in units of the cloud's mass, and the run's log."""
+    config = scene("pressureless_collapse", **{"initial.n_particles": n, "smoothing_length.h": 1.5e14 * (300 / n) ** (1 / 3),
+                                              "run.end_time": 1.1e12, "run.output_interval": 1.1e11,
+                                              "run.courant": courant, "sinks.accretion_radius": 6e13,
+                                              "sinks.density_threshold": 8.8e-14})
+    Simulation(config, device=device(), out=out).run(figure=False)
+    paths = RunFolder(out).snapshot_paths()
+    first = load_snapshot(paths[0]).particles
+    total = first["mass"].sum()
+    start = np.linalg.norm(first["position"], axis=1)
+    differences = []
+    for path in paths[1:]:
+        snap = load_snapshot(path)
+        p = snap.particles
+        point = p["point_mass"] == 1
+        assert np.isclose(p["mass"].sum(), total, rtol=1e-14)  # gas + sink: all the mass
+        assert point.sum() <= 1
+        exact = exact_mass_inside(config, start, first["mass"], snap.time, 6e13)
+        differences.append((p["mass"][point].sum() - exact) / total)
+    return np.array(differences), read_log(out), total
+
+
+def test_dust_collapse_sink_takes_in_the_free_fall_mass(tmp_path, capsys):
+    """N = 1200: the sink's mass follows the exact free fall's mass inside r_acc, counted over the
+    same particles (so that both count whole particles). The shells lag the exact fall by a few
+    percent in radius (test_collapse.py), so the sink takes the shells in a little late, the more
+    so the faster they arrive: at 1.1 t_ff it holds 0.195 of the cloud against the exact 0.210
+    (at N = 300: 0.167; the lag falls with N). Allowed 0.03 of the cloud's mass at every snapshot
+    (measured at most 0.015; a particle is 0.0008). `warpsph compare`, whose profiles are the
+    exact free fall's before its shells cross, says in one line that this run went past it."""
+    differences, log, _total = dust_collapse_with_sink(tmp_path, 1200, 0.1)
+    assert np.max(np.abs(differences)) < 0.03, differences
+    assert differences[-1] < -0.005  # the lag is there, and it is a lag
+    assert main(["compare", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "holds until its shells cross at t = 1.00259e+12" in err and err.count("\n") == 1
+
+
+def test_dust_collapse_with_sink_conserves_energy_and_momentum(tmp_path):
+    """N = 300: with the accreted energy booked the total is conserved to second order in the
+    step, as without sinks: its largest error over the run falls from 1.0e-3 to 2.3e-4 of |W| as
+    the courant number halves from 0.1 to 0.05 (asked: at least 3x, and below 1e-3), while the
+    sink books 2.8% of |W|; the momentum is kept to rounding."""
+    drifts = []
+    for courant in (0.1, 0.05):
+        _differences, log, total = dust_collapse_with_sink(tmp_path / str(courant), 300, courant)
+        assert abs(log["accreted"][-1]) > 0.01 * np.max(np.abs(log["gravitational"]))
+        drifts.append(np.max(np.abs(log["energy"] - log["energy"][0])) / np.max(np.abs(log["gravitational"])))
+        momentum = np.sqrt(sum(log[f"momentum_{a}"] ** 2 for a in "xyz"))
+        assert np.max(momentum) / np.sqrt(2 * total * np.max(log["kinetic"])) < 1e-12
+    assert drifts[0] > 3 * drifts[1] and drifts[1] < 1e-3, drifts

@@ -1,0 +1,122 @@
+"""Sink particles: point masses that take in the gas falling within their accretion radius.
+
+A collapse whose centre goes singular (the isothermal collapse of Sec. 5c at 1.41 t_ff) asks for
+ever shorter steps there, and its neighbour searches for ever more candidates, while what matters
+for the rest of the cloud is only the mass the centre holds and how it pulls. A sink particle
+(Bate, Bonnell & Price 1995, MNRAS 277, 362) replaces that gas by a point mass: the 1D reference
+of the collapse (reference/lagrangian_collapse.py) does the same with its innermost shells.
+
+With `[sinks] accretion_radius` = r_acc > 0 every point mass of the run is a sink: after each
+step, at the new positions x^(n+1),
+
+  formation   where `density_threshold` > 0 and the densest gas particle is denser than it and
+              farther than r_acc from every point mass: it and the gas within r_acc of it
+              become one new point mass (Bate et al. also ask the group to be bound and
+              converging; here the threshold alone decides, set it where the gas is already
+              in free fall);
+  accretion   a gas particle within r_acc of its nearest point mass s and bound to it,
+              |v_j - v_s|^2 / 2 < G m_s / |x_j - x_s| (v at the positions' time), joins s.
+
+Joining conserves mass, momentum and the centre of mass: the sink's mass is the sum, its position
+and its (half-step, the leapfrog's) velocity the mass-weighted means; its angular momentum about
+the origin is not kept exactly (the members' spin about their centre of mass is lost, as in every
+sink scheme without a spin vector). A new sink's softening length is r_acc / q_max: its kernel
+ends at r_acc, so that outside it the gas feels the sink's exact Newtonian pull. Fixed (wall)
+particles are never taken in. A new sink's id is one above the largest id of the run, so that ids
+stay unique and point masses come last in id order; the gas a sink takes in leaves its ids unused.
+
+Energy: what a joining removes from the sums of the log (the members' kinetic energy relative to
+their centre of mass, their internal energy, their mutual and softened binding) is booked, in the
+log's `accreted` column, so that `energy` = kinetic + internal + gravitational + accreted stays
+the conserved total (the reference books its accretions the same way).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Rows a point mass made here holds where the gas holds its kernel estimates
+POINT_ZERO = ("acceleration", "density", "pressure", "sound_speed", "internal_energy_half_step",
+              "internal_energy_predicted", "alpha")
+
+
+@dataclass(frozen=True)
+class SinkRule:
+    """[sinks] in code units: accretion radius (0: no sinks), density of formation (0: none form)
+    and q_max, the kernel's cut in units of h (a new sink's h is radius / q_max)."""
+
+    radius: float
+    threshold: float
+    q_max: float
+
+    @property
+    def enabled(self) -> bool:
+        return self.radius > 0.0
+
+    @staticmethod
+    def from_config(sinks: dict, q_max: float) -> "SinkRule":
+        return SinkRule(sinks["accretion_radius"], sinks["density_threshold"], q_max)
+
+
+def plan_joins(arrays: dict, gas_count: int, rule: SinkRule) -> np.ndarray | None:
+    """The point mass each row joins after this step, or None where nothing joins: an int array
+    over all rows, -1 for a row that stays, k >= 0 for the k-th point mass of the result (the
+    existing point masses first, in order, then one new sink where one forms). `arrays` are the
+    state's numpy rows (position, velocity at the positions' time, mass, density, fixed), point
+    masses last from `gas_count` on."""
+    x, m = arrays["position"], arrays["mass"]
+    n = len(m)
+    points = np.arange(gas_count, n)
+    target = np.full(n, -1, np.int64)
+    target[points] = np.arange(len(points))
+    free = np.arange(gas_count)[arrays["fixed"][:gas_count] == 0]
+    r2 = rule.radius ** 2
+    if rule.threshold > 0.0 and len(free):
+        densest = free[np.argmax(arrays["density"][free])]
+        far = len(points) == 0 or np.min(np.sum((x[points] - x[densest]) ** 2, axis=1)) > r2
+        if arrays["density"][densest] > rule.threshold and far:
+            members = free[np.sum((x[free] - x[densest]) ** 2, axis=1) < r2]
+            target[members] = len(points)
+            free = free[target[free] < 0]
+            points = np.append(points, -1)  # the new sink: not a row yet, so no pull on the gas this step
+    existing = points[points >= 0]
+    if len(existing) and len(free):
+        d2 = np.sum((x[free, None, :] - x[None, existing, :]) ** 2, axis=2)  # gas x point masses
+        nearest = np.argmin(d2, axis=1)
+        d2_near = d2[np.arange(len(free)), nearest]
+        dv = arrays["velocity"][free] - arrays["velocity"][existing[nearest]]
+        bound = 0.5 * np.sum(dv ** 2, axis=1) * np.sqrt(d2_near) < m[existing[nearest]]  # G = 1
+        taken = (d2_near < r2) & bound
+        target[free[taken]] = nearest[taken]
+    return target if np.any(target[:gas_count] >= 0) else None
+
+
+def joined_rows(rows: dict, target: np.ndarray, gas_count: int, rule: SinkRule) -> tuple[dict, int]:
+    """The particle rows after the joins of `target` (plan_joins), and how many are point masses:
+    the gas that stays, in its order, then the point masses, each the mass-weighted join of its
+    old row (if any) and its members (module notes). `rows` are Particles.numpy()'s arrays."""
+    stays = np.flatnonzero(target < 0)
+    sinks = int(target.max()) + 1
+    out = {name: np.concatenate([values[stays], np.zeros((sinks,) + values.shape[1:], values.dtype)])
+           for name, values in rows.items()}
+    m = rows["mass"]
+    for k in range(sinks):
+        rows_k = np.flatnonzero(target == k)
+        old = rows_k[rows_k >= gas_count]
+        mass = m[rows_k].sum()
+        row = len(stays) + k
+        for name in ("position", "velocity_half_step", "velocity_predicted"):
+            if name in rows:
+                out[name][row] = np.sum(m[rows_k, None] * rows[name][rows_k], axis=0) / mass
+        out["mass"][row] = mass
+        if len(old):  # an existing point mass keeps its softening and id
+            out["smoothing_length"][row] = rows["smoothing_length"][old[0]]
+            out["id"][row] = rows["id"][old[0]]
+        else:  # a new sink: kernel support r_acc, an id above every other (point masses last in id order)
+            out["smoothing_length"][row] = rule.radius / rule.q_max
+            out["id"][row] = max(int(rows["id"].max()), int(out["id"].max())) + 1
+        for name in POINT_ZERO:
+            if name in out:
+                out[name][row] = 0
+        out["fixed"][row] = 0
+    return out, sinks
