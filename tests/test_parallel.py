@@ -238,9 +238,11 @@ def test_isothermal_collapse_from_a_guess_of_h_on_three_ranks(tmp_path):
     with 200 particles, 10 steps to 1e12 s, whose first solve starts from the scene's guess of h
     and outgrows the first halo (the forces evaluated again in a wider one): on 3 ranks against the
     unsplit run, every field to 1e-10 (measured 4e-15; positions 3e-16) and dt and the log's
-    energies to 1e-12 (measured 1.5e-15 and 4e-16)."""
+    energies to 1e-12 (measured 1.5e-15 and 4e-16). Without the scene's sinks, which the split
+    does not take (nor would they form by 1e12 s)."""
     scene = small_scene(tmp_path, SCENES / "isothermal_collapse.toml", "collapse_small",
-                        {"n_particles": "200", "end_time": "1.0e12", "output_interval": "2.5e11"})
+                        {"n_particles": "200", "end_time": "1.0e12", "output_interval": "2.5e11",
+                         "accretion_radius": "0.0", "density_threshold": "0.0"})
     Simulation.from_scene(scene, device="cpu", out=tmp_path / "one").run(figure=False)
     split_run(3, tmp_path / "three", scene)
     assert largest_difference(tmp_path / "three", tmp_path / "one") <= 1e-10

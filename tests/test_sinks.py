@@ -54,6 +54,8 @@ def test_a_sink_forms_at_the_densest_particle_above_the_threshold():
     state, gas = rows([[0, 0, 0], [0.9, 0, 0], [0.5, 0, 0]], [[10, 0, 0]] * 2 + [[0, 0, 0]], [0.1, 0.1, 1.0],
                       [6, 1, 0], 1)  # both gas particles unbound to the point mass (50 > 1/0.5)
     assert plan_joins(state, gas, rule) is None
+    state["velocity"][:] = 0  # now both would join: a run keeps its gas, so neither does
+    assert plan_joins(state, gas, rule) is None
 
 
 def test_a_join_keeps_mass_momentum_and_centre_of_mass():

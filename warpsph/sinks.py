@@ -59,7 +59,8 @@ class SinkRule:
 
 
 def plan_joins(arrays: dict, gas_count: int, rule: SinkRule) -> np.ndarray | None:
-    """The point mass each row joins after this step, or None where nothing joins: an int array
+    """The point mass each row joins after this step, or None where nothing joins (or every gas
+    particle would: a run keeps at least one, and then no join is made): an int array
     over all rows, -1 for a row that stays, k >= 0 for the k-th point mass of the result (the
     existing point masses first, in order, then one new sink where one forms). `arrays` are the
     state's numpy rows (position, velocity at the positions' time, mass, density, fixed), point
@@ -88,7 +89,9 @@ def plan_joins(arrays: dict, gas_count: int, rule: SinkRule) -> np.ndarray | Non
         bound = 0.5 * np.sum(dv ** 2, axis=1) * np.sqrt(d2_near) < m[existing[nearest]]  # G = 1
         taken = (d2_near < r2) & bound
         target[free[taken]] = nearest[taken]
-    return target if np.any(target[:gas_count] >= 0) else None
+    if not np.any(target[:gas_count] >= 0) or np.all(target[:gas_count] >= 0):
+        return None  # nothing joins, or all the gas would: a run keeps its gas (no join is made then)
+    return target
 
 
 def joined_rows(rows: dict, target: np.ndarray, gas_count: int, rule: SinkRule) -> tuple[dict, int]:
