@@ -3,7 +3,7 @@
     python tools/make_pictures.py --out docs/pictures            # runs two scenes on the CPU (~20 s)
     python tools/make_pictures.py --bench --device cuda:0 --n 2000000
     python tools/make_pictures.py --bench --device cpu --n 100000 --repeats 1
-    python tools/make_pictures.py --sedov runs/sedov_blast_2d        # docs/sedov_blast_2d.png from a run
+    python tools/make_pictures.py --figure runs/sedov_blast_2d       # docs/sedov_blast_2d.png from a run
 
 Pictures: the pressureless collapse (scenes/pressureless_collapse.toml, 2000 particles, SI units)
 and the isothermal shock (scenes/isothermal_shock.toml, 94 particles) run to their end times
@@ -12,11 +12,12 @@ snapshots: the collapse's column density (projection), a slice of its speed, its
 spheres and a volume render of its density; the shock's density profile against the exact
 solution. Each PNG is reduced to 256 colours, dithered, so that it stays small (under ~150 kB).
 
-Sedov: the figure of a finished sedov_blast run (RUN/sedov_blast.png, drawn again from its
-snapshots where the folder has them) reduced like the pictures and written to docs/SCENE.png, SCENE
-the run's [scene] name (`--out` names another folder than docs): docs/sedov_blast_2d.png from
-`warpsph run scenes/sedov_blast_2d.toml --out runs/sedov_blast_2d` (a minute on the CPU), and
-docs/sedov_blast.png from the 3D scene's run on a GPU (scenes/sedov_blast.toml says how).
+Figure: the experiment's figure of a finished run (RUN/<experiment>.png, drawn again from its
+snapshots) reduced like the pictures and written to docs/SCENE.png, SCENE the run's [scene] name
+(`--out` names another folder than docs): docs/sedov_blast_2d.png from `warpsph run
+scenes/sedov_blast_2d.toml --out runs/sedov_blast_2d` (a minute on the CPU), docs/sedov_blast.png
+from the 3D scene's run on a GPU (scenes/sedov_blast.toml says how), docs/isothermal_collapse.png
+from `warpsph run scenes/isothermal_collapse.toml --out runs/isothermal_collapse` (a minute).
 
 Benchmark (numpy and Warp only): N particles uniform at random in the unit cube, equal masses,
 total mass 1, a fixed h such that a sphere of radius 3h (the Gaussian's cut-off) holds 58 particles
@@ -125,17 +126,15 @@ def quantized(path: Path) -> None:
     image.quantize(palette=image.quantize(256), dither=Image.Dither.FLOYDSTEINBERG).save(path, optimize=True)
 
 
-def sedov(run: Path, out: Path) -> None:
+def run_figure(run: Path, out: Path) -> None:
     import shutil
 
     from warpsph.analysis import make_figure
     from warpsph.run_folder import RunFolder
 
-    source = run / "sedov_blast.png"
-    if RunFolder(run).snapshot_paths():
-        source = make_figure(run)
-    if source is None or source.name != "sedov_blast.png" or not source.is_file():
-        raise ValueError(f"{run}: no sedov_blast run with snapshots or its figure")
+    source = make_figure(run) if RunFolder(run).snapshot_paths() else None
+    if source is None or not source.is_file():
+        raise ValueError(f"{run}: no run of an experiment with a figure, with its snapshots")
     from warpsph.config import load_scene
 
     out.mkdir(parents=True, exist_ok=True)
@@ -149,8 +148,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=None, help="folder of the pictures (default docs/pictures)")
     ap.add_argument("--bench", action="store_true", help="time maps of random particles instead")
-    ap.add_argument("--sedov", type=Path, metavar="RUN", help="copy a sedov_blast run's figure to OUT instead "
-                                                               "(OUT: docs by default)")
+    ap.add_argument("--figure", type=Path, metavar="RUN", help="copy a run's experiment figure to OUT instead "
+                                                                "(OUT: docs by default)")
     ap.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
     ap.add_argument("--n", type=int, default=100_000, help="benchmark particles (default 100000)")
     ap.add_argument("--pixels", type=int, default=1024, help="benchmark map side in pixels (default 1024)")
@@ -159,8 +158,8 @@ def main() -> int:
     try:
         if args.bench:
             bench(args.device, args.n, args.pixels, args.repeats)
-        elif args.sedov is not None:
-            sedov(args.sedov, args.out or ROOT / "docs")
+        elif args.figure is not None:
+            run_figure(args.figure, args.out or ROOT / "docs")
         else:
             pictures(args.out or ROOT / "docs" / "pictures", args.device)
     except ValueError as e:  # a device that is not there

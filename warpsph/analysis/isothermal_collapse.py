@@ -11,13 +11,14 @@ and where the reference holds at least one particle mass per kernel volume, m/rh
 particles there": a particle's own kernel then sets its density).
 
 After the reference's core goes singular (1.41 t_ff) its innermost shells are a point mass at the
-centre, and it has no density for the gas they were. The SPH run has no sink: that gas is still
+centre, and it has no density for the gas they were. An SPH run without sinks keeps that gas as
 particles, the innermost by radius, in a clump far denser than any shell left on the grid (whose
-innermost density the interpolation above then repeats inwards). So the same figures are also
-given "beyond the sink" (the `*_beyond_sink` keys): for the particles outside two of their own
-smoothing lengths of the SPH gas that holds the sink's mass by mass coordinate, r > r_s + 2 h_i,
-r_s the radius of the outermost of the innermost particles whose masses add up to at most the
-sink's. That is the exclusion r > 2 h_i about the centre carried over to the region that the
+innermost density the interpolation above then repeats inwards); one with sinks (warpsph/sinks.py)
+holds part of it in its point masses, which are not compared (their mass is reported beside the
+reference's). So the same figures are also given "beyond the sink" (the `*_beyond_sink` keys): for
+the particles outside two of their own smoothing lengths of the SPH gas that holds the rest of the
+sink's mass by mass coordinate, r > r_s + 2 h_i, r_s the radius of the outermost of the innermost
+gas particles whose masses add up to at most the reference's sink mass less the run's sinks'. That is the exclusion r > 2 h_i about the centre carried over to the region that the
 reference has replaced by a point: inside r_s there is no reference profile to compare with, and
 a particle within 2 h_i of that gas takes its density partly from it, through its kernel, as one
 within 2 h_i of the centre does from an unresolved core. Before the sink forms r_s = 0 and the
@@ -174,7 +175,9 @@ def figure(run_dir, config: dict, path: Path) -> None:
     r_50, rho_50, *_ = reference_profiles(config, last.time, 50)
     ax.loglog(r_300, rho_300, "k-", lw=1, label="finite difference, 300 shells")
     ax.loglog(r_50, rho_50, "s", mfc="none", color="k", ms=5, label="finite difference, 50 shells")
-    ax.loglog(r, rho, "x", ms=3, color="C0", label=f"SPH, N = {len(r)}")
+    held = sink_mass(last) / reference_cloud(config).mass
+    ax.loglog(r, rho, "x", ms=3, color="C0", label=f"SPH, N = {len(r)}"
+              + (f" gas particles and a sink of {100 * held:.1f}% of the mass" if held > 0 else ""))
     ax.axvline(np.median(h), color="C3", lw=0.8, ls=":", label="h")
     ax.set_xlabel(f"r [{units.name('length')}]")
     ax.set_ylabel(f"density [{units.name('density').replace('^d', '^3')}]")
