@@ -273,8 +273,10 @@ class AdaptiveH:
         self.gravity = gravity
         self.gradient = gradient
         n = particles.count
-        particles.omega = wp.ones(n, dtype=particles.scalar, device=particles.device)
-        particles.zeta = wp.zeros(n, dtype=particles.scalar, device=particles.device)
+        if particles.omega.shape[0] != n:  # (the adiabatic gas's Hydro, made first, may have made them)
+            particles.omega = wp.ones(n, dtype=particles.scalar, device=particles.device)
+        if particles.zeta.shape[0] != n:
+            particles.zeta = wp.zeros(n, dtype=particles.scalar, device=particles.device)
         self._failed = wp.zeros(n, dtype=wp.int32, device=particles.device)  # of the last solve
         self._newton_steps = wp.zeros(n, dtype=wp.int32, device=particles.device)  # of all its solves
         self._total = wp.zeros(1, dtype=wp.int64, device=particles.device)
