@@ -138,6 +138,10 @@ def test_dust_collapse_sink_takes_in_the_free_fall_mass(tmp_path, capsys):
     exact free fall's before its shells cross, says in one line that this run went past it."""
     differences, log, _total = dust_collapse_with_sink(tmp_path, 1200, 0.1)
     assert np.max(np.abs(differences)) < 0.03, differences
+    last = load_snapshot(RunFolder(tmp_path).snapshot_paths()[-1]).particles
+    assert log["sink_mass"][0] == 0 and np.isclose(log["sink_mass"][-1], last["mass"][last["point_mass"] == 1].sum(),
+                                                   rtol=1e-12)  # the log's sink_mass, that of the snapshot
+    assert np.all(np.diff(log["sink_mass"]) >= 0)
     assert differences[-1] < -0.005  # the lag is there, and it is a lag
     assert main(["compare", str(tmp_path)]) == 2
     err = capsys.readouterr().err

@@ -49,7 +49,8 @@ QUANTITIES = {"kinetic": "energy", "internal": "energy", "gravitational": "energ
 LOG = (("step", "", "steps taken"), ("time", "time", "simulated time"), ("dt", "time", "the last step's length"),
        ("h_max", "length", "the largest smoothing length"),
        *((name, QUANTITIES[name], DESCRIPTIONS[name]) for name in COLUMNS),
-       ("accreted", "energy", "energy the sinks have taken in (warpsph/sinks.py), part of the log's energy"))
+       ("accreted", "energy", "energy the sinks have taken in (warpsph/sinks.py), part of the log's energy"),
+       ("sink_mass", "mass", "mass the point masses hold (the sinks', warpsph/sinks.py)"))
 LOG_COLUMNS = [name for name, _quantity, _text in LOG]
 
 

@@ -109,6 +109,8 @@ class Simulation:
                               "energy (h = h0 W0/W); allowed: at least 2 gas particles, or another rule")
         self.step = self.make_step(code, self.particles, Domain.from_config(code["domain"]), integ, time, steps,
                                    grid_shape, grid_radius)
+        masses = self.particles.mass.numpy()
+        self.point_mass_total = float(masses[self.particles.gas_count:].sum())  # the log's sink_mass
         sph = code["sph"]
         self.sinks = SinkRule.from_config(code["sinks"], kernel_spec(sph["kernel"], sph["dimension"],
                                                                      sph["gaussian_cutoff"]).q_max)
@@ -192,7 +194,7 @@ class Simulation:
     def log_row(self, diag: dict) -> list:
         """One diagnostics.csv row, in the scene's units."""
         values = [self.step_count, self.time, self.step.logged_dt, self.step.smoothing.h_max,
-                  *diag.values(), self.accreted]
+                  *diag.values(), self.accreted, self.point_mass_total]
         return [v * self.units.factor(q) if q else v for v, (_name, q, _text) in zip(values, LOG)]
 
     def run(self, progress: bool = False, figure: bool = True) -> dict:
@@ -257,6 +259,7 @@ class Simulation:
         rows, points = joined_rows(p.numpy(), target, p.gas_count, self.sinks)
         integ = self.step.restart_state()
         self.particles = self.particles_of(rows, points)
+        self.point_mass_total = float(rows["mass"][-points:].sum())
         self.step = self.make_step(self.code, self.particles, self.step.domain, integ, self.time, self.step_count,
                                    tuple(integ["grid_shape"]), integ["grid_radius"])
         self.step.evaluate_forces()
