@@ -109,8 +109,8 @@ class Simulation:
                               "energy (h = h0 W0/W); allowed: at least 2 gas particles, or another rule")
         self.step = self.make_step(code, self.particles, Domain.from_config(code["domain"]), integ, time, steps,
                                    grid_shape, grid_radius)
-        masses = self.particles.mass.numpy()
-        self.point_mass_total = float(masses[self.particles.gas_count:].sum())  # the log's sink_mass
+        p = self.particles  # the log's sink_mass, from the point masses' rows alone
+        self.point_mass_total = float(p.mass[p.gas_count:].numpy().sum()) if p.count > p.gas_count else 0.0
         sph = code["sph"]
         self.sinks = SinkRule.from_config(code["sinks"], kernel_spec(sph["kernel"], sph["dimension"],
                                                                      sph["gaussian_cutoff"]).q_max)
