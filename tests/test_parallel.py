@@ -354,11 +354,16 @@ def with_line(scene: str, section: str, line: str) -> str:
     return scene.replace(f"\n{section}\n", f"\n{section}\n{line}\n", 1)
 
 
-def test_settings_not_split_are_one_line(tmp_path):
-    """Individual time steps are refused by the split with one line (status 2)."""
-    message = "[run] time_steps 'individual' is not split; allowed: 'global', or this scene on one rank"
+@pytest.mark.parametrize("scene, section, line, message", [
+    ("evrard_collapse", "[run]", 'time_steps = "individual"',
+     "[run] time_steps 'individual' is not split; allowed: 'global', or this scene on one rank"),
+    ("isothermal_collapse", "[run]", "",
+     "[sinks] are not split; allowed: accretion_radius = 0, or this scene on one rank")])
+def test_settings_not_split_are_one_line(tmp_path, scene, section, line, message):
+    """Individual time steps and sinks (the default isothermal collapse has them) are refused by
+    the split with one line (status 2)."""
     path = tmp_path / "scene.toml"
-    path.write_text(with_line((SCENES / "evrard_collapse.toml").read_text(), "[run]", 'time_steps = "individual"'))
+    path.write_text(with_line((SCENES / f"{scene}.toml").read_text(), section, line))
     done = launch(2, "-m", "warpsph.parallel.run", path, "--out", tmp_path / "x", "--quiet", "--device", "cpu",
                   timeout=120)
     assert done.returncode == 2
