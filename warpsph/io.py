@@ -9,9 +9,10 @@ docs/snapshot_format.md lists them all, written by warpsph.format_doc):
                              scene, config_toml (the resolved configuration)
     /particles/       rows in id order: position (N,3), velocity (N,3) at `time`, velocity_half_step
                       (N,3) the leapfrog's v^(n-1/2), acceleration (N,3), mass, smoothing_length,
-                      density, pressure, sound_speed (N,), id (N,) int32 (0 ... N-1 unless sinks took gas in), fixed (N,)
-                      int32 (1 = never moves), point_mass (N,) int32 (1 = a point mass: gravity
-                      only, listed last), run_order (N,) int32 (each row's place in the run's memory)
+                      density, pressure, sound_speed (N,), id (N,) int32 (0 ... N-1, or with gaps
+                      where sinks took gas in), fixed (N,) int32 (1 = never moves), point_mass (N,)
+                      int32 (1 = a point mass: gravity only, listed last), run_order (N,) int32
+                      (each row's place in the run's memory)
     /config/<section> attrs: the resolved configuration, one attribute per key
     /integrator       attrs, in code units: time_code, dt_previous, next_output_index, grid_shape,
                       grid_radius and grid_cell_radius (the radius the neighbour grid was last built

@@ -18,7 +18,8 @@ holds part of it in its point masses, which are not compared (their mass is repo
 reference's). So the same figures are also given "beyond the sink" (the `*_beyond_sink` keys): for
 the particles outside two of their own smoothing lengths of the SPH gas that holds the rest of the
 sink's mass by mass coordinate, r > r_s + 2 h_i, r_s the radius of the outermost of the innermost
-gas particles whose masses add up to at most the reference's sink mass less the run's sinks'. That is the exclusion r > 2 h_i about the centre carried over to the region that the
+gas particles whose masses add up to at most the reference's sink mass less the run's sinks'.
+That is the exclusion r > 2 h_i about the centre carried over to the region that the
 reference has replaced by a point: inside r_s there is no reference profile to compare with, and
 a particle within 2 h_i of that gas takes its density partly from it, through its kernel, as one
 within 2 h_i of the centre does from an unresolved core. Before the sink forms r_s = 0 and the

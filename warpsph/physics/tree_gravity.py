@@ -70,8 +70,7 @@ Evrard sphere a median 2.5e-4 against 6.7e-5 (N = 4000) and 2.9e-4 against 6.7e-
 within the target of 1e-3 (tools/BENCH_NOTES.md).
 
 Walk, CPU, by cells (`walk="cell"`, the default on the CPU): the far field is the same for
-neighbouring particles, so a group of at most PAIR_TABLE = 4096  # intervals of the CPU walks' table of the kernel softening's pair over 0 <= q <= q_max
-CELL_GROUP = 32 (the largest tree nodes of that many
+neighbouring particles, so a group of at most CELL_GROUP = 32 (the largest tree nodes of that many
 or fewer) takes it once, as Phantom does: one thread walks the tree for the group's box with the
 group walk's test, and a node that passes it and lies at least 1/CELL_RATIO = 5 box radii from the
 box's centre c goes into a Taylor expansion about c of the potential,
@@ -1002,8 +1001,8 @@ class GravityTree:
         self.particle_counts = wp.zeros(n if own_walks else 0, dtype=wp.int32, device=dev)
         self.sorted_of = wp.zeros(n if walk == "particle" else 0, dtype=wp.int32, device=dev)
         self.near_acc = wp.zeros(n if walk == "cell" else 0, dtype=wp.vec3f, device=dev)
-        self._table, self._table_key = None, None
         self.near_phi = wp.zeros(n if walk == "cell" else 0, dtype=wp.float32, device=dev)
+        self._table, self._table_key = None, None  # the pair table (pair_table) and the kernel cut it is for
 
     def build(self) -> None:
         p = self.particles
