@@ -253,10 +253,12 @@ class Simulation:
         from this state would make them), the forces evaluated again and the energy the join
         removed from the sums booked; the diagnostics of the state the run goes on from."""
         p = self.particles
-        target = plan_joins(self.state(), p.gas_count, self.sinks)
+        state = self.state()  # Particles.numpy()'s rows, with v and u at the positions' time added
+        target = plan_joins(state, p.gas_count, self.sinks)
         if target is None:
             return diag
-        rows, points = joined_rows(p.numpy(), target, p.gas_count, self.sinks)
+        rows = {name: state[name] for name in (*p.carried, "fixed", "id")}  # one read back for both
+        rows, points = joined_rows(rows, target, p.gas_count, self.sinks)
         integ = self.step.restart_state()
         self.particles = self.particles_of(rows, points)
         self.point_mass_total = float(rows["mass"][-points:].sum())
