@@ -314,6 +314,13 @@ def _check_energy(out: dict) -> None:
                               "allowed with [eos] type = 'adiabatic': lax_alpha = 1 and a [viscosity]")
 
 
+def _require(setting: str, needs: list, otherwise: str) -> None:
+    """One line naming every (condition, text) of `needs` that `setting` needs and does not have."""
+    missing = [text for ok, text in needs if not ok]
+    if missing:
+        raise ConfigError(f"{setting} needs " + " and ".join(missing) + f"; allowed otherwise: {otherwise}")
+
+
 def _check_individual_steps(out: dict) -> None:
     """What individual time steps (warpsph/block_steps.py) are built for: the adiabatic gas with h
     per particle from its density, undamped."""
@@ -324,10 +331,7 @@ def _check_individual_steps(out: dict) -> None:
              (out["smoothing_length"]["rule"] == "adaptive", "[smoothing_length] rule = 'adaptive'"),
              (run["damping"] == 0.0, "[run] damping = 0"),
              (run["graph"] != "on", "[run] graph = 'auto' or 'off'")]
-    missing = [text for ok, text in needs if not ok]
-    if missing:
-        raise ConfigError("[run] time_steps = 'individual' needs " + " and ".join(missing)
-                          + "; allowed otherwise: time_steps = 'global'")
+    _require("[run] time_steps = 'individual'", needs, "time_steps = 'global'")
 
 
 def _check_sinks(out: dict) -> None:
@@ -341,10 +345,7 @@ def _check_sinks(out: dict) -> None:
     needs = [(out["gravity"]["enabled"], "[gravity] enabled = true"),
              (out["run"]["time_steps"] == "global", "[run] time_steps = 'global'"),
              (out["run"]["graph"] != "on", "[run] graph = 'auto' or 'off'")]
-    missing = [text for ok, text in needs if not ok]
-    if missing:
-        raise ConfigError("[sinks] accretion_radius > 0 needs " + " and ".join(missing)
-                          + "; allowed otherwise: accretion_radius = 0")
+    _require("[sinks] accretion_radius > 0", needs, "accretion_radius = 0")
 
 
 def _check_domain(out: dict) -> None:
