@@ -151,15 +151,27 @@ def kernel_potential_b(q: Any, q_max: Any, edge: Any):
 
 
 @wp.func
+def kernel_shape(q: Any, q_max: Any, norm: Any, edge: Any):
+    """M(q)/q^3 and the potential's shape h psi = q^2 M(q)/q^3 + 4 pi norm B(q) (1/q beyond q_max)."""
+    m_q3 = kernel_mass_over_q3(q, q_max, norm, edge)
+    return m_q3, q * q * m_q3 + type(q)(FOUR_PI) * norm * kernel_potential_b(q, q_max, edge)
+
+
+@wp.func
+def half_pair(rkj: Any, m_q3: Any, shape: Any, mj: Any, h: Any, G: Any):
+    """Half the kernel-softened pair at k due to j for one h, from M(q)/q^3 and the shape at q = u/h:
+    acceleration -G m_j g(u, h) (r_k - r_j)/2 and potential -G m_j psi(u, h)/2."""
+    ih = type(h)(1.0) / h
+    half = type(h)(0.5) * G * mj
+    return -half * m_q3 * ih * ih * ih * rkj, -half * shape * ih
+
+
+@wp.func
 def kernel_pair(rkj: Any, u: Any, mj: Any, h: Any, q_max: Any, norm: Any, edge: Any, G: Any):
     """Half the kernel-softened pair at k due to j for one of the two h's: acceleration
     -G m_j g(u, h) (r_k - r_j)/2 and potential -G m_j psi(u, h)/2 (module docstring)."""
-    q = u / h
-    ih = type(h)(1.0) / h
-    m_q3 = kernel_mass_over_q3(q, q_max, norm, edge)
-    shape = q * q * m_q3 + type(h)(FOUR_PI) * norm * kernel_potential_b(q, q_max, edge)  # 1/q beyond q_max
-    half = type(h)(0.5) * G * mj
-    return -half * m_q3 * ih * ih * ih * rkj, -half * shape * ih
+    m_q3, shape = kernel_shape(u / h, q_max, norm, edge)
+    return half_pair(rkj, m_q3, shape, mj, h, G)
 
 
 @wp.func

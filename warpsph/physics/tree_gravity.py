@@ -103,7 +103,7 @@ import warp as wp
 
 from ..launch import launch, launch_receivers
 from ..registry import SOFTENINGS
-from .gravity import FOUR_PI, KERNEL, PER_PARTICLE, kernel_cut, kernel_mass_over_q3, kernel_potential_b, softened_pair
+from .gravity import KERNEL, PER_PARTICLE, half_pair, kernel_cut, kernel_shape, softened_pair
 
 # CUDA only: float32 division, square root, exp and erf by the fast hardware approximations (a few
 # ulp; float64 and the CPU are untouched), as in physics/density.py. On an H200 at 8.4 M particles
@@ -402,11 +402,9 @@ def node_field(record: WalkNode, q: far_record, x: wp.vec3f, G: wp.float32):
 @wp.kernel
 def pair_table_kernel(cut: wp.vec3d, table: wp.array(dtype=wp.vec2f)):
     """Entry k of the kernel softening's pair table: M(q)/q^3 and the potential's shape
-    q^2 M(q)/q^3 + 4 pi norm B(q) (physics/gravity.py's kernel_pair) at q = k q_max/PAIR_TABLE."""
+    q^2 M(q)/q^3 + 4 pi norm B(q) (physics/gravity.py's kernel_shape) at q = k q_max/PAIR_TABLE."""
     k = wp.tid()
-    q = cut[0] * wp.float64(k) / wp.float64(PAIR_TABLE)
-    m_q3 = kernel_mass_over_q3(q, cut[0], cut[1], cut[2])
-    shape = q * q * m_q3 + wp.float64(FOUR_PI) * cut[1] * kernel_potential_b(q, cut[0], cut[2])
+    m_q3, shape = kernel_shape(cut[0] * wp.float64(k) / wp.float64(PAIR_TABLE), cut[0], cut[1], cut[2])
     table[k] = wp.vec2f(wp.float32(m_q3), wp.float32(shape))
 
 
@@ -416,7 +414,6 @@ def tabled_half(table: wp.array(dtype=wp.vec2f), r: wp.vec3f, u: wp.float32, m: 
     """kernel_pair of physics/gravity.py for one of the two h's (half the pair's acceleration and
     potential), its M(q)/q^3 and shape interpolated linearly in the pair table below q_max."""
     q = u / h
-    ih = wp.float32(1.0) / h
     m_q3 = wp.float32(0.0)
     shape = wp.float32(0.0)
     if q >= q_max:
@@ -430,8 +427,7 @@ def tabled_half(table: wp.array(dtype=wp.vec2f), r: wp.vec3f, u: wp.float32, m: 
         b = table[k + 1]
         m_q3 = a[0] + f * (b[0] - a[0])
         shape = a[1] + f * (b[1] - a[1])
-    half = wp.float32(0.5) * G * m
-    return -half * m_q3 * ih * ih * ih * r, -half * shape * ih
+    return half_pair(r, m_q3, shape, m, h, G)
 
 
 @wp.func
