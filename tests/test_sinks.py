@@ -26,7 +26,8 @@ def rows(position, velocity, mass, density, points):
             "mass": np.asarray(mass, float), "density": np.asarray(density, float),
             "smoothing_length": np.full(n, 0.3), "fixed": np.zeros(n, np.int32),
             "id": np.arange(n, dtype=np.int32), "acceleration": np.zeros((n, 3)),
-            "pressure": np.zeros(n), "sound_speed": np.zeros(n)}, n - points
+            "pressure": np.zeros(n), "sound_speed": np.zeros(n),
+            "potential": -np.asarray(density, float)}, n - points  # the densest the deepest
 
 
 def test_bound_gas_within_the_radius_joins_its_nearest_point_mass():
@@ -46,16 +47,37 @@ def test_bound_gas_within_the_radius_joins_its_nearest_point_mass():
 
 def test_a_sink_forms_at_the_densest_particle_above_the_threshold():
     """Threshold 5: the densest (6) forms a sink with the gas within r_acc of it (0.9 away: in;
-    1.1 away: out); a lone particle above the threshold but within r_acc of a point mass forms none."""
+    1.1 away: out), where it is the potential's minimum among them; a particle above the threshold
+    but within r_acc of a point mass forms none."""
     rule = SinkRule(radius=1.0, threshold=5.0, q_max=3.0)
     state, gas = rows([[0, 0, 0], [0.9, 0, 0], [0, 1.1, 0], [5, 5, 5]], np.zeros(12), [0.1] * 4, [6, 1, 1, 2], 0)
     assert plan_joins(state, gas, rule).tolist() == [0, 0, -1, -1]
     assert plan_joins(state, gas, SinkRule(1.0, 7.0, 3.0)) is None  # below the threshold
+    state["potential"][1] = -7.0  # the densest is not the potential's minimum within r_acc: none forms
+    assert plan_joins(state, gas, rule) is None
     state, gas = rows([[0, 0, 0], [0.9, 0, 0], [0.5, 0, 0]], [[10, 0, 0]] * 2 + [[0, 0, 0]], [0.1, 0.1, 1.0],
                       [6, 1, 0], 1)  # both gas particles unbound to the point mass (50 > 1/0.5)
     assert plan_joins(state, gas, rule) is None
     state["velocity"][:] = 0  # now both would join: a run keeps its gas, so neither does
     assert plan_joins(state, gas, rule) is None
+
+
+def test_bound_point_masses_within_the_radius_merge():
+    """Point masses of mass 1 (G = 1, r_acc = 1) at x = 0, 0.5, 0.9 and 5 moving at 0, 1, 2.5 and 0,
+    gas far away: 0 and 0.5 are bound (v^2/2 = 0.5 < 2/0.5), 0.5 and 0.9 too (1.125 < 2/0.4), 0 and
+    0.9 not (3.125 > 2/0.9), yet the chain makes the three one; the one at 5 stays. With 0.5 and 0.9
+    both at 3 only they merge (0 and 0.5: 4.5 > 4). With 0.9 moved to 1.6, beyond r_acc of 0.5,
+    nothing joins. The merged point mass keeps its first member's id."""
+    state, gas = rows([[20, 0, 0], [0, 0, 0], [0.5, 0, 0], [0.9, 0, 0], [5, 0, 0]],
+                      [[0, 0, 0], [0, 0, 0], [1, 0, 0], [2.5, 0, 0], [0, 0, 0]], [0.01] + [1.0] * 4, np.ones(5), 4)
+    assert plan_joins(state, gas, RULE).tolist() == [-1, 0, 0, 0, 1]
+    state["velocity"][2] = [3, 0, 0]
+    state["velocity"][3] = [3, 0, 0]  # 0.5 and 0.9 at rest to each other: they merge, 0 stays
+    assert plan_joins(state, gas, RULE).tolist() == [-1, 0, 1, 1, 2]
+    state["position"][3] = [1.6, 0, 0]
+    assert plan_joins(state, gas, RULE) is None
+    out, points = joined_rows(state, np.array([-1, 0, 0, 0, 1]), gas, RULE)
+    assert points == 2 and out["id"].tolist() == [0, 1, 4] and out["mass"].tolist() == [0.01, 3.0, 1.0]
 
 
 def test_a_join_keeps_mass_momentum_and_centre_of_mass():

@@ -254,7 +254,7 @@ class Simulation:
         removed from the sums booked; the diagnostics of the state the run goes on from."""
         p = self.particles
         state = self.state()  # Particles.numpy()'s rows, with v and u at the positions' time added
-        target = plan_joins(state, p.gas_count, self.sinks)
+        target = plan_joins({**state, "potential": self.step.potential.numpy()}, p.gas_count, self.sinks)
         if target is None:
             return diag
         rows = {name: state[name] for name in (*p.carried, "fixed", "id")}  # one read back for both

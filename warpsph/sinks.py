@@ -9,11 +9,16 @@ of the collapse (reference/lagrangian_collapse.py) does the same with its innerm
 With `[sinks] accretion_radius` = r_acc > 0 every point mass of the run is a sink: after each
 step, at the new positions x^(n+1),
 
-  formation   where `density_threshold` > 0 and the densest gas particle is denser than it and
-              farther than r_acc from every point mass: it and the gas within r_acc of it
-              become one new point mass (Bate et al. also ask the group to be bound and
-              converging; here the threshold alone decides, set it where the gas is already
-              in free fall);
+  formation   where `density_threshold` > 0 and the densest gas particle is denser than it,
+              farther than r_acc from every point mass and the minimum of the gravitational
+              potential among the gas within r_acc of it (Federrath et al. 2010, ApJ 713, 269:
+              near a sink the potential falls toward it, so the dense gas around a sink forms no
+              second one): it and that gas become one new point mass (Bate et al. also ask the
+              group to be bound and converging; set the threshold where the gas falls freely);
+  merging     two point masses closer than r_acc and bound to each other,
+              |v_a - v_b|^2 / 2 < G (m_a + m_b) / |x_a - x_b|, become one (Federrath et al.
+              2010 merge sinks within r_acc the same way): a collapsing core that a few sinks
+              share ends as one, as the reference's single central mass;
   accretion   a gas particle within r_acc of its nearest point mass s and bound to it,
               |v_j - v_s|^2 / 2 < G m_s / |x_j - x_s| (v at the positions' time), joins s.
 
@@ -62,36 +67,53 @@ def plan_joins(arrays: dict, gas_count: int, rule: SinkRule) -> np.ndarray | Non
     """The point mass each row joins after this step, or None where nothing joins (or every gas
     particle would: a run keeps at least one, and then no join is made): an int array
     over all rows, -1 for a row that stays, k >= 0 for the k-th point mass of the result (the
-    existing point masses first, in order, then one new sink where one forms). `arrays` are the
-    state's numpy rows (position, velocity at the positions' time, mass, density, fixed), point
-    masses last from `gas_count` on."""
+    existing point masses first, in order, those that merge as one, then one new sink where one
+    forms). `arrays` are the state's numpy rows (position, velocity at the positions' time, mass,
+    density, fixed, and `potential`, each row's gravitational potential), point masses last from
+    `gas_count` on."""
     x, m = arrays["position"], arrays["mass"]
     n = len(m)
     points = np.arange(gas_count, n)
-    target = np.full(n, -1, np.int64)
-    target[points] = np.arange(len(points))
-    free = np.arange(gas_count)[arrays["fixed"][:gas_count] == 0]
     r2 = rule.radius ** 2
+    target = np.full(n, -1, np.int64)
+    target[points] = merged_points(x[points], arrays["velocity"][points], m[points], r2)
+    merges = len(points) - (int(target[points].max()) + 1 if len(points) else 0)
+    sinks = len(points) - merges
+    free = np.arange(gas_count)[arrays["fixed"][:gas_count] == 0]
     if rule.threshold > 0.0 and len(free):
         densest = free[np.argmax(arrays["density"][free])]
         far = len(points) == 0 or np.min(np.sum((x[points] - x[densest]) ** 2, axis=1)) > r2
-        if arrays["density"][densest] > rule.threshold and far:
-            members = free[np.sum((x[free] - x[densest]) ** 2, axis=1) < r2]
-            target[members] = len(points)
-            free = free[target[free] < 0]
-            points = np.append(points, -1)  # the new sink: not a row yet, so no pull on the gas this step
-    existing = points[points >= 0]
-    if len(existing) and len(free):
-        d2 = np.sum((x[free, None, :] - x[None, existing, :]) ** 2, axis=2)  # gas x point masses
-        nearest = np.argmin(d2, axis=1)
-        d2_near = d2[np.arange(len(free)), nearest]
-        dv = arrays["velocity"][free] - arrays["velocity"][existing[nearest]]
-        bound = 0.5 * np.sum(dv ** 2, axis=1) * np.sqrt(d2_near) < m[existing[nearest]]  # G = 1
+        members = free[np.sum((x[free] - x[densest]) ** 2, axis=1) < r2]
+        lowest = arrays["potential"][densest] <= np.min(arrays["potential"][members])
+        if arrays["density"][densest] > rule.threshold and far and lowest:
+            target[members] = sinks
+            free = free[target[free] < 0]  # the new sink is not a row yet: no pull on the gas this step
+    if len(points) and len(free):
+        d2 = np.sum((x[free, None, :] - x[None, points, :]) ** 2, axis=2)  # gas x point masses
+        nearest = points[np.argmin(d2, axis=1)]
+        d2_near = np.min(d2, axis=1)
+        dv = arrays["velocity"][free] - arrays["velocity"][nearest]
+        bound = 0.5 * np.sum(dv ** 2, axis=1) * np.sqrt(d2_near) < m[nearest]  # G = 1
         taken = (d2_near < r2) & bound
-        target[free[taken]] = nearest[taken]
-    if not np.any(target[:gas_count] >= 0) or np.all(target[:gas_count] >= 0):
+        target[free[taken]] = target[nearest[taken]]
+    gas_joins = target[:gas_count] >= 0
+    if (not np.any(gas_joins) and merges == 0) or np.all(gas_joins):
         return None  # nothing joins, or all the gas would: a run keeps its gas (no join is made then)
     return target
+
+
+def merged_points(x: np.ndarray, v: np.ndarray, m: np.ndarray, r2: float) -> np.ndarray:
+    """The index each point mass has after the merging of pairs closer than sqrt(r2) and bound
+    to each other (module notes; each pair tested with its own masses, G = 1), numbered in the
+    order of each merged group's first member."""
+    label = np.arange(len(m))
+    for a in range(len(m)):
+        for b in range(a + 1, len(m)):
+            d2 = float(np.sum((x[b] - x[a]) ** 2))
+            if d2 < r2 and 0.5 * float(np.sum((v[b] - v[a]) ** 2)) * np.sqrt(d2) < m[a] + m[b]:
+                low, high = sorted((label[a], label[b]))
+                label[label == high] = low  # each group labelled by its first member
+    return np.unique(label, return_inverse=True)[1]
 
 
 def joined_rows(rows: dict, target: np.ndarray, gas_count: int, rule: SinkRule) -> tuple[dict, int]:
