@@ -244,7 +244,7 @@ def _isothermal_collapse(scene: str, ctx: Context, n: int | None = None) -> dict
 
 @measurement("isothermal_collapse", expensive=True)
 def isothermal_collapse(ctx: Context) -> dict:
-    """Isothermal collapse (Sec. 5c), N = 2000 to 1.5 t_ff, h per particle (~6 min on a CPU)."""
+    """Isothermal collapse (Sec. 5c), N = 2000 to 1.5 t_ff, h per particle (~20 s on 2 CPU cores)."""
     return _isothermal_collapse("scenes/isothermal_collapse.toml", ctx)
 
 
@@ -256,7 +256,7 @@ def isothermal_collapse_400(ctx: Context) -> dict:
 
 @measurement("isothermal_collapse_8000", expensive=True)
 def isothermal_collapse_8000(ctx: Context) -> dict:
-    """Isothermal collapse (Sec. 5c), the default scene at N = 8000, direct gravity (~30 min on 2 CPU cores)."""
+    """Isothermal collapse (Sec. 5c), the default scene at N = 8000, direct gravity (~4 min on 2 CPU cores)."""
     return _isothermal_collapse("scenes/isothermal_collapse.toml", ctx, n=8000)
 
 
