@@ -77,8 +77,8 @@ def plan_joins(arrays: dict, gas_count: int, rule: SinkRule) -> np.ndarray | Non
     r2 = rule.radius ** 2
     target = np.full(n, -1, np.int64)
     target[points] = merged_points(x[points], arrays["velocity"][points], m[points], r2)
-    merges = len(points) - (int(target[points].max()) + 1 if len(points) else 0)
-    sinks = len(points) - merges
+    sinks = int(target[points].max()) + 1 if len(points) else 0  # point masses after the merging
+    merges = len(points) - sinks
     free = np.arange(gas_count)[arrays["fixed"][:gas_count] == 0]
     if rule.threshold > 0.0 and len(free):
         densest = free[np.argmax(arrays["density"][free])]
@@ -119,7 +119,8 @@ def merged_points(x: np.ndarray, v: np.ndarray, m: np.ndarray, r2: float) -> np.
 def joined_rows(rows: dict, target: np.ndarray, gas_count: int, rule: SinkRule) -> tuple[dict, int]:
     """The particle rows after the joins of `target` (plan_joins), and how many are point masses:
     the gas that stays, in its order, then the point masses, each the mass-weighted join of its
-    old row (if any) and its members (module notes). `rows` are Particles.numpy()'s arrays."""
+    old rows (none for a new sink, several where point masses merge) and its members (module
+    notes). `rows` are Particles.numpy()'s arrays."""
     stays = np.flatnonzero(target < 0)
     sinks = int(target.max()) + 1
     out = {name: np.concatenate([values[stays], np.zeros((sinks,) + values.shape[1:], values.dtype)])
@@ -134,7 +135,7 @@ def joined_rows(rows: dict, target: np.ndarray, gas_count: int, rule: SinkRule) 
             if name in rows:
                 out[name][row] = np.sum(m[rows_k, None] * rows[name][rows_k], axis=0) / mass
         out["mass"][row] = mass
-        if len(old):  # an existing point mass keeps its softening and id
+        if len(old):  # an existing point mass keeps its softening and id (merged: the first's)
             out["smoothing_length"][row] = rows["smoothing_length"][old[0]]
             out["id"][row] = rows["id"][old[0]]
         else:  # a new sink: kernel support r_acc, an id above every other (point masses last in id order)
