@@ -78,6 +78,23 @@ def sink_region_radius(r, mass, sink: float) -> float:
     return float(r[order][inside].max()) if inside.any() else 0.0
 
 
+RADIAL_EDGES = (0.04, 0.08, 0.14, 0.27, 0.41, 0.61, 0.82)  # the radial bins' edges, in units of the cloud's R
+
+
+def radial_profile(r_over_R, error, error_smoothed, edges=RADIAL_EDGES) -> list[dict]:
+    """Signed median errors by radius: for each bin [0, e_0), [e_0, e_1), ..., [e_last, inf) of
+    r/R that holds particles, its edges ("lo", "hi"), how many ("n") and the median of `error`
+    and of `error_smoothed` (rho/rho_ref - 1 against the reference and against it smoothed)."""
+    bounds = (0.0, *edges, np.inf)
+    rows = []
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        inside = (r_over_R >= lo) & (r_over_R < hi)
+        if inside.any():
+            rows.append({"lo": lo, "hi": hi, "n": int(inside.sum()), "median": float(np.median(error[inside])),
+                         "median_smoothed": float(np.median(error_smoothed[inside]))})
+    return rows
+
+
 def density_errors(snapshot, config: dict) -> dict:
     """|rho/rho_ref - 1| at one snapshot for the particles outside two of their own smoothing
     lengths from the centre (r > 2 h_i): over all of them ("all"), and over those where the
@@ -85,8 +102,9 @@ def density_errors(snapshot, config: dict) -> dict:
     m/rho_ref < (sqrt(pi) h_med)^3 ("resolved": median, 90th percentile, how many, and the median
     against the reference smoothed with each particle's h). The same two medians beyond the
     reference's sink (module notes), r > r_s + 2 h_i: "median_all_beyond_sink" and
-    "median_beyond_sink", with r_s ("r_sink") and how many ("beyond_sink", "compared_beyond_sink").
-    None where no particle qualifies."""
+    "median_beyond_sink", with r_s ("r_sink") and how many ("beyond_sink", "compared_beyond_sink");
+    "by_radius", the signed errors of the particles at r > 2 h_i by radius (radial_profile). None
+    where no particle qualifies."""
     ref = reference_cloud(config)
     r, _, rho, h = particle_radii(snapshot)
     mass = snapshot.particles["mass"][gas_order(snapshot)]
@@ -110,10 +128,13 @@ def density_errors(snapshot, config: dict) -> dict:
            "median_all": median(outside), "outside": int(outside.sum()),
            "r_sink": r_sink, "beyond_sink": int(beyond.sum()), "compared_beyond_sink": int((beyond & resolved).sum()),
            "median_all_beyond_sink": median(beyond), "median_beyond_sink": median(beyond & resolved)}
+    smoothed = smoothed_reference(r[outside], h[outside], r_ref, shell_mass, sink)  # the particles at r > 2h
+    out["by_radius"] = radial_profile(r[outside] / ref.R, rho[outside] / rho_ref_at[outside] - 1,
+                                      rho[outside] / smoothed - 1)
     if compared.any():
-        smoothed = smoothed_reference(r[compared], h[compared], r_ref, shell_mass, sink)
+        smoothed_compared = smoothed[compared[outside]]
         out.update(median=float(np.median(error[compared])), p90=float(np.quantile(error[compared], 0.9)),
-                   median_smoothed=float(np.median(np.abs(rho[compared] / smoothed - 1))),
+                   median_smoothed=float(np.median(np.abs(rho[compared] / smoothed_compared - 1))),
                    r_outer=float(r[compared].max()))
     return out
 
@@ -149,6 +170,11 @@ def report(run_dir, config: dict) -> str:
             lines.append(f"    of the {at['compared']} where the reference holds a particle mass per kernel volume of the"
                          f" median h (r < {at['r_outer']:.3g}): {100 * at['median']:.1f}% (90th percentile"
                          f" {100 * at['p90']:.1f}%), against it smoothed with each h: {100 * at['median_smoothed']:.1f}%")
+        if at["by_radius"]:
+            lines.append("    by radius, r/R: signed median of rho/rho_ref - 1 (against it smoothed), of the particles at"
+                         " r > 2 h: " + "; ".join(
+                             f"{b['lo']:.2f}-{b['hi']:.2f} {100 * b['median']:+.1f}% ({100 * b['median_smoothed']:+.1f}%)"
+                             for b in at["by_radius"]).replace("-inf", "+"))
         if at["r_sink"] > 0:
             lines.append(f"    beyond the reference's sink, r > r_s + 2 h (r_s = {at['r_sink']:.3g}, the SPH gas holding"
                          f" its mass): {_percent(at['median_all_beyond_sink'])} of {at['beyond_sink']};"
