@@ -157,6 +157,11 @@ def _percent(value) -> str:
     return "-" if value is None else f"{100 * value:.1f}%"
 
 
+def _bin(lo: float, hi: float) -> str:
+    """A radial bin of radial_profile as the report names it: "0.04-0.08", or "0.82+" for the last."""
+    return f"{lo:.2f}+" if np.isinf(hi) else f"{lo:.2f}-{hi:.2f}"
+
+
 def report(run_dir, config: dict) -> str:
     m = measure(run_dir, config)
     lines = [f"isothermal collapse, {m['n_particles']} particles; reference: 1D Lagrangian code, {SHELLS[-1]} shells"]
@@ -173,8 +178,8 @@ def report(run_dir, config: dict) -> str:
         if at["by_radius"]:
             lines.append("    by radius, r/R: signed median of rho/rho_ref - 1 (against it smoothed), of the particles at"
                          " r > 2 h: " + "; ".join(
-                             f"{b['lo']:.2f}-{b['hi']:.2f} {100 * b['median']:+.1f}% ({100 * b['median_smoothed']:+.1f}%)"
-                             for b in at["by_radius"]).replace("-inf", "+"))
+                             f"{_bin(b['lo'], b['hi'])} {100 * b['median']:+.1f}% ({100 * b['median_smoothed']:+.1f}%)"
+                             for b in at["by_radius"]))
         if at["r_sink"] > 0:
             lines.append(f"    beyond the reference's sink, r > r_s + 2 h (r_s = {at['r_sink']:.3g}, the SPH gas holding"
                          f" its mass): {_percent(at['median_all_beyond_sink'])} of {at['beyond_sink']};"
