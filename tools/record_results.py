@@ -262,7 +262,7 @@ def isothermal_collapse_8000(ctx: Context) -> dict:
 
 @measurement("isothermal_collapse_20000", expensive=True)
 def isothermal_collapse_20000(ctx: Context) -> dict:
-    """Isothermal collapse (Sec. 5c), the default scene at N = 20 000, direct gravity (for a GPU)."""
+    """Isothermal collapse (Sec. 5c), the default scene at N = 20 000, direct gravity (~34 min on 2 CPU cores)."""
     return _isothermal_collapse("scenes/isothermal_collapse.toml", ctx, n=20000)
 
 
