@@ -150,6 +150,7 @@ def test_walk_in_batches_of_groups_gives_the_same_field(particles, monkeypatch):
     one batch bit for bit: each particle's list and its order do not depend on the batching."""
     whole = field(particles, "per_particle", 0.5, "group")
     monkeypatch.setattr(tree_gravity, "LIST_ENTRIES", 0.5)  # 1500 entries a batch; lists: 217 to 2020
+    monkeypatch.setattr(tree_gravity, "LIST_ENTRIES_LEAST", 0)
     batches = list(tree_gravity.list_batches(np.array([0, 5, 400, 500, 650, 1000]), 300))
     assert batches == [(0, 1), (1, 2), (2, 4), (4, 5)]
     batched = field(particles, "per_particle", 0.5, "group")

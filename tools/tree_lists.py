@@ -19,10 +19,20 @@ Per particle, averaged over all:
 
 near / box bound is what the tree's opening adds to a group; box bound / own bound what sharing
 one box and one h_top costs. The bounds are brute force (O(N^2)): for snapshots of ~1e4 particles.
+
+`--device cuda:0 --repeats R` walks on that device and adds what the group walk costs there: the
+batches its lists are written and summed in (GravityTree.list_capacity) and ms, the median of R
+evaluations (build + walk, the device synchronised around each, after one untimed);
+`--least-entries E` sets the batches' floor (tree_gravity.LIST_ENTRIES_LEAST; 0: 32 entries a
+particle, as before it had one), to time both in one sitting:
+
+    python tools/tree_lists.py --device cuda:0 --repeats 5 --least-entries 0 SNAPSHOTS
 """
 
 import argparse
+import statistics
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +43,8 @@ import warp as wp  # noqa: E402
 
 from warpsph.io import load_snapshot  # noqa: E402
 from warpsph.kernels import kernel_spec  # noqa: E402
-from warpsph.physics.tree_gravity import GravityTree  # noqa: E402
+from warpsph.physics import tree_gravity  # noqa: E402
+from warpsph.physics.tree_gravity import GravityTree, list_batches  # noqa: E402
 from warpsph.runtime import init_warp  # noqa: E402
 from warpsph.state import Particles  # noqa: E402
 
@@ -54,17 +65,36 @@ def group_bounds(xs: np.ndarray, hs: np.ndarray, first: np.ndarray) -> tuple[flo
     return box_total / len(xs), own_total / len(xs)
 
 
-def lists(path: str, theta: float) -> dict:
-    """The per-particle figures of one snapshot (module docstring)."""
+def evaluate(tree: GravityTree, acceleration) -> None:
+    """One evaluation as a step makes it: the tree built, then walked (kernel softening)."""
+    tree.build()
+    tree.walk(acceleration, 1.0, "kernel", None, kernel=kernel_spec("gaussian", 3, Q_MAX))
+
+
+def timed(tree: GravityTree, acceleration, repeats: int) -> float:
+    """The median ms of `repeats` evaluations after one untimed, the device synchronised around each."""
+    evaluate(tree, acceleration)
+    times = []
+    for _ in range(repeats):
+        wp.synchronize_device(acceleration.device)
+        start = time.perf_counter()
+        evaluate(tree, acceleration)
+        wp.synchronize_device(acceleration.device)
+        times.append(1e3 * (time.perf_counter() - start))
+    return statistics.median(times)
+
+
+def lists(path: str, theta: float, device: str = "cpu", repeats: int = 0) -> dict:
+    """The per-particle figures of one snapshot (module docstring), walked on `device`; with
+    `repeats`, the group walk's batches and ms too."""
     snap = load_snapshot(path)
     x, m, h = (snap.restart[name] for name in ("position", "mass", "smoothing_length"))
-    particles = Particles(x, np.zeros_like(x), m, h, device="cpu")
+    particles = Particles(x, np.zeros_like(x), m, h, device=device)
     row = {"time": snap.time, "n": len(m), "h median": float(np.median(h)), "h max": float(h.max())}
+    acceleration = wp.zeros(len(m), dtype=wp.vec3d, device=device)
     for walk in ("group", "particle"):
         tree = GravityTree(particles, theta=theta, walk=walk)
-        tree.build()
-        tree.walk(wp.zeros(len(m), dtype=wp.vec3d, device="cpu"), 1.0, "kernel", None,
-                  kernel=kernel_spec("gaussian", 3, Q_MAX))
+        evaluate(tree, acceleration)
         if walk == "particle":
             row["particle"] = tree.interactions_per_particle()
             continue
@@ -75,6 +105,10 @@ def lists(path: str, theta: float) -> dict:
         row["far"] = float(np.sum(far * sizes) / len(m))
         row["near"] = float(np.sum((counts - far) * sizes) / len(m))
         row["box bound"], row["own bound"] = group_bounds(tree.xs.numpy(), tree.hs.numpy(), first)
+        if repeats:
+            offsets = tree.offsets.numpy()[: tree.groups + 1]
+            row["batches"] = len(list(list_batches(offsets, tree.list_capacity())))
+            row["ms"] = timed(tree, acceleration, repeats)
     return row
 
 
@@ -82,18 +116,29 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("snapshots", nargs="+", help="snapshot files (HDF5, as a run writes them)")
     ap.add_argument("--theta", type=float, default=0.5, help="opening angle (default 0.5, the Evrard scene's)")
+    ap.add_argument("--device", default="cpu", help="where the trees are built and walked (default cpu)")
+    ap.add_argument("--repeats", type=int, default=0, help="time the group walk over this many evaluations (0: not)")
+    ap.add_argument("--least-entries", type=int, default=None,
+                    help="the list batches' floor in entries (default: tree_gravity.LIST_ENTRIES_LEAST)")
     args = ap.parse_args(argv)
+    if args.repeats < 0 or (args.least_entries is not None and args.least_entries < 0):
+        print("tree_lists: --repeats and --least-entries must be 0 or more", file=sys.stderr)
+        return 2
     init_warp()
-    print("| t | N | h median | h max | groups | far | near | box bound | own bound | particle walk |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    if args.least_entries is not None:
+        tree_gravity.LIST_ENTRIES_LEAST = args.least_entries
+    timing = " batches | ms |" if args.repeats else ""
+    print("| t | N | h median | h max | groups | far | near | box bound | own bound | particle walk |" + timing)
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + "---:|" * (2 if args.repeats else 0))
     for path in args.snapshots:
         try:
-            r = lists(path, args.theta)
-        except (OSError, KeyError, ValueError) as err:
+            r = lists(path, args.theta, args.device, args.repeats)
+        except (OSError, KeyError, ValueError, RuntimeError) as err:
             print(f"tree_lists: {path}: {err}", file=sys.stderr)
             return 2
+        times = f" {r['batches']} | {r['ms']:.1f} |" if args.repeats else ""
         print(f"| {r['time']:.2f} | {r['n']} | {r['h median']:.3g} | {r['h max']:.3g} | {r['groups']} | {r['far']:.0f} "
-              f"| {r['near']:.0f} | {r['box bound']:.0f} | {r['own bound']:.0f} | {r['particle']:.0f} |")
+              f"| {r['near']:.0f} | {r['box bound']:.0f} | {r['own bound']:.0f} | {r['particle']:.0f} |" + times)
     return 0
 
 

@@ -18,7 +18,8 @@ Walk, GPU (by groups: the largest tree nodes of WALK_GROUP = 64 particles or few
 takes every decision, so all its particles meet the same nodes. One thread a group walks the tree
 and lists the nodes the group accepts, then the particles of the leaves it reaches, each in
 depth-first order: a first walk counts them, a scan gives each list its place, a second walk
-writes them, in batches of groups whose lists fit LIST_ENTRIES entries a particle.
+writes them, in batches of groups whose lists fit LIST_ENTRIES entries a particle (and no fewer than
+LIST_ENTRIES_LEAST entries a batch).
 
 A node of size s whose centre of mass lies at distance d from the box (its nearest point), and at
 distance delta from its cell's centre, is accepted when d > s/theta + delta (Barnes' criterion,
@@ -118,6 +119,7 @@ CELL_RATIO = 0.2  # its expansion takes a node whose distance from the box's cen
 CELL_HANDOVER = 4.0  # and hands a node it opens of at most 4 box radii to the group's particles
 CELL_SPLIT_SMALLEST = 64  # groups, the fewest split over the CPU's threads (a group is up to 32 walks)
 LIST_ENTRIES = 32  # interaction-list entries held at once, per particle (128 bytes); more go in batches
+LIST_ENTRIES_LEAST = 1 << 26  # but never fewer than this many at once (256 MB; allocated as the lists need)
 LIST_ENTRIES_MOST = 1 << 30  # and at most this many (4 GB): a batch's entries are indexed by int32
 
 
@@ -1047,8 +1049,11 @@ class GravityTree:
         """Add (or write) the tree's gravity to `acceleration`; fill `potential` (pairs j != k) if given.
 
         Each group's interaction list is counted by one walk, then written by a second and summed,
-        in batches of groups whose lists fit LIST_ENTRIES N entries, at most LIST_ENTRIES_MOST (one
-        read back: the offsets). The particle walk sums as it walks (nothing read back), for every
+        in batches of groups whose lists fit LIST_ENTRIES N entries, at least LIST_ENTRIES_LEAST and
+        at most LIST_ENTRIES_MOST (one read back: the offsets). A batch's writing walk runs one
+        thread a group, each a long chain of dependent reads: the fewer the batches, the more walks
+        in flight at once (tools/BENCH_NOTES.md: a condensed Evrard sphere of 1e4 particles needed
+        six batches of 32 N entries). The particle walk sums as it walks (nothing read back), for every
         particle or for the particles `receivers` lists (int32 indices: the particle walk only)."""
         p = self.particles
         if softening == "single" and (h is None or not h > 0.0):
@@ -1087,7 +1092,7 @@ class GravityTree:
                inputs=walk_inputs + [0, self.offsets, wp.int64(0), 0, self.counts, self.far_counts, self.entries])
         wp.utils.array_scan(self.counts[:groups], self.offsets[1:groups + 1], inclusive=True)
         offsets = self.offsets[:groups + 1].numpy()
-        for g0, g1 in list_batches(offsets, min(int(LIST_ENTRIES * n), LIST_ENTRIES_MOST)):
+        for g0, g1 in list_batches(offsets, self.list_capacity()):
             base = int(offsets[g0])
             if len(self.entries) < offsets[g1] - base:
                 self.entries = wp.zeros(int(offsets[g1] - base), dtype=wp.int32, device=dev)
@@ -1150,6 +1155,10 @@ class GravityTree:
         """Device memory the tree's arrays hold (build and walk scratch included)."""
         return sum(v.size * wp.types.type_size_in_bytes(v.dtype) for v in vars(self).values()
                    if isinstance(v, wp.array))
+
+    def list_capacity(self) -> int:
+        """The interaction-list entries the group walk writes and sums in one batch (walk)."""
+        return min(max(int(LIST_ENTRIES * self.particles.count), LIST_ENTRIES_LEAST), LIST_ENTRIES_MOST)
 
     def interactions_per_particle(self) -> float:
         """The nodes and particles each particle met in the last walk, averaged over the particles
