@@ -121,3 +121,36 @@ def test_relaxed_placement_settles_on_the_smoothed_profile():
     ratio = sim.particles.density.numpy()[inner] / d_s[inner]
     assert np.std(ratio) < 0.01 * np.mean(ratio)
     assert abs(np.mean(ratio) - 1) < 0.1
+
+
+def test_matched_placement_starts_on_the_profile():
+    """placement = "matched": the lattice stretched to a corrected profile, so that the run's first
+    density (h = eta (m/rho)^(1/3), solved with rho) follows the Sec. 5c cloud inside 0.8 R. On the
+    plain stretched lattice the kernel's smoothing of the profile's curvature leaves the gas there
+    thin, at N = 500 a signed median of rho/profile - 1 of -4.7%; five passes of the correction
+    bring it to -1.9% (measured; each pass closes part of the gap, the interior's level limited
+    by the mass the outer fifth gives up). Asserted: at most 2.5%, and under half the lattice's."""
+    from warpsph.scenes.spherical_cloud import cloud
+
+    medians = {}
+    for placement in ("lattice", "matched"):
+        config = scene("isothermal_collapse", **{"initial.n_particles": 500, "initial.placement": placement,
+                                                 "initial.match_passes": 5})
+        sim = Simulation(config, device=device())
+        sim.step.evaluate_forces()
+        profile = cloud(sim.code["initial"])
+        r = np.linalg.norm(sim.particles.position.numpy(), axis=1)
+        inside = r < 0.8 * profile.R
+        medians[placement] = float(np.median(sim.particles.density.numpy()[inside] / profile.rho0(r[inside]) - 1))
+    assert medians["lattice"] < -0.04, medians
+    assert abs(medians["matched"]) < min(0.025, 0.5 * abs(medians["lattice"])), medians
+
+
+def test_matched_placement_needs_the_adaptive_rule():
+    """The matched placement estimates the density as the rule 'adaptive' does: another rule is a
+    ConfigError that names what is allowed."""
+    from warpsph.config import ConfigError
+
+    config = scene("isothermal_collapse_paper", **{"initial.n_particles": 100, "initial.placement": "matched"})
+    with pytest.raises(ConfigError, match="placement = 'matched'.*allowed"):
+        Simulation(config, device=device())

@@ -54,6 +54,7 @@ from .integrate import Leapfrog
 from .kernels import evaluate, kernel_spec
 from .launch import launch
 from .neighbors import NeighbourGrid
+from .physics.adaptive_h import AdaptiveH
 from .physics.density import compute_density
 from .physics.pressure import compute_pressure_force
 from .physics.smoothing_length import SmoothingLength
@@ -175,6 +176,30 @@ def settle(positions, masses, h, target, n: int = 1, form: str = "direct", gamma
                    target=d_s * rho_ref, force=p.acceleration.numpy()[:, :dim] * force_unit,
                    smoothing_length=p.smoothing_length.numpy() * length, steps=step,
                    converged=residual < tolerance, residual=residual)
+
+
+def adaptive_density(positions, masses, h, eta: float, cutoff: float = 3.0, device: str = "cpu",
+                     precision: str = "float64") -> tuple[np.ndarray, np.ndarray]:
+    """(rho, h) of 3D points by the 'adaptive' rule, h = eta (m/rho)^(1/3) solved with the density
+    (4.5) of the Gaussian kernel cut at `cutoff` h (physics/adaptive_h.py), as a run's first step
+    finds them; `h` is where the solve starts (one number or (N,)). The grid is rebuilt for the
+    solved h until its largest h stops growing."""
+    init_warp()
+    x = np.asarray(positions, dtype=np.float64)
+    spec = kernel_spec("gaussian", 3, cutoff)
+    p = Particles(x, None, np.broadcast_to(np.asarray(masses, dtype=np.float64), (len(x),)),
+                  np.broadcast_to(np.asarray(h, dtype=np.float64), (len(x),)), precision=precision, device=device)
+    grid = NeighbourGrid(p.position, 3, spec.q_max * float(np.max(h)))
+    solver = AdaptiveH(p, grid, spec, eta, gravity=False)
+    h_max = float(np.max(h))
+    for _ in range(8):
+        grid.build(spec.q_max * h_max)
+        solver.solve()
+        solved = float(np.max(p.smoothing_length.numpy()))
+        if solved <= h_max:
+            break
+        h_max = solved
+    return p.density.numpy(), p.smoothing_length.numpy()
 
 
 def kernel_estimate(points, positions, masses, h, kernel: str = "gaussian") -> np.ndarray:

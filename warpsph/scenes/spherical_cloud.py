@@ -8,6 +8,16 @@ placement = "lattice" (the default, a quiet start): a cubic lattice, the N point
 centre, stretched radially so that the k-th point in radius encloses mass fraction (k + 1/2)/N of
 the profile, i.e. r_k = M^-1((k + 1/2) mass / N). The angular structure of the lattice stays;
 the radial mass distribution is the profile's to 1/N.
+placement = "matched": that lattice stretched to a profile corrected so that the run's own first
+density estimate is the profile's: the kernel estimate (4.5) with h = eta (m/rho)^(1/3) smooths
+the profile's curvature, so on the plain stretched lattice the Sec. 5c cloud's gas starts 1.5-3%
+thin inside (N = 2000; the centre's collapse then lags). Each of `match_passes` passes estimates
+the density on the lattice as a run's first step does (warpsph.settle.adaptive_density), takes the
+median of rho/profile in radial bins of about N/40 particles, and divides the stretch's profile
+by it inside MATCHED_RADIUS R; the outer fifth keeps its weights, since there the free surface's
+missing neighbours thin the estimate whatever the placement, and matching them would pile
+particles at the edge. The interior's gas so takes mass from the edge: N = 2000, r < 0.8 R,
+within 1.5% of the profile after 5 passes, against 3.2% (docs/physics.md, section 8).
 placement = "relaxed": that lattice, then settled by the relaxation (3.6) of Sec. 3 (warpsph.settle,
 n = 1, the (2.19) form, at most `relax_steps` steps) onto the profile smoothed with the run's
 initial h, D_s (Appendix b: "the initial positions ... fixed by using equations analogous to
@@ -17,7 +27,7 @@ initial h, D_s (Appendix b: "the initial positions ... fixed by using equations 
 import numpy as np
 
 from ..config import ConfigError, choice, integer, positive
-from ..reference.free_fall import FreeFallCloud
+from ..reference.free_fall import FreeFallCloud, enclosed_mass
 
 KEYS = [
     positive("mass", doc="total mass", unit="mass"),
@@ -25,9 +35,11 @@ KEYS = [
     positive("central_density", unit="density"),
     positive("scale_radius", 1.0, doc="the Gaussian's radius a", unit="length"),
     integer("n_particles", 1, 2000),
-    choice("placement", ("lattice", "relaxed"), "lattice"),
+    choice("placement", ("lattice", "matched", "relaxed"), "lattice"),
     integer("relax_steps", 1, 2000, doc="relaxed placement: the most steps of (3.6)"),
+    integer("match_passes", 1, 5, doc="matched placement: the passes of the density's correction", high=20),
 ]
+MATCHED_RADIUS = 0.8  # the matched placement corrects the profile inside this fraction of R
 
 
 def cloud(initial: dict, G: float = 1.0) -> FreeFallCloud:
@@ -64,12 +76,47 @@ def stretched_lattice(n: int, enclosed_mass, radius: float) -> np.ndarray:
     return points / np.linalg.norm(points, axis=1, keepdims=True) * r[:, None]
 
 
+def matched_lattice(n: int, profile: FreeFallCloud, passes: int, smoothing: dict, sph: dict, device: str) -> np.ndarray:
+    """The stretched lattice of `profile` whose adaptive-h density matches it inside
+    MATCHED_RADIUS R (module docstring: placement "matched")."""
+    from ..settle import adaptive_density
+
+    r_grid = np.linspace(0.0, profile.R, 401)
+    weight = np.ones_like(r_grid)  # the stretch's profile over the target's, on r_grid
+    inside = r_grid <= MATCHED_RADIUS * profile.R
+    h = smoothing["h"]
+    for _ in range(passes):
+        position = weighted_lattice(n, profile, r_grid, weight)
+        rho, h = adaptive_density(position, profile.mass / n, h, smoothing["eta"], sph["gaussian_cutoff"], device)
+        r = np.linalg.norm(position, axis=1)
+        bins = np.array_split(np.argsort(r), max(n // 40, 4))
+        r_bin = np.array([r[b].mean() for b in bins])
+        ratio = np.array([np.median(rho[b] / profile.rho0(r[b])) for b in bins])
+        weight = np.where(inside, weight / np.interp(r_grid, r_bin, ratio), weight)
+    return weighted_lattice(n, profile, r_grid, weight)
+
+
+def weighted_lattice(n: int, profile: FreeFallCloud, r_grid: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """The lattice stretched to profile.rho0 times `weight` (on r_grid, linear between), within R."""
+    def rho(r):
+        return profile.rho0(r) * np.interp(r, r_grid, weight)
+    return stretched_lattice(n, lambda r: enclosed_mass(rho, r), profile.R)
+
+
 def build(initial: dict, config: dict) -> dict:
     if config["sph"]["dimension"] != 3:
         raise ConfigError("[sph] dimension must be 3 for the spherical_cloud builder")
     n = initial["n_particles"]
     profile = cloud(initial)
-    position = stretched_lattice(n, profile.enclosed_mass, profile.R)
+    if initial["placement"] != "matched":
+        position = stretched_lattice(n, profile.enclosed_mass, profile.R)
+    elif config["smoothing_length"]["rule"] != "adaptive" or config["sph"]["kernel"] != "gaussian":
+        raise ConfigError("[initial] placement = 'matched' estimates the density as the rule 'adaptive' does; "
+                          "allowed: [smoothing_length] rule = 'adaptive' with [sph] kernel = 'gaussian', "
+                          "or placement 'lattice' or 'relaxed'")
+    else:
+        position = matched_lattice(n, profile, initial["match_passes"], config["smoothing_length"], config["sph"],
+                                   config["run"]["device"])
     mass = np.full(n, profile.mass / n)
     if initial["placement"] == "relaxed":
         from ..reference.shells import smoothed_profile
