@@ -34,7 +34,9 @@ rules of one h: the force); h iterations: the mean Newton iterations a particle 
 the start (one step untimed) to the scene's end time, or `--limit-s` seconds of stepping (the
 `--out` file written again after every block), a row per
 block of EVERY steps with the time it ended at, for a cost that changes as the run goes on (the
-pair sums' candidates, tools/BENCH_NOTES.md). `--clock process` times by this
+pair sums' candidates, tools/BENCH_NOTES.md). `--restart SNAPSHOT` starts
+from a run's snapshot (its state and configuration, nothing written) instead of the scene's
+builder: a late state's step timed without running up to it. `--clock process` times by this
 process's CPU seconds instead of the wall clock (Warp's CPU launches run on the calling thread):
 steadier where other programs share the cores.
 """
@@ -58,6 +60,7 @@ from warpsph import runtime  # noqa: E402
 from warpsph.config import ConfigError, load_scene, parse_toml, resolve  # noqa: E402
 from warpsph.config import parse_setting as config_setting  # noqa: E402
 from warpsph.gather import neighbour_sum  # noqa: E402
+from warpsph.io import load_snapshot  # noqa: E402
 from warpsph.neighbors import query_candidates  # noqa: E402
 from warpsph.reach import no_reach, own_radius, query_radius, search_radius  # noqa: E402
 from warpsph.simulation import Simulation  # noqa: E402
@@ -166,10 +169,11 @@ def scene_config(scene: dict, n: int, gravity: str, settings: list[tuple[str, st
     return resolve(data)
 
 
-def started(config: dict, device: str, warmup: int):
-    """A Simulation of `config` started as Simulation.run starts it, `warmup` steps taken: (its
-    step, the end time)."""
-    sim = Simulation(config, device=device)
+def started(config: dict, device: str, warmup: int, snapshot=None):
+    """A Simulation of `config` (or of a run's `snapshot`, its state and configuration; no run
+    folder written) started as Simulation.run starts it, `warmup` steps taken: (its step, the end
+    time)."""
+    sim = Simulation(config if snapshot is None else snapshot.config, device=device, snapshot=snapshot)
     step = sim.step
     end = sim.code["run"]["end_time"]
     step.evaluate_forces()  # as Simulation.run starts
@@ -206,18 +210,19 @@ def timed_block(step, clock: "PassClock", steps: int, end: float) -> dict:
     return row
 
 
-def bench_case(config: dict, device: str, warmup: int, steps: int, now) -> dict:
-    step, end = started(config, device, warmup)
+def bench_case(config: dict, device: str, warmup: int, steps: int, now, snapshot=None) -> dict:
+    step, end = started(config, device, warmup, snapshot)
     clock = PassClock(device, now)
     instrument(step, clock)
     return timed_block(step, clock, steps, end)
 
 
-def bench_over_run(config: dict, device: str, every: int, now, limit_s: float, after_block=None) -> list[dict]:
-    """The run from its start to its end time (or `limit_s` seconds of stepping) in blocks of
-    `every` steps, each block timed: a row per block, each handed to `after_block(rows)` as it
-    ends (so that a run cut off keeps its table)."""
-    step, end = started(config, device, 1)
+def bench_over_run(config: dict, device: str, every: int, now, limit_s: float, after_block=None,
+                   snapshot=None) -> list[dict]:
+    """The run from its start (or `snapshot`) to its end time (or `limit_s` seconds of stepping)
+    in blocks of `every` steps, each block timed: a row per block, each handed to
+    `after_block(rows)` as it ends (so that a run cut off keeps its table)."""
+    step, end = started(config, device, 1, snapshot)
     clock = PassClock(device, now)
     instrument(step, clock)
     rows, start = [], time.perf_counter()
@@ -277,6 +282,8 @@ def main(argv=None) -> int:
     ap.add_argument("--limit-s", type=float, default=math.inf,
                     help="with --over-run: stop each case after this many seconds of stepping")
     ap.add_argument("--out", default=None, help="also write the report (markdown) to this file")
+    ap.add_argument("--restart", default=None, metavar="SNAPSHOT",
+                    help="start from a run's snapshot (its state and configuration) instead of the scene")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.warmup < 0 or args.over_run < 0 or not args.limit_s > 0:
         raise SystemExit("bench_scene.py: --steps must be >= 1, --warmup >= 0, --over-run >= 0 and --limit-s > 0")
@@ -285,11 +292,24 @@ def main(argv=None) -> int:
         raise SystemExit(f"bench_scene.py: --gravity {args.gravity!r}: allowed: scene, tree, direct")
     sizes = parse_counts(args.sizes, "--sizes", 1, "bench_scene.py") if args.sizes.strip() else []
     settings = [parse_setting(s) for s in args.set]
+    snapshot = None
+    if args.restart is not None:
+        if sizes or args.set or methods != ["scene"]:
+            raise SystemExit("bench_scene.py: --restart runs the snapshot's own configuration; allowed with it: "
+                             "no --sizes, --set or --gravity")
+        try:
+            snapshot = load_snapshot(args.restart)
+        except (OSError, KeyError, ValueError) as e:
+            raise SystemExit(f"bench_scene.py: --restart {args.restart}: {e}") from None
+        args.scene = args.restart
     try:
-        load_scene(args.scene)  # every problem of the file itself as one line
-        scene = parse_toml(Path(args.scene).read_text())
-        configs = [scene_config(scene, n, method, settings)
-                   for n in sizes or [scene["initial"].get("n_particles")] for method in methods]
+        if snapshot is not None:
+            configs = [snapshot.config]
+        else:
+            load_scene(args.scene)  # every problem of the file itself as one line
+            scene = parse_toml(Path(args.scene).read_text())
+            configs = [scene_config(scene, n, method, settings)
+                       for n in sizes or [scene["initial"].get("n_particles")] for method in methods]
     except ConfigError as e:
         raise SystemExit(f"bench_scene.py: {e}") from None
     device = chosen_device(args.device, "bench_scene.py")
@@ -300,7 +320,7 @@ def main(argv=None) -> int:
           f"{Path(warpsph.__file__).parent}", flush=True)
     if args.over_run:
         text = [f"# {args.scene}: {name} ({device}), warp {wp.config.version}", "", setup_line(configs[0], args),
-                f"The run from t = 0 (after one step) in blocks of {args.over_run} steps, {args.clock} clock; ms per "
+                f"The run from t = {0.0 if snapshot is None else snapshot.time:.4g} (after one step) in blocks of {args.over_run} steps, {args.clock} clock; ms per "
                 "step, each pass exclusive of those it calls; neighbours and candidates after each block."]
         def write_so_far(rows: list[dict]) -> None:  # the --out file after every block
             if args.out:
@@ -308,13 +328,13 @@ def main(argv=None) -> int:
 
         for config in configs:
             text += ["", report_table(bench_over_run(config, device, args.over_run, CLOCKS[args.clock], args.limit_s,
-                                                     write_so_far), times=True)]
+                                                     write_so_far, snapshot), times=True)]
         print_report(text, args.out)
         return 0
     rows = []
     for config in configs:
         start = time.perf_counter()
-        rows.append(bench_case(config, device, args.warmup, args.steps, CLOCKS[args.clock]))
+        rows.append(bench_case(config, device, args.warmup, args.steps, CLOCKS[args.clock], snapshot))
         r = rows[-1]
         print(f"  N = {r['N']:,}, gravity {r['gravity']}: {1e3 * r['seconds'] / r['steps']:.1f} ms/step "
               f"({time.perf_counter() - start:.1f} s with set-up)", flush=True)
