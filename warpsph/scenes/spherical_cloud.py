@@ -10,14 +10,15 @@ the profile, i.e. r_k = M^-1((k + 1/2) mass / N). The angular structure of the l
 the radial mass distribution is the profile's to 1/N.
 placement = "matched": that lattice stretched to a profile corrected so that the run's own first
 density estimate is the profile's: the kernel estimate (4.5) with h = eta (m/rho)^(1/3) smooths
-the profile's curvature, so on the plain stretched lattice the Sec. 5c cloud's gas starts 1.5-3%
-thin inside (N = 2000; the centre's collapse then lags). Each of `match_passes` passes estimates
-the density on the lattice as a run's first step does (warpsph.settle.adaptive_density), takes the
-median of rho/profile in radial bins of about N/40 particles, and divides the stretch's profile
-by it inside MATCHED_RADIUS R; the outer fifth keeps its weights, since there the free surface's
-missing neighbours thin the estimate whatever the placement, and matching them would pile
-particles at the edge. The interior's gas so takes mass from the edge: N = 2000, r < 0.8 R,
-within 1.5% of the profile after 5 passes, against 3.2% (docs/physics.md, section 8).
+the profile's curvature (an O(h^2/a^2) deficit), so on the plain stretched lattice the cloud's
+inner gas starts thin and its collapse lags. Each of `match_passes` passes estimates the density
+on the lattice as a run's first step does (warpsph.settle.adaptive_density), takes the median of
+rho/profile in radial bins of about N/40 particles, and divides the stretch's profile by it inside
+MATCHED_RADIUS R; the outer fifth keeps its weights, since there the free surface's missing
+neighbours thin the estimate whatever the placement, and matching them would pile particles at
+the edge. The interior so gains only the mass the edge gives up, and each pass closes part of the
+gap (tests/test_collapse.py: N = 500, the interior's median -4.7% on the lattice, -1.9% after five
+passes; docs/physics.md, Sec. 5c).
 placement = "relaxed": that lattice, then settled by the relaxation (3.6) of Sec. 3 (warpsph.settle,
 n = 1, the (2.19) form, at most `relax_steps` steps) onto the profile smoothed with the run's
 initial h, D_s (Appendix b: "the initial positions ... fixed by using equations analogous to
