@@ -301,7 +301,6 @@ def main(argv=None) -> int:
             snapshot = load_snapshot(args.restart)
         except (OSError, KeyError, ValueError) as e:
             raise SystemExit(f"bench_scene.py: --restart {args.restart}: {e}") from None
-        args.scene = args.restart
     try:
         if snapshot is not None:
             configs = [snapshot.config]
@@ -316,12 +315,14 @@ def main(argv=None) -> int:
     name = runtime.device_name(device)
     import warpsph
 
-    print(f"# {args.scene} on {name} ({device}), warp {wp.config.version}, warpsph from "
+    source = args.restart or args.scene  # what the report is of
+    print(f"# {source} on {name} ({device}), warp {wp.config.version}, warpsph from "
           f"{Path(warpsph.__file__).parent}", flush=True)
     if args.over_run:
-        text = [f"# {args.scene}: {name} ({device}), warp {wp.config.version}", "", setup_line(configs[0], args),
-                f"The run from t = {0.0 if snapshot is None else snapshot.time:.4g} (after one step) in blocks of {args.over_run} steps, {args.clock} clock; ms per "
-                "step, each pass exclusive of those it calls; neighbours and candidates after each block."]
+        start_time = 0.0 if snapshot is None else snapshot.time
+        text = [f"# {source}: {name} ({device}), warp {wp.config.version}", "", setup_line(configs[0], args),
+                f"The run from t = {start_time:.4g} (after one step) in blocks of {args.over_run} steps, {args.clock} "
+                "clock; ms per step, each pass exclusive of those it calls; neighbours and candidates after each block."]
         def write_so_far(rows: list[dict]) -> None:  # the --out file after every block
             if args.out:
                 Path(args.out).write_text("\n".join(text + ["", report_table(rows, times=True)]) + "\n")
@@ -338,7 +339,7 @@ def main(argv=None) -> int:
         r = rows[-1]
         print(f"  N = {r['N']:,}, gravity {r['gravity']}: {1e3 * r['seconds'] / r['steps']:.1f} ms/step "
               f"({time.perf_counter() - start:.1f} s with set-up)", flush=True)
-    text = [f"# {args.scene}: {name} ({device}), warp {wp.config.version}", "",
+    text = [f"# {source}: {name} ({device}), warp {wp.config.version}", "",
             setup_line(configs[0], args) + f" {args.steps} steps timed after {args.warmup}, {args.clock} clock; "
             "ms per step, each pass exclusive of those it calls.",
             "", report_table(rows)]
