@@ -83,11 +83,11 @@ def plan_joins(arrays: dict, gas_count: int, rule: SinkRule) -> np.ndarray | Non
     if rule.threshold > 0.0 and len(free):
         densest = free[np.argmax(arrays["density"][free])]
         far = len(points) == 0 or np.min(np.sum((x[points] - x[densest]) ** 2, axis=1)) > r2
-        members = free[np.sum((x[free] - x[densest]) ** 2, axis=1) < r2]
-        lowest = arrays["potential"][densest] <= np.min(arrays["potential"][members])
-        if arrays["density"][densest] > rule.threshold and far and lowest:
-            target[members] = sinks
-            free = free[target[free] < 0]  # the new sink is not a row yet: no pull on the gas this step
+        if arrays["density"][densest] > rule.threshold and far:
+            members = free[np.sum((x[free] - x[densest]) ** 2, axis=1) < r2]
+            if arrays["potential"][densest] <= np.min(arrays["potential"][members]):
+                target[members] = sinks
+                free = free[target[free] < 0]  # the new sink is not a row yet: no pull on the gas this step
     if len(points) and len(free):
         d2 = np.sum((x[free, None, :] - x[None, points, :]) ** 2, axis=2)  # gas x point masses
         nearest = points[np.argmin(d2, axis=1)]
