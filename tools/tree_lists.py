@@ -30,16 +30,16 @@ particle, as before it had one), to time both in one sitting:
 """
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench.py's timing and device helpers
 
 import warp as wp  # noqa: E402
+from bench import chosen_device, median_time  # noqa: E402
 
 from warpsph.io import load_snapshot  # noqa: E402
 from warpsph.kernels import kernel_spec  # noqa: E402
@@ -71,19 +71,6 @@ def evaluate(tree: GravityTree, acceleration) -> None:
     tree.walk(acceleration, 1.0, "kernel", None, kernel=kernel_spec("gaussian", 3, Q_MAX))
 
 
-def timed(tree: GravityTree, acceleration, repeats: int) -> float:
-    """The median ms of `repeats` evaluations after one untimed, the device synchronised around each."""
-    evaluate(tree, acceleration)
-    times = []
-    for _ in range(repeats):
-        wp.synchronize_device(acceleration.device)
-        start = time.perf_counter()
-        evaluate(tree, acceleration)
-        wp.synchronize_device(acceleration.device)
-        times.append(1e3 * (time.perf_counter() - start))
-    return statistics.median(times)
-
-
 def lists(path: str, theta: float, device: str = "cpu", repeats: int = 0) -> dict:
     """The per-particle figures of one snapshot (module docstring), walked on `device`; with
     `repeats`, the group walk's batches and ms too."""
@@ -108,7 +95,7 @@ def lists(path: str, theta: float, device: str = "cpu", repeats: int = 0) -> dic
         if repeats:
             offsets = tree.offsets.numpy()[: tree.groups + 1]
             row["batches"] = len(list(list_batches(offsets, tree.list_capacity())))
-            row["ms"] = timed(tree, acceleration, repeats)
+            row["ms"] = 1e3 * median_time(lambda: evaluate(tree, acceleration), device, repeats, 1)
     return row
 
 
@@ -125,6 +112,7 @@ def main(argv=None) -> int:
         print("tree_lists: --repeats and --least-entries must be 0 or more", file=sys.stderr)
         return 2
     init_warp()
+    device = chosen_device(args.device, "tree_lists.py")
     if args.least_entries is not None:
         tree_gravity.LIST_ENTRIES_LEAST = args.least_entries
     timing = " batches | ms |" if args.repeats else ""
@@ -132,7 +120,7 @@ def main(argv=None) -> int:
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + "---:|" * (2 if args.repeats else 0))
     for path in args.snapshots:
         try:
-            r = lists(path, args.theta, args.device, args.repeats)
+            r = lists(path, args.theta, device, args.repeats)
         except (OSError, KeyError, ValueError, RuntimeError) as err:
             print(f"tree_lists: {path}: {err}", file=sys.stderr)
             return 2
