@@ -233,7 +233,12 @@ def _isothermal_collapse(scene: str, ctx: Context, n: int | None = None) -> dict
         [m["last"]["run_sink_mass_fraction"], m["last"]["sink_mass_fraction"]],
         lambda v: f"its sink holds {100 * v[0]:.1f}% of the mass at 1.5 t_ff (the reference's {100 * v[1]:.1f}%)",
         line=row)}
-    return {**sinks,
+    floor = {} if m["last"]["floor"] is None else {f"{name}.estimator_floor": Figure(
+        pair("floor"), lambda v: f"the same estimator on the reference's mass profile: {pct(v[0])}, {pct(v[1])}",
+        line=row)}
+    return {**sinks, **floor,
+        f"{name}.radius_error": Figure(pair("radius_error"),
+                                       lambda v: f"mass profile, |r/r_ref(M) - 1|: {pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error_all": Figure(pair("median_all"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error": Figure(pair("median"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error_smoothed": Figure(pair("median_smoothed"), lambda v: f"{pct(v[0])}, {pct(v[1])}",

@@ -24,8 +24,19 @@ reference has replaced by a point: inside r_s there is no reference profile to c
 a particle within 2 h_i of that gas takes its density partly from it, through its kernel, as one
 within 2 h_i of the centre does from an unresolved core. Before the sink forms r_s = 0 and the
 two sets of figures are the same; the r > 2 h_i figures are kept beside them, not replaced.
+
+A density error mixes two things: where the mass is (the dynamics) and how the kernel estimates
+it (the smoothing of a curved profile over h, the particles' arrangement). Two more figures part
+them. The mass profile: each gas particle's mass coordinate M (the run's sinks, the gas inside it
+and half its own) against the radius holding M in the reference, |r/r_ref(M) - 1|: no kernel
+enters it. The estimator's own error: the run's particles moved radially onto the reference's
+mass profile, each keeping its direction, their densities solved again by the run's h rule, and
+compared with the reference as the run is: the score of a run whose mass lay exactly where the
+reference's does, at this N. Where it exceeds the run's own error, the run's smoothing error and
+its mass profile's error partly cancel.
 """
 
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -41,30 +52,49 @@ from .spherical_collapse import _gravitational_constant, gas_order, particle_rad
 SHELLS = (50, 300)
 
 
+@dataclass(frozen=True)
+class Reference:
+    """The 300- (or 50-) shell reference at one time, scene units: shell radii (each halving its
+    shell's volume), densities and velocities, the shells' masses, the boundaries' radii and the
+    mass inside each (the innermost boundary is the centre, holding the sink's mass), the sink's
+    mass and the run's relative energy error."""
+
+    r: np.ndarray
+    rho: np.ndarray
+    v: np.ndarray
+    shell_mass: np.ndarray
+    boundary_r: np.ndarray
+    boundary_mass: np.ndarray
+    sink: float
+    energy_error: float
+
+
 @lru_cache(maxsize=8)
-def _reference(initial_items: tuple, system: str, sound_speed: float, n_shells: int, t_end: float):
+def _reference(initial_items: tuple, system: str, sound_speed: float, n_shells: int, t_end: float) -> Reference:
     config = {"initial": dict(initial_items), "units": {"system": system}}
     ref = reference_cloud(config)
     run = run_collapse(ref.rho0, ref.R, ref.mass, sound_speed, n_shells, t_end, _gravitational_constant(config),
                        sink_radius="default")
     last = len(run.t) - 1
     r, rho, v = run.shell_profile(last)
-    shell_mass = np.diff(run.m)[int(run.n_accreted[last]):]
-    return r, rho, v, float(run.sink_mass[-1]), float(run.relative_energy_error), shell_mass
+    gone = int(run.n_accreted[last])
+    return Reference(r, rho, v, np.diff(run.m)[gone:], run.r[last, gone:], run.m[gone:], float(run.sink_mass[-1]),
+                     float(run.relative_energy_error))
 
 
-def reference_profiles(config: dict, t_end: float, n_shells: int):
-    """(r, rho, v, sink mass, energy error, shell masses) of the Lagrangian reference at t_end,
-    scene units (cached: the figure and the report ask for the same runs)."""
+def reference_profiles(config: dict, t_end: float, n_shells: int) -> Reference:
+    """The Lagrangian reference at t_end (cached: the figure and the report ask for the same runs)."""
     return _reference(tuple(sorted(config["initial"].items())), config["units"]["system"],
                       config["eos"]["sound_speed"], n_shells, t_end)
 
 
-def smoothed_reference(r, h, r_ref, shell_mass, sink):
-    """The reference's shells (and its sink, a point at the centre) smoothed with the Gaussian of
-    each particle's own h, at the particles' radii: what the kernel estimate of the exact
-    profile would give there, apart from the estimator's sampling."""
-    point = sink * np.exp(-(r / h) ** 2) / (np.pi ** 1.5 * h ** 3)
+def smoothed_reference(r, h, r_ref, shell_mass, point_mass):
+    """The reference's shells and `point_mass` at the centre smoothed with the Gaussian of each
+    particle's own h, at the particles' radii: what the kernel estimate of the exact profile would
+    give there, apart from the estimator's sampling. The point is the part of the reference's sink
+    that the run holds as gas (its sink mass less the run's sinks'): a run's point masses are not
+    in its density sums, the gas particles are."""
+    point = point_mass * np.exp(-(r / h) ** 2) / (np.pi ** 1.5 * h ** 3)
     shells = [smoothed_shell_density(r[k:k + 256], r_ref, shell_mass, h[k:k + 256, None])
               for k in range(0, len(r), 256)]  # blocks of particles against every shell
     return point + np.concatenate(shells)
@@ -79,20 +109,64 @@ def sink_region_radius(r, mass, sink: float) -> float:
 
 
 RADIAL_EDGES = (0.04, 0.08, 0.14, 0.27, 0.41, 0.61, 0.82)  # the radial bins' edges, in units of the cloud's R
+MASS_EDGES = (0.2, 0.4, 0.6, 0.8, 0.9)  # the mass-coordinate bins' edges, in units of the cloud's mass
 
 
-def radial_profile(r_over_R, error, error_smoothed, edges=RADIAL_EDGES) -> list[dict]:
-    """Signed median errors by radius: for each bin [0, e_0), [e_0, e_1), ..., [e_last, inf) of
-    r/R that holds particles, its edges ("lo", "hi"), how many ("n") and the median of `error`
-    and of `error_smoothed` (rho/rho_ref - 1 against the reference and against it smoothed)."""
+def binned_medians(coordinate, edges, **series) -> list[dict]:
+    """For each bin [0, e_0), [e_0, e_1), ..., [e_last, inf) of `coordinate` that holds particles:
+    its edges ("lo", "hi"), how many ("n") and the median of each named series there."""
     bounds = (0.0, *edges, np.inf)
     rows = []
     for lo, hi in zip(bounds[:-1], bounds[1:]):
-        inside = (r_over_R >= lo) & (r_over_R < hi)
+        inside = (coordinate >= lo) & (coordinate < hi)
         if inside.any():
-            rows.append({"lo": lo, "hi": hi, "n": int(inside.sum()), "median": float(np.median(error[inside])),
-                         "median_smoothed": float(np.median(error_smoothed[inside]))})
+            rows.append({"lo": lo, "hi": hi, "n": int(inside.sum()),
+                         **{name: float(np.median(values[inside])) for name, values in series.items()}})
     return rows
+
+
+def reference_radius(r, mass, held: float, reference: Reference):
+    """(r_ref, M): M_i, the mass the run holds inside particle i (its sinks', the gas at smaller
+    radii and half the particle's own), and r_ref, the radius inside which the reference holds
+    M_i (its density is uniform within a shell: r^3 linear in M there). r/r_ref - 1 is the error of
+    the mass profile, the dynamics' alone: no kernel estimate enters it. r_ref is nan where M_i
+    lies inside the reference's sink (gas the run holds that the reference has accreted)."""
+    order = np.argsort(r, kind="stable")
+    sorted_mass = mass[order]
+    coordinate = np.empty(len(r))
+    coordinate[order] = held + np.cumsum(sorted_mass) - 0.5 * sorted_mass
+    radius = np.full(len(r), np.nan)
+    known = coordinate >= reference.boundary_mass[0]
+    radius[known] = np.interp(coordinate[known], reference.boundary_mass, reference.boundary_r ** 3) ** (1.0 / 3.0)
+    return radius, coordinate
+
+
+def estimate_on_reference(position, mass, h, radius, config: dict):
+    """(r, rho, h) the run's own estimator gives on the reference's mass profile: each gas
+    particle moved along its own direction to `radius` (reference_radius; one without a reference
+    radius stays), rho and h solved again by the run's rule, h = eta (m/rho)^(1/3)
+    (warpsph.settle.adaptive_density). Its errors against the reference are the kernel's and the
+    particles' arrangement's alone, at this N: what a run with an exact mass profile would score."""
+    from ..settle import adaptive_density
+
+    r = np.linalg.norm(position, axis=1)
+    target = np.where(np.isfinite(radius), radius, r)
+    moved = position * (target / np.maximum(r, 1e-300))[:, None]
+    rho, solved = adaptive_density(moved, mass, h, config["smoothing_length"]["eta"],
+                                   config["sph"]["gaussian_cutoff"])
+    return target, rho, solved
+
+
+def _against_reference(r, rho, h, mass, reference: Reference):
+    """rho/rho_ref - 1 at the particles' radii (rho_ref interpolated in log rho against log r), and
+    the masks r > 2 h_i ("outside") and m/rho_ref < (sqrt(pi) h_med)^3 ("resolved")."""
+    rho_ref_at = np.exp(np.interp(np.log(r), np.log(reference.r), np.log(reference.rho)))
+    resolved = np.median(mass) / rho_ref_at < (np.sqrt(np.pi) * float(np.median(h))) ** 3
+    return rho / rho_ref_at - 1, r > 2.0 * h, resolved
+
+
+def _median(values, mask):
+    return float(np.median(values[mask])) if mask.any() else None
 
 
 def density_errors(snapshot, config: dict) -> dict:
@@ -103,39 +177,49 @@ def density_errors(snapshot, config: dict) -> dict:
     against the reference smoothed with each particle's h). The same two medians beyond the
     reference's sink (module notes), r > r_s + 2 h_i: "median_all_beyond_sink" and
     "median_beyond_sink", with r_s ("r_sink") and how many ("beyond_sink", "compared_beyond_sink");
-    "by_radius", the signed errors of the particles at r > 2 h_i by radius (radial_profile). None
-    where no particle qualifies."""
+    "by_radius", the signed errors of the particles at r > 2 h_i by radius (binned_medians). The
+    mass profile's error, |r/r_ref(M) - 1| (reference_radius) over the resolved particles
+    ("radius_error") and signed by mass coordinate ("by_mass"); with the 'adaptive' h rule, the
+    run's estimator on the reference's mass profile (estimate_on_reference), its median errors
+    over all ("floor_all") and the resolved ("floor"). None where no particle qualifies."""
     ref = reference_cloud(config)
     r, _, rho, h = particle_radii(snapshot)
-    mass = snapshot.particles["mass"][gas_order(snapshot)]
-    r_ref, rho_ref, _, sink, _, shell_mass = reference_profiles(config, snapshot.time, SHELLS[-1])
+    order = gas_order(snapshot)
+    mass = snapshot.particles["mass"][order]
+    reference = reference_profiles(config, snapshot.time, SHELLS[-1])
     held = sink_mass(snapshot)  # by the run's own sinks
-    rho_ref_at = np.exp(np.interp(np.log(r), np.log(r_ref), np.log(rho_ref)))
-    h_med = float(np.median(h))
-    outside = r > 2.0 * h
-    resolved = np.median(mass) / rho_ref_at < (np.sqrt(np.pi) * h_med) ** 3
+    signed, outside, resolved = _against_reference(r, rho, h, mass, reference)
+    error = np.abs(signed)
     compared = outside & resolved
-    r_sink = sink_region_radius(r, mass, max(sink - held, 0.0))
+    r_sink = sink_region_radius(r, mass, max(reference.sink - held, 0.0))
     beyond = r > r_sink + 2.0 * h
-    error = np.abs(rho / rho_ref_at - 1)
-
-    def median(mask):
-        return float(np.median(error[mask])) if mask.any() else None
-
+    radius, coordinate = reference_radius(r, mass, held, reference)
+    radius_error = r / radius - 1
+    known = np.isfinite(radius)
     out = {"time": snapshot.time, "t_over_tff": snapshot.time / ref.t_ff, "compared": int(compared.sum()),
-           "h_median": h_med, "sink_mass_fraction": sink / ref.mass, "run_sink_mass_fraction": held / ref.mass,
-           "median": None, "median_smoothed": None,
-           "median_all": median(outside), "outside": int(outside.sum()),
+           "h_median": float(np.median(h)), "sink_mass_fraction": reference.sink / ref.mass,
+           "run_sink_mass_fraction": held / ref.mass, "median": None, "median_smoothed": None,
+           "median_all": _median(error, outside), "outside": int(outside.sum()),
            "r_sink": r_sink, "beyond_sink": int(beyond.sum()), "compared_beyond_sink": int((beyond & resolved).sum()),
-           "median_all_beyond_sink": median(beyond), "median_beyond_sink": median(beyond & resolved)}
-    smoothed = smoothed_reference(r[outside], h[outside], r_ref, shell_mass, sink)  # the particles at r > 2h
-    out["by_radius"] = radial_profile(r[outside] / ref.R, rho[outside] / rho_ref_at[outside] - 1,
-                                      rho[outside] / smoothed - 1)
+           "median_all_beyond_sink": _median(error, beyond), "median_beyond_sink": _median(error, beyond & resolved),
+           "radius_error": _median(np.abs(radius_error), compared & known),
+           "by_mass": binned_medians(coordinate[known] / ref.mass, MASS_EDGES, median=radius_error[known]),
+           "floor": None, "floor_all": None}
+    smoothed = smoothed_reference(r[outside], h[outside], reference.r, reference.shell_mass,
+                                  max(reference.sink - held, 0.0))  # the particles at r > 2h
+    out["by_radius"] = binned_medians(r[outside] / ref.R, RADIAL_EDGES, median=signed[outside],
+                                      median_smoothed=rho[outside] / smoothed - 1)
     if compared.any():
         smoothed_compared = smoothed[compared[outside]]
         out.update(median=float(np.median(error[compared])), p90=float(np.quantile(error[compared], 0.9)),
                    median_smoothed=float(np.median(np.abs(rho[compared] / smoothed_compared - 1))),
                    r_outer=float(r[compared].max()))
+    if config["smoothing_length"]["rule"] == "adaptive" and config["sph"]["kernel"] == "gaussian":
+        position = snapshot.particles["position"][order]
+        r_floor, rho_floor, h_floor = estimate_on_reference(position, mass, h, radius, config)
+        floor, floor_outside, floor_resolved = _against_reference(r_floor, rho_floor, h_floor, mass, reference)
+        out.update(floor_all=_median(np.abs(floor), floor_outside),
+                   floor=_median(np.abs(floor), floor_outside & floor_resolved))
     return out
 
 
@@ -158,7 +242,7 @@ def _percent(value) -> str:
 
 
 def _bin(lo: float, hi: float) -> str:
-    """A radial bin of radial_profile as the report names it: "0.04-0.08", or "0.82+" for the last."""
+    """A bin of binned_medians as the report names it: "0.04-0.08", or "0.82+" for the last."""
     return f"{lo:.2f}+" if np.isinf(hi) else f"{lo:.2f}-{hi:.2f}"
 
 
@@ -180,6 +264,15 @@ def report(run_dir, config: dict) -> str:
                          " r > 2 h: " + "; ".join(
                              f"{_bin(b['lo'], b['hi'])} {100 * b['median']:+.1f}% ({100 * b['median_smoothed']:+.1f}%)"
                              for b in at["by_radius"]))
+        if at["radius_error"] is not None:
+            lines.append(f"    mass profile (no kernel estimate): median |r/r_ref(M) - 1| of those resolved, r_ref(M) the"
+                         f" radius holding the same mass in the reference: {_percent(at['radius_error'])}; signed by"
+                         f" M/M0: " + "; ".join(f"{_bin(b['lo'], b['hi'])} {100 * b['median']:+.1f}%"
+                                               for b in at["by_mass"]))
+        if at["floor"] is not None:
+            lines.append(f"    the run's estimator on the reference's mass profile (the particles moved radially onto it,"
+                         f" rho and h solved again): {_percent(at['floor_all'])} at r > 2 h,"
+                         f" {_percent(at['floor'])} resolved: the kernel's own error at this N")
         if at["r_sink"] > 0:
             lines.append(f"    beyond the reference's sink, r > r_s + 2 h (r_s = {at['r_sink']:.3g}, the SPH gas holding"
                          f" its mass): {_percent(at['median_all_beyond_sink'])} of {at['beyond_sink']};"
@@ -203,10 +296,9 @@ def figure(run_dir, config: dict, path: Path) -> None:
     r, _, rho, h = particle_radii(last)
     units = Units.from_config(config)
     fig, ax = plt.subplots(figsize=(6.5, 5))
-    r_300, rho_300, *_ = reference_profiles(config, last.time, 300)
-    r_50, rho_50, *_ = reference_profiles(config, last.time, 50)
-    ax.loglog(r_300, rho_300, "k-", lw=1, label="finite difference, 300 shells")
-    ax.loglog(r_50, rho_50, "s", mfc="none", color="k", ms=5, label="finite difference, 50 shells")
+    fine, coarse = reference_profiles(config, last.time, 300), reference_profiles(config, last.time, 50)
+    ax.loglog(fine.r, fine.rho, "k-", lw=1, label="finite difference, 300 shells")
+    ax.loglog(coarse.r, coarse.rho, "s", mfc="none", color="k", ms=5, label="finite difference, 50 shells")
     held = sink_mass(last) / reference_cloud(config).mass
     ax.loglog(r, rho, "x", ms=3, color="C0", label=f"SPH, N = {len(r)}"
               + (f" gas particles and a sink of {100 * held:.1f}% of the mass" if held > 0 else ""))
