@@ -238,7 +238,7 @@ def _isothermal_collapse(scene: str, ctx: Context, n: int | None = None) -> dict
         line=row)}
     return {**sinks, **floor,
         f"{name}.radius_error": Figure(pair("radius_error"),
-                                       lambda v: f"mass profile, |r/r_ref(M) - 1|: {pct(v[0])}, {pct(v[1])}", line=row),
+                                       lambda v: f"mass profile r/r_ref(M) - 1: {pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error_all": Figure(pair("median_all"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error": Figure(pair("median"), lambda v: f"{pct(v[0])}, {pct(v[1])}", line=row),
         f"{name}.density_error_smoothed": Figure(pair("median_smoothed"), lambda v: f"{pct(v[0])}, {pct(v[1])}",

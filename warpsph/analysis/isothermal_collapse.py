@@ -178,8 +178,9 @@ def density_errors(snapshot, config: dict) -> dict:
     reference's sink (module notes), r > r_s + 2 h_i: "median_all_beyond_sink" and
     "median_beyond_sink", with r_s ("r_sink") and how many ("beyond_sink", "compared_beyond_sink");
     "by_radius", the signed errors of the particles at r > 2 h_i by radius (binned_medians). The
-    mass profile's error, |r/r_ref(M) - 1| (reference_radius) over the resolved particles
-    ("radius_error") and signed by mass coordinate ("by_mass"); with the 'adaptive' h rule, the
+    mass profile's error, |r/r_ref(M) - 1| (reference_radius) over the resolved particles at
+    r > 2 h_i ("radius_error"), and its signed medians by M/M0 over all the gas that has an r_ref
+    ("by_mass"); with the 'adaptive' h rule, the
     run's estimator on the reference's mass profile (estimate_on_reference), its median errors
     over all ("floor_all") and the resolved ("floor"). None where no particle qualifies."""
     ref = reference_cloud(config)
