@@ -57,7 +57,7 @@ class Reference:
     """The 300- (or 50-) shell reference at one time, scene units: shell radii (each halving its
     shell's volume), densities and velocities, the shells' masses, the boundaries' radii and the
     mass inside each (the innermost boundary is the centre, holding the sink's mass), the sink's
-    mass and the run's relative energy error."""
+    mass and the reference run's relative energy error."""
 
     r: np.ndarray
     rho: np.ndarray
@@ -180,9 +180,9 @@ def density_errors(snapshot, config: dict) -> dict:
     "by_radius", the signed errors of the particles at r > 2 h_i by radius (binned_medians). The
     mass profile's error, |r/r_ref(M) - 1| (reference_radius) over the resolved particles at
     r > 2 h_i ("radius_error"), and its signed medians by M/M0 over all the gas that has an r_ref
-    ("by_mass"); with the 'adaptive' h rule, the
-    run's estimator on the reference's mass profile (estimate_on_reference), its median errors
-    over all ("floor_all") and the resolved ("floor"). None where no particle qualifies."""
+    ("by_mass"); with the 'adaptive' h rule, the run's estimator on the reference's mass profile
+    (estimate_on_reference), its median errors over all ("floor_all") and the resolved ("floor").
+    None where no particle qualifies."""
     ref = reference_cloud(config)
     r, _, rho, h = particle_radii(snapshot)
     order = gas_order(snapshot)
