@@ -58,7 +58,7 @@ from .physics.adaptive_h import AdaptiveH
 from .physics.density import compute_density
 from .physics.pressure import compute_pressure_force
 from .physics.smoothing_length import SmoothingLength
-from .runtime import init_warp
+from .runtime import default_device, init_warp
 from .state import Particles
 
 FORMS = ("direct", "symmetric")  # (2.19) based on (2.18), and (2.23)
@@ -178,13 +178,14 @@ def settle(positions, masses, h, target, n: int = 1, form: str = "direct", gamma
                    converged=residual < tolerance, residual=residual)
 
 
-def adaptive_density(positions, masses, h, eta: float, cutoff: float = 3.0, device: str = "cpu",
+def adaptive_density(positions, masses, h, eta: float, cutoff: float = 3.0, device: str | None = None,
                      precision: str = "float64") -> tuple[np.ndarray, np.ndarray]:
     """(rho, h) of 3D points by the 'adaptive' rule, h = eta (m/rho)^(1/3) solved with the density
     (4.5) of the Gaussian kernel cut at `cutoff` h (physics/adaptive_h.py), as a run's first step
     finds them; `h` is where the solve starts (one number or (N,)). The grid is rebuilt for the
-    solved h until its largest h stops growing."""
-    init_warp()
+    solved h until its largest h stops growing. `device` None: CUDA where present, else the CPU
+    (runtime.default_device), as the maps' interpolation chooses."""
+    device = device or default_device()
     x = np.asarray(positions, dtype=np.float64)
     spec = kernel_spec("gaussian", 3, cutoff)
     p = Particles(x, None, np.broadcast_to(np.asarray(masses, dtype=np.float64), (len(x),)),
