@@ -43,6 +43,12 @@ def test_two_sizes_give_their_logs_at_common_times_and_the_curves_largest_gaps(t
     printed = capsys.readouterr().out
     assert "| 100 |" in printed and "| 200 |" in printed and "100 vs 200" in printed
     assert (tmp_path / "resolution.png").stat().st_size > 10_000
+    assert evrard_resolution.main(["--figure", "--out", str(tmp_path)]) == 0  # the table again, from the file
+    assert capsys.readouterr().out.startswith((tmp_path / "resolution.md").read_text())
+    (tmp_path / "resolution.json").write_text('{"rows": []}')
+    assert evrard_resolution.main(["--figure", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == (f"evrard_resolution: error: {tmp_path / 'resolution.json'} is not a "
+                                       "resolution.json this tool wrote\n")
 
 
 def test_bad_options_are_one_line(tmp_path, capsys):

@@ -1,7 +1,7 @@
 """Evrard's collapse at two resolutions: the energies against time at N and at 8 N, side by side.
 
     python tools/evrard_resolution.py --device cuda:0 --sizes 10659,85272 --out DIR
-    python tools/evrard_resolution.py --figure --out DIR     # only the figure, from DIR/resolution.json
+    python tools/evrard_resolution.py --figure --out DIR     # only the table and figure, from DIR/resolution.json
 
 Each N runs scenes/evrard_collapse.toml (adiabatic gas, adaptive h with its grad-h and zeta terms,
 the switch and conductivity, global steps) with n_particles = N and gravity by the Barnes-Hut tree
@@ -106,6 +106,15 @@ def table(data: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def written_table(out: Path) -> str:
+    """The table of out/resolution.json, as the run printed it."""
+    path = out / "resolution.json"
+    try:
+        return table(json.loads(path.read_text()))
+    except (ValueError, KeyError, TypeError, IndexError):
+        raise ValueError(f"{path} is not a resolution.json this tool wrote") from None
+
+
 def figure(folder: Path) -> Path:
     import matplotlib
 
@@ -136,13 +145,14 @@ def main(argv=None) -> int:
     ap.add_argument("--gravity", default="tree", choices=("tree", "direct"))
     ap.add_argument("--end-time", type=float, default=None, help="end of the runs (default the scene's, t = 3)")
     ap.add_argument("--out", default="runs/evrard_resolution")
-    ap.add_argument("--figure", action="store_true", help="only draw the figure from OUT/resolution.json")
+    ap.add_argument("--figure", action="store_true", help="only print the table and draw the figure from OUT/resolution.json")
     ap.add_argument("--resume", action="store_true",
                     help="keep OUT/resolution.json's rows of the same code, device, gravity and end time; run the rest")
     args = ap.parse_args(argv)
     out = Path(args.out)
     try:
         if args.figure:
+            print(written_table(out))
             print(figure(out))
             return 0
         try:
