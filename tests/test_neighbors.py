@@ -7,7 +7,7 @@ import pytest
 import warp as wp
 
 from warpsph.gather import neighbour_sum
-from warpsph.neighbors import NeighbourGrid, query_candidates
+from warpsph.neighbors import NeighbourGrid, cell_query, occupied_rows, query_candidates, visited_row
 
 from conftest import device
 
@@ -131,3 +131,74 @@ def test_work_order_takes_each_point_once_brick_by_brick():
     inner = ((c[:, 2] % 4) * 4 + c[:, 1] % 4) * 8 + c[:, 0] % 8
     assert np.all(np.diff(brick * 128 + inner) >= 0)
     assert len(np.unique(brick)) > 4
+
+
+@wp.kernel
+def occupied_rows_kernel(cases: wp.array(dtype=wp.int32, ndim=2), rows: wp.array(dtype=wp.int32, ndim=2)):
+    """Case c = (first, visited, lowest, highest, n): the offsets occupied_rows keeps, in order (-1 after)."""
+    c = wp.tid()
+    kept = occupied_rows(cases[c, 0], cases[c, 1], cases[c, 2], cases[c, 3], cases[c, 4])
+    for r in range(rows.shape[1]):
+        rows[c, r] = -1
+        if r < kept[2]:
+            rows[c, r] = visited_row(kept, r)
+
+
+def test_a_query_keeps_the_rows_its_level_can_fill_in_their_order():
+    """occupied_rows against an enumeration: of the visited offsets t = 0 ... visited - 1 (bucket
+    (first + t) mod n), those whose bucket is the residue of one of the level's cells lowest ...
+    highest, in increasing t; on tables of 1 to 12 buckets, visits of 1 to n, the level's cells
+    anywhere (negative too), wider than the table or none (highest < lowest)."""
+    rng = np.random.default_rng(4)
+    cases = []
+    for _ in range(3000):
+        n = int(rng.integers(1, 13))
+        lowest = int(rng.integers(-30, 30))
+        cases.append((int(rng.integers(0, n)), int(rng.integers(1, n + 1)), lowest, lowest + int(rng.integers(-2, 16)), n))
+    cases = np.array(cases, dtype=np.int32)
+    rows = wp.zeros((len(cases), 12), dtype=wp.int32, device=device())
+    wp.launch(occupied_rows_kernel, dim=len(cases), device=device(),
+              inputs=[wp.array(cases, dtype=wp.int32, device=device()), rows])
+    for (first, visited, lowest, highest, n), got in zip(cases, rows.numpy()):
+        residues = {c % n for c in range(lowest, highest + 1)}
+        expected = [t for t in range(visited) if (first + t) % n in residues]
+        assert list(got[got >= 0]) == expected, (first, visited, lowest, highest, n)
+
+
+@wp.kernel
+def level_spans_kernel(cells: Any, x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64), level: int,
+                       spans: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    spans[i] = cell_query(cells, level, x[i], radius[i]).spans
+
+
+def test_a_halo_point_walks_only_the_core_rows_of_the_core_level():
+    """Core and halo (1800 points of h = 0.01 within r < 0.1, 200 of h 0.3-0.5 out to r = 1) on a
+    grid of h levels: a halo point's gather of radius 3 h_i reaches 60-100 of the core level's
+    cells (w = 0.015) each side, 121-201 rows a side, but walks only the rows along y and z that
+    hold the core level's cells, at most 2 k^2 spans for a core k cells across (k = 14, measured
+    392 at most, against 2 x 121^2 = 29 282 for the nearest halo point's whole sphere), and finds
+    every neighbour a brute-force search does."""
+    from test_reach import core_and_halo
+
+    x, h = core_and_halo()
+    positions = wp.array(x, dtype=wp.vec3d, device=device())
+    h_array = wp.array(h, dtype=wp.float64, device=device())
+    grid = NeighbourGrid(positions, 3, 3.0 * h.max(), cell_radius=3.0 * 0.01, smoothing_length=h_array, q_max=3.0)
+    grid.build(3.0 * h.max())
+    occupied = grid.cells.occupied.numpy()
+    width = (occupied[3:6] - occupied[0:3]).max() + 1  # the core level's cells a side
+    spans = wp.zeros(len(x), dtype=wp.int32, device=device())
+    wp.launch(level_spans_kernel, dim=len(x), device=device(),
+              inputs=[grid.cells, positions, wp.array(3.0 * h, dtype=wp.float64, device=device()), 0, spans])
+    halo = spans.numpy()[1800:]
+    assert halo.max() <= 2 * width * width < 0.02 * 2 * 121 ** 2, (halo.max(), width)
+    count = wp.zeros(len(x), dtype=wp.int32, device=device())
+    sums = wp.zeros(len(x), dtype=wp.int64, device=device())
+    visits = wp.zeros(len(x), dtype=wp.int32, device=device())
+    for radius in (3.0 * 0.01, 0.5):
+        wp.launch(neighbour_stats_kernel, dim=len(x), device=device(),
+                  inputs=[grid.cells, positions, wp.float64(radius), count, sums, visits])
+        expected_count, expected_sum = brute(x, radius)
+        np.testing.assert_array_equal(count.numpy(), expected_count)
+        np.testing.assert_array_equal(sums.numpy(), expected_sum)

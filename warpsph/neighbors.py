@@ -37,6 +37,12 @@ warpsph.gather.neighbour_sum, written once over these functions:
             for k in range(slots[0], slots[1]):
                 j = cells.order[k]   # then test |separation(cells, xi, x[j])| < r
 
+A build also records each level's occupied cells, the lowest and highest (unwrapped) cell of its
+points along each axis, and a query walks only the rows along y and z whose buckets can hold them
+(occupied_rows): the rows it leaves out are empty for that level, so it reads the same slots in
+the same order, every sum to the bit, without walking them. Where h spans decades (a collapse's
+core and halo), a halo point's query of the core's fine level would otherwise walk its whole
+sphere's rows of the core's small cells, up to the table's, to find the core's few.
 Candidates from colliding cells (far cells sharing a bucket) are rejected by that distance test.
 The grid covers the first `count` points of its position array (the gas: point masses are last).
 Where the particles themselves are kept in bucket order (warpsph.ordering), order[k] is nearly k
@@ -77,6 +83,7 @@ class CellGrid:
     level_h: wp.array(dtype=wp.float64)  # h levels: [0] the smallest h, [1 + g] level g's largest (0: empty)
     cells_per_radius: wp.float64  # h levels: open axes' 1/w = cells_per_radius / (q_max h_max(g))
     q_max: wp.float64  # h levels: the kernel's cut, for each level's radius q_max h_max(g)
+    occupied: wp.array(dtype=wp.int32)  # level g's points' cells (unwrapped): [6g + a] lowest, [6g + 3 + a] highest on axis a
 
 
 def axis_cap(dim: int, count: int) -> int:
@@ -214,7 +221,8 @@ class CellQuery:
     x_last: int
     y_first: int
     z_first: int
-    rows_y: int
+    y_rows: wp.vec3i  # occupied_rows along y: (lead, resume, rows)
+    z_rows: wp.vec3i
     spans: int
 
 
@@ -227,9 +235,40 @@ def axis_first(c: int, n: int, s: int):
 
 
 @wp.func
+def occupied_rows(first: int, visited: int, lowest: int, highest: int, n: int):
+    """Which of the `visited` buckets first, first + 1, ... (mod n) along an axis of n buckets can
+    hold points of a level whose points lie in cells lowest ... highest (unwrapped): those whose
+    residues are theirs. As (lead, resume, rows): the first `lead` of them, then from the
+    `resume`-th on, `rows` in all, in the order they are visited (every one where the level's
+    cells cover the axis). The buckets left out are empty for that level, so a query reads the
+    same slots in the same order without them: only fewer empty rows."""
+    length = highest - lowest + 1
+    if length >= n:
+        return wp.vec3i(visited, 0, visited)
+    if length <= 0:
+        return wp.vec3i(0, 0, 0)
+    resume = wrap(lowest - first, n)
+    lead = wp.clamp(resume + length - n, 0, visited)
+    rest = int(0)
+    if resume < visited:
+        rest = wp.min(resume + length, visited) - resume
+    return wp.vec3i(lead, resume, lead + rest)
+
+
+@wp.func
+def visited_row(rows: wp.vec3i, row: int):
+    """The offset from the first bucket of the `row`-th row kept by occupied_rows."""
+    if row < rows[0]:
+        return row
+    return rows[1] + row - rows[0]
+
+
+@wp.func
 def cell_query(cells: CellGrid, level: int, xi: Any, radius: Any):
     """The query of level `level`'s points within `radius` of xi: (2s + 1)^2 rows (fewer where an
-    axis is covered), two spans per row (the second empty unless the row wraps round the table)."""
+    axis is covered), two spans per row (the second empty unless the row wraps round the table);
+    of them only the rows along y and z whose buckets can hold the level's points (occupied_rows:
+    a halo point's query of a dense core's fine level walks the core's rows, not its own sphere's)."""
     inv = level_inv_width(cells, level)
     shape = cells.level_shape[level]
     sx = side_cells(inv, shape[0], radius, 0)
@@ -245,8 +284,10 @@ def cell_query(cells: CellGrid, level: int, xi: Any, radius: Any):
         q.x_last = nx - 1
     q.y_first = axis_first(cell_index(cells, inv, xi[1], 1), shape[1], sy)
     q.z_first = axis_first(cell_index(cells, inv, xi[2], 2), shape[2], sz)
-    q.rows_y = axis_cells(shape[1], sy)
-    q.spans = 2 * q.rows_y * axis_cells(shape[2], sz)
+    o = 6 * level
+    q.y_rows = occupied_rows(q.y_first, axis_cells(shape[1], sy), cells.occupied[o + 1], cells.occupied[o + 4], shape[1])
+    q.z_rows = occupied_rows(q.z_first, axis_cells(shape[2], sz), cells.occupied[o + 2], cells.occupied[o + 5], shape[2])
+    q.spans = 2 * q.y_rows[2] * q.z_rows[2]
     return q
 
 
@@ -270,11 +311,11 @@ def query_span(cells: CellGrid, q: CellQuery, span: int):
     ny = q.shape[1]
     nz = q.shape[2]
     row = span / 2
-    dz = row / q.rows_y
-    y = q.y_first + row - dz * q.rows_y
+    dz = row / q.y_rows[2]
+    y = q.y_first + visited_row(q.y_rows, row - dz * q.y_rows[2])
     if y >= ny:
         y -= ny
-    z = q.z_first + dz
+    z = q.z_first + visited_row(q.z_rows, dz)
     if z >= nz:
         z -= nz
     base = q.base + (z * ny + y) * nx
@@ -325,9 +366,20 @@ def _largest_h_kernel(h: wp.array(dtype=Any), cells: CellGrid):
 
 
 @wp.kernel
+def _occupied_init_kernel(occupied: wp.array(dtype=wp.int32)):
+    """Every level empty: lowest cells above highest."""
+    k = wp.tid()
+    if k % 6 < 3:
+        occupied[k] = 1 << 30
+    else:
+        occupied[k] = -(1 << 30)
+
+
+@wp.kernel
 def _bucket_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype=wp.int32),
                    counts: wp.array(dtype=wp.int32)):
-    """Point i's key: its level's first bucket plus its bucket there."""
+    """Point i's key: its level's first bucket plus its bucket there; its cell widens its level's
+    occupied cells (cells.occupied: extremes, the same whatever the order)."""
     i = wp.tid()
     level = int(0)
     if cells.level_h.shape[0] > 0:
@@ -338,8 +390,11 @@ def _bucket_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), cells: CellGr
     ny = shape[1]
     nz = shape[2]
     xi = x[i]
-    b = (wrap(cell_index(cells, inv, xi[2], 2), nz) * ny + wrap(cell_index(cells, inv, xi[1], 1), ny)) * nx \
-        + wrap(cell_index(cells, inv, xi[0], 0), nx)
+    c = wp.vec3i(cell_index(cells, inv, xi[0], 0), cell_index(cells, inv, xi[1], 1), cell_index(cells, inv, xi[2], 2))
+    for axis in range(3):
+        wp.atomic_min(cells.occupied, 6 * level + axis, c[axis])
+        wp.atomic_max(cells.occupied, 6 * level + 3 + axis, c[axis])
+    b = (wrap(c[2], nz) * ny + wrap(c[1], ny)) * nx + wrap(c[0], nx)
     keys[i] = cells.level_offset[level] + b
     cells.order[i] = i
     wp.atomic_add(counts, cells.level_offset[level] + b, 1)
@@ -444,6 +499,7 @@ class NeighbourGrid:
         self.cells.level_h = self._level_h
         self.cells.cells_per_radius = wp.float64(self.cells_per_radius)
         self.cells.q_max = wp.float64(q_max or 0.0)
+        self.cells.occupied = wp.zeros(6 * levels, dtype=wp.int32, device=device)
         scalar = wp.float32 if positions.dtype == wp.vec3f else wp.float64
         self._h = smoothing_length if smoothing_length is not None else wp.empty(0, dtype=scalar, device=device)
         self.radius = search_radius
@@ -474,6 +530,7 @@ class NeighbourGrid:
             if self.count:
                 launch(_smallest_h_kernel, dim=self.count, device=device, inputs=[self._h, self.cells.level_h])
                 launch(_largest_h_kernel, dim=self.count, device=device, inputs=[self._h, self.cells])
+        launch(_occupied_init_kernel, dim=len(self.cells.occupied), device=device, inputs=[self.cells.occupied])
         if self.count:
             launch(_bucket_kernel, dim=self.count, device=device,
                    inputs=[self.positions, self._h, self.cells, self._keys, self._counts])
