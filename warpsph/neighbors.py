@@ -379,7 +379,8 @@ def _occupied_init_kernel(occupied: wp.array(dtype=wp.int32)):
 def _bucket_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), cells: CellGrid, keys: wp.array(dtype=wp.int32),
                    counts: wp.array(dtype=wp.int32)):
     """Point i's key: its level's first bucket plus its bucket there; its cell widens its level's
-    occupied cells (cells.occupied: extremes, the same whatever the order)."""
+    occupied cells (cells.occupied: extremes, the same whatever the order; a read that is stale
+    is never below the minimum nor above the maximum, so no widening is missed)."""
     i = wp.tid()
     level = int(0)
     if cells.level_h.shape[0] > 0:
@@ -391,9 +392,11 @@ def _bucket_kernel(x: wp.array(dtype=Any), h: wp.array(dtype=Any), cells: CellGr
     nz = shape[2]
     xi = x[i]
     c = wp.vec3i(cell_index(cells, inv, xi[0], 0), cell_index(cells, inv, xi[1], 1), cell_index(cells, inv, xi[2], 2))
-    for axis in range(3):
-        wp.atomic_min(cells.occupied, 6 * level + axis, c[axis])
-        wp.atomic_max(cells.occupied, 6 * level + 3 + axis, c[axis])
+    for axis in range(3):  # an atomic only where a read says it may widen: few, not one a point on six addresses
+        if c[axis] < cells.occupied[6 * level + axis]:
+            wp.atomic_min(cells.occupied, 6 * level + axis, c[axis])
+        if c[axis] > cells.occupied[6 * level + 3 + axis]:
+            wp.atomic_max(cells.occupied, 6 * level + 3 + axis, c[axis])
     b = (wrap(c[2], nz) * ny + wrap(c[1], ny)) * nx + wrap(c[0], nx)
     keys[i] = cells.level_offset[level] + b
     cells.order[i] = i
