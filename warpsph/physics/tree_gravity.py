@@ -1,6 +1,8 @@
 """Gravity past the direct sum: a Barnes-Hut tree of Morton-ordered particles, built on the device.
 
-Build (every call; all passes are parallel, deterministic and run on the CPU device too):
+Build (every call; all passes are parallel and run on the CPU device too; deterministic on the
+CPU, while on CUDA the moments' float64 prefix sums below come from wp.utils.array_scan, CUB's
+decoupled look-back scan, whose floating-point sums are not promised the same from run to run):
 1. 63-bit Morton keys of the positions in their bounding cube (21 bits an axis), sorted with the
    particle indices (wp.utils.radix_sort_pairs).
 2. The binary radix tree of the sorted keys (Karras 2012, "Maximizing parallelism in the
