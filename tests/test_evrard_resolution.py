@@ -117,3 +117,40 @@ def test_a_run_cut_off_goes_on_from_its_last_snapshot_and_ends_as_one_run_would(
     assert [r["sittings"] for r in rows] == [2, 1] and rows[0]["wall_s"] is None
     for cut, one in zip(rows, whole):
         assert cut["steps"] == one["steps"] and cut["curves"] == one["curves"]
+
+
+def test_resume_across_goes_on_under_other_code_and_keeps_each_sittings_key(tmp_path, monkeypatch, capsys):
+    """A size cut off at t = 0.1 of 0.2, then resumed after the code changed (code_version patched):
+    --resume-across code goes on from its last snapshot (two sittings, the same steps and curves as
+    one sitting's run, as the code is in fact unchanged) and keeps both sittings' codes; the size
+    that had finished under the other code is kept (plain --resume would start both afresh:
+    tests/test_sittings.py)."""
+    common = ["--end-time", "0.2", "--gravity", "direct", "--device", device()]
+    assert evrard_resolution.main(["--sizes", "50,100", *common, "--out", str(tmp_path / "whole")]) == 0
+    whole = json.loads((tmp_path / "whole" / "resolution.json").read_text())["rows"]
+
+    class CutOffRun(sittings.Simulation):
+        def record_state(self, diag):
+            if self.time > 0.1 and self.particles.count == 100:
+                raise CutOff
+            return super().record_state(diag)
+
+    cut = ["--sizes", "50,100", *common, "--out", str(tmp_path / "cut")]
+    with monkeypatch.context() as patch:
+        patch.setattr(sittings, "Simulation", CutOffRun)
+        with pytest.raises(CutOff):
+            evrard_resolution.main(cut)
+    first_code = json.loads((tmp_path / "cut" / "n100" / "sittings_key.json").read_text())["code"]
+    monkeypatch.setattr(evrard_resolution, "code_version", lambda *files: "other")
+    capsys.readouterr()
+    assert evrard_resolution.main([*cut, "--resume", "--resume-across", "code"]) == 0
+    rows = json.loads((tmp_path / "cut" / "resolution.json").read_text())["rows"]
+    assert [r["sittings"] for r in rows] == [1, 2]
+    assert [k["code"] for k in rows[1]["sitting_keys"]] == [first_code, "other"]
+    assert rows[1]["steps"] == whole[1]["steps"] and rows[1]["curves"] == whole[1]["curves"]
+    assert "N = 100: " in capsys.readouterr().out
+    assert evrard_resolution.main([*cut, "--resume", "--resume-across", "code"]) == 0  # both kept now
+    assert "kept from" in capsys.readouterr().out.split("N = 100")[1]
+    assert evrard_resolution.main([*cut, "--resume-across", "card"]) == 2
+    assert capsys.readouterr().err == ("evrard_resolution: error: --resume-across card: allowed: code, device "
+                                       "or code,device, with --resume\n")

@@ -16,7 +16,10 @@ are from those at the next N. DIR/resolution.png draws both sets of curves. The 
 and `--resume` runs only the sizes DIR/resolution.json lacks: a row is kept where it was made by
 the same code (a hash of warpsph's sources and the scene file), device, gravity and end time, and
 a size whose run was cut off goes on from the last of its CHECKPOINTS snapshots (DIR/n<N>, made
-with the same), so that a size longer than one sitting is run over several.
+with the same), so that a size longer than one sitting is run over several. `--resume-across
+code,device` lets such a size go on under other code or on another card too (where you judge the
+change not to alter the run: a card's rounding, a speed-up that keeps every sum); its row then
+keeps each sitting's code and card (`sitting_keys`), and the table names the cards.
 """
 
 import argparse
@@ -32,31 +35,34 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout'
 from warpsph.analysis.evrard_collapse import measure  # noqa: E402
 from warpsph.config import ConfigError, load_scene  # noqa: E402
 from warpsph.run_folder import read_log  # noqa: E402
-from warpsph.sittings import code_version, run_in_sittings  # noqa: E402
+from warpsph.sittings import code_version, run_in_sittings, sitting_keys  # noqa: E402
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "evrard_collapse.toml"
 CHECKPOINTS = 30  # snapshots over a run: where a run cut off goes on from (--resume)
 CURVES = {"kinetic": "kinetic", "internal": "thermal", "gravitational": "gravitational", "energy": "total"}
 
 
-def kept_rows(out: Path, sizes: list[int], key: dict) -> dict[int, dict]:
-    """The rows of out/resolution.json for these sizes made with `key` (code, device, gravity, end)."""
+def kept_rows(out: Path, sizes: list[int], key: dict, across: tuple = ()) -> dict[int, dict]:
+    """The rows of out/resolution.json for these sizes made with `key` (code, device, gravity, end;
+    the fields in `across` may differ)."""
     path = out / "resolution.json"
     if not path.exists():
         return {}
     try:
         data = json.loads(path.read_text())
-        rows = {r["N"]: r for r in data["rows"] if all(r.get(k) == v for k, v in key.items())}
+        rows = {r["N"]: r for r in data["rows"] if all(r.get(k) == v for k, v in key.items() if k not in across)}
     except (ValueError, KeyError, TypeError):
         raise ValueError(f"{path} is not a resolution.json this tool wrote; move it or leave out --resume") from None
     return {n: rows[n] for n in sizes if n in rows}
 
 
-def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: dict, resume: bool) -> dict:
+def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: dict, resume: bool,
+            across: tuple = ()) -> dict:
     """One run of the scene at N = n to `end_time`: its measures and its energies at 301 times from
     0 to the end. With `resume`, a run of the same `key` in out/n<N> cut off before its end goes on
     from its last snapshot (of CHECKPOINTS) instead of starting again; wall_s is then None (the
-    time of the sitting cut off is not known) and `sittings` counts the sittings."""
+    time of the sitting cut off is not known) and `sittings` counts the sittings; `across`: the key
+    fields in which a run cut off may differ and still go on (sittings.run_in_sittings)."""
     config = load_scene(SCENE)
     config["initial"]["n_particles"] = n
     config["gravity"]["method"] = gravity
@@ -64,12 +70,13 @@ def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: 
     config["run"]["output_interval"] = end_time / CHECKPOINTS
     folder = out / f"n{n}"
     start = time.perf_counter()
-    sittings = run_in_sittings(config, folder, device, key, resume)
+    sittings = run_in_sittings(config, folder, device, key, resume, across)
     wall = time.perf_counter() - start if sittings == 1 else None
     log = read_log(folder)
     times = np.linspace(0.0, end_time, 301)
     curves = {name: np.interp(times, log["time"], log[name]).tolist() for name in CURVES}
-    return {"N": n, "gravity": gravity, "wall_s": wall, "sittings": sittings, **measure(folder),
+    return {"N": n, "gravity": gravity, "wall_s": wall, "sittings": sittings, "sitting_keys": sitting_keys(folder),
+            **measure(folder),
             "times": times.tolist(), "curves": curves}
 
 
@@ -87,7 +94,11 @@ def differences(rows: list[dict]) -> list[dict]:
 def wall_text(row: dict) -> str:
     """A row's wall time, or its sittings where a run went on from a snapshot."""
     if row["wall_s"] is None:
-        return f"{row['sittings']} sittings (wall time not known)"
+        keys = row.get("sitting_keys") or []
+        cards = [k["device"] for k in keys]
+        mixed = len(set(cards)) > 1 or len({k["code"] for k in keys}) > 1
+        where = f", {', '.join(f'{cards.count(c)} on {c}' for c in dict.fromkeys(cards))}" if mixed else ""
+        return f"{row['sittings']} sittings{where} (wall time not known)"
     return f"{row['wall_s']:.1f} s"
 
 
@@ -148,6 +159,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figure", action="store_true", help="only print the table and draw the figure from OUT/resolution.json")
     ap.add_argument("--resume", action="store_true",
                     help="keep OUT/resolution.json's rows of the same code, device, gravity and end time; run the rest")
+    ap.add_argument("--resume-across", default="", metavar="FIELDS",
+                    help="with --resume: a size cut off goes on though these differ (code, device, or code,device)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     try:
@@ -164,20 +177,24 @@ def main(argv=None) -> int:
             raise ValueError(f"--sizes {args.sizes}: allowed: two or more particle numbers, each 2 or more")
         if args.end_time is not None and not args.end_time > 0:
             raise ValueError(f"--end-time must be positive, got {args.end_time}")
+        across = tuple(f for f in args.resume_across.split(",") if f)
+        if any(f not in ("code", "device") for f in across) or (across and not args.resume):
+            raise ValueError(f"--resume-across {args.resume_across}: allowed: code, device or code,device, "
+                             f"with --resume")
         from warpsph import runtime
 
         device = runtime.check_device(args.device)
         end_time = args.end_time if args.end_time is not None else load_scene(SCENE)["run"]["end_time"]
         key = {"code": code_version(SCENE), "device": runtime.device_name(device), "gravity": args.gravity,
                "end_time": end_time}
-        kept = kept_rows(out, sizes, key) if args.resume else {}
+        kept = kept_rows(out, sizes, key, across) if args.resume else {}
     except (ValueError, OSError, ConfigError) as error:
         print(f"evrard_resolution: error: {error}", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for n in sizes:  # the files are written again after each N: a run cut off keeps the sizes it finished
-        rows.append(kept[n] if n in kept else {**run_one(n, device, args.gravity, end_time, out, key, args.resume),
+        rows.append(kept[n] if n in kept else {**run_one(n, device, args.gravity, end_time, out, key, args.resume, across),
                                                **key})
         print(f"N = {n:,}: {rows[-1]['steps']} steps, {wall_text(rows[-1])}"
               + (f" (kept from {out / 'resolution.json'})" if n in kept else ""), flush=True)

@@ -6,6 +6,8 @@ time, keeping beside it a key (whatever must match for the run to be the same: t
 version, the device, the configuration); each later call with the same key goes on from the last
 snapshot that loads (one cut off mid-write does not) instead of starting again. A restart repeats
 the run exactly on one device (tests/test_restart.py), so the run ends as one sitting's would.
+Where the user judges a change of code or card not to alter the run, `across` lets it go on
+anyway, and each sitting's key is kept beside it (sitting_keys).
 """
 
 import hashlib
@@ -40,25 +42,37 @@ def last_snapshot(folder: Path):
     return None
 
 
-def run_in_sittings(config: dict, folder, device: str, key: dict, resume: bool = True) -> int:
+def run_in_sittings(config: dict, folder, device: str, key: dict, resume: bool = True, across: tuple = ()) -> int:
     """Run `config` to its end in `folder`, going on from its last snapshot where `resume` and
     `folder` holds a run started with the same `key` (JSON-able) and cut off (else afresh); the
-    number of sittings the run took."""
+    number of sittings the run took. `across`: key fields that may differ from the run's (e.g.
+    "code", "device": go on under other code or on another card, where the user judges the run the
+    same); each sitting's key is kept (sitting_keys)."""
     folder = Path(folder)
     marker, count = folder / "sittings_key.json", folder / "sittings.json"
-    same = resume and marker.exists() and json.loads(marker.read_text()) == json.loads(json.dumps(key))
+    key = json.loads(json.dumps(key))
+    started = json.loads(marker.read_text()) if resume and marker.exists() else None
+    same = started is not None and all(started.get(k) == v for k, v in key.items() if k not in across) \
+        and set(started) == set(key)
     last = last_snapshot(folder) if same else None
     if last is not None:
         sim = Simulation.from_snapshot(last.path, device=device)
-        sittings = json.loads(count.read_text())["sittings"]
+        keys = sitting_keys(folder)
         if sim.finished:  # ended in its last sitting: nothing to run
             sim.out.release()
-            return sittings
-        sittings += 1
+            return len(keys)
+        keys.append(key)
     else:
-        sittings = 1
+        keys = [key]
         sim = Simulation(config, device=device, out=folder, overwrite=True)
         marker.write_text(json.dumps(key))
-    count.write_text(json.dumps({"sittings": sittings}))
+    count.write_text(json.dumps({"sittings": len(keys), "keys": keys}))
     sim.run(progress=False, figure=False)
-    return sittings
+    return len(keys)
+
+
+def sitting_keys(folder) -> list[dict]:
+    """The key of each sitting of the run in `folder` (a record without them: the first key, each)."""
+    folder = Path(folder)
+    record = json.loads((folder / "sittings.json").read_text())
+    return record.get("keys") or [json.loads((folder / "sittings_key.json").read_text())] * record["sittings"]
