@@ -185,6 +185,7 @@ def adaptive_density(positions, masses, h, eta: float, cutoff: float = 3.0, devi
     finds them; `h` is where the solve starts (one number or (N,)). The grid is rebuilt for the
     solved h until its largest h stops growing. `device` None: CUDA where present, else the CPU
     (runtime.default_device), as the maps' interpolation chooses."""
+    init_warp()
     device = device or default_device()
     x = np.asarray(positions, dtype=np.float64)
     spec = kernel_spec("gaussian", 3, cutoff)
