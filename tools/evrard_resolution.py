@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout'
 from warpsph.analysis.evrard_collapse import measure  # noqa: E402
 from warpsph.config import ConfigError, load_scene  # noqa: E402
 from warpsph.run_folder import read_log  # noqa: E402
-from warpsph.sittings import code_version, run_in_sittings, sitting_keys  # noqa: E402
+from warpsph.sittings import code_version, key_matches, run_in_sittings, sitting_keys  # noqa: E402
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "evrard_collapse.toml"
 CHECKPOINTS = 30  # snapshots over a run: where a run cut off goes on from (--resume)
@@ -50,7 +50,7 @@ def kept_rows(out: Path, sizes: list[int], key: dict, across: tuple = ()) -> dic
         return {}
     try:
         data = json.loads(path.read_text())
-        rows = {r["N"]: r for r in data["rows"] if all(r.get(k) == v for k, v in key.items() if k not in across)}
+        rows = {r["N"]: r for r in data["rows"] if key_matches(r, key, across)}
     except (ValueError, KeyError, TypeError):
         raise ValueError(f"{path} is not a resolution.json this tool wrote; move it or leave out --resume") from None
     return {n: rows[n] for n in sizes if n in rows}

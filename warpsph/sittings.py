@@ -52,8 +52,7 @@ def run_in_sittings(config: dict, folder, device: str, key: dict, resume: bool =
     marker, count = folder / "sittings_key.json", folder / "sittings.json"
     key = json.loads(json.dumps(key))
     started = json.loads(marker.read_text()) if resume and marker.exists() else None
-    same = started is not None and all(started.get(k) == v for k, v in key.items() if k not in across) \
-        and set(started) == set(key)
+    same = started is not None and key_matches(started, key, across) and set(started) == set(key)
     last = last_snapshot(folder) if same else None
     if last is not None:
         sim = Simulation.from_snapshot(last.path, device=device)
@@ -69,6 +68,11 @@ def run_in_sittings(config: dict, folder, device: str, key: dict, resume: bool =
     count.write_text(json.dumps({"sittings": len(keys), "keys": keys}))
     sim.run(progress=False, figure=False)
     return len(keys)
+
+
+def key_matches(record: dict, key: dict, across: tuple = ()) -> bool:
+    """Whether `record` holds every field of `key` with its value, those named in `across` aside."""
+    return all(record.get(k) == v for k, v in key.items() if k not in across)
 
 
 def sitting_keys(folder) -> list[dict]:
