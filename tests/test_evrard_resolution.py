@@ -40,6 +40,8 @@ def test_two_sizes_give_their_logs_at_common_times_and_the_curves_largest_gaps(t
     (pair,) = data["differences"]
     for name in ("kinetic", "internal", "gravitational"):
         assert abs(pair[name] - np.max(np.abs(curve(100, name) - curve(200, name))) / scale) < 1e-12
+        end = (logs[100][name][-1] - logs[200][name][-1]) / scale  # both logs end at t = 0.5
+        assert abs(pair["end"][name] - end) < 1e-12 and abs(end) <= pair[name]
     printed = capsys.readouterr().out
     assert "| 100 |" in printed and "| 200 |" in printed and "100 vs 200" in printed
     assert (tmp_path / "resolution.png").stat().st_size > 10_000

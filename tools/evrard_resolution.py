@@ -10,8 +10,8 @@ at theta 0.5 (`--gravity direct`: the direct sum), to t = 3 (or `--end-time`), i
 301 times evenly spaced from 0 to the end (linear between steps) in DIR/resolution.json, and prints, for each
 N, the steps, the wall time, max |E - E0| / |E0| and the kinetic peak and gravitational minimum
 (warpsph/analysis/evrard_collapse.py), and for each pair of neighbouring sizes the largest
-difference of K, U and W over the run in units of |W(0)| of the larger: how far the curves at N
-are from those at the next N. DIR/resolution.png draws both sets of curves. The JSON and the table
+difference of K, U and W over the run in units of |W(0)| of the larger, and their difference at the
+end: how far the curves at N are from those at the next N. DIR/resolution.png draws both sets of curves. The JSON and the table
 (DIR/resolution.md) are written again as each N ends, so a run cut off keeps the sizes it finished,
 and `--resume` runs only the sizes DIR/resolution.json lacks: a row is kept where it was made by
 the same code (a hash of warpsph's sources and the scene file), device, gravity and end time, and
@@ -81,13 +81,15 @@ def run_one(n: int, device: str, gravity: str, end_time: float, out: Path, key: 
 
 
 def differences(rows: list[dict]) -> list[dict]:
-    """For each pair of neighbouring sizes: max over t of |X_N(t) - X_next(t)| / |W_next(0)|, X = K, U, W."""
+    """For each pair of neighbouring sizes: max over t of |X_N(t) - X_next(t)| / |W_next(0)|, X = K, U, W,
+    and under "end" the same at the run's end, X_N(end) - X_next(end) (signed)."""
     pairs = []
+    names = ("kinetic", "internal", "gravitational")
     for low, high in zip(rows, rows[1:]):
         scale = abs(high["curves"]["gravitational"][0])
-        pairs.append({"N": [low["N"], high["N"]], **{
-            name: float(np.max(np.abs(np.subtract(low["curves"][name], high["curves"][name]))) / scale)
-            for name in ("kinetic", "internal", "gravitational")}})
+        gaps = {name: np.subtract(low["curves"][name], high["curves"][name]) / scale for name in names}
+        pairs.append({"N": [low["N"], high["N"]], **{name: float(np.max(np.abs(gaps[name]))) for name in names},
+                      "end": {name: float(gaps[name][-1]) for name in names}})
     return pairs
 
 
@@ -109,11 +111,14 @@ def table(data: dict) -> str:
         lines.append(f"| {r['N']:,} | {r['steps']} | {wall_text(r)} | {r['energy_error_max']:.2e} | "
                      f"{r['kinetic_peak']:.4f} ({r['t_kinetic_peak']:.2f}) | "
                      f"{r['gravitational_min']:.4f} ({r['t_bounce']:.2f}) |")
-    lines += ["", "largest difference over the run, in units of |W(0)| of the larger N:", "",
-              "| N against | kinetic | thermal | gravitational |", "|---|---:|---:|---:|"]
-    for p in data["differences"]:
+    lines += ["", "difference of the smaller N from the larger, in units of |W(0)| of the larger N: the largest over "
+              "the run, and at the end", "",
+              "| N against | kinetic | thermal | gravitational | at the end: kinetic | thermal | gravitational |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+    for p in differences(data["rows"]):
         lines.append(f"| {p['N'][0]:,} vs {p['N'][1]:,} | {p['kinetic']:.2e} | {p['internal']:.2e} | "
-                     f"{p['gravitational']:.2e} |")
+                     f"{p['gravitational']:.2e} | {p['end']['kinetic']:+.2e} | {p['end']['internal']:+.2e} | "
+                     f"{p['end']['gravitational']:+.2e} |")
     return "\n".join(lines) + "\n"
 
 
