@@ -62,13 +62,22 @@ def star(tmp_path_factory):
 
 
 def short(name: str, star, **changes) -> dict:
-    """Scene `name` at most LARGE_N particles (h scaled as N^(-1/d)), with `changes`."""
+    """Scene `name` at most LARGE_N particles (h scaled as N^(-1/d)), with `changes`; a lattice
+    scene (particles along an axis: `n`, or `n_x` for the shear layers) at LARGE_N^(1/d) along it
+    (20 in 2D; 10 in 3D, the fewest the blast's deposit allows)."""
     config = scene(name)
     small = {}
+    dim = config["sph"]["dimension"]
     n = config["initial"].get("n_particles", 0)
     if n > LARGE_N:
-        h = config["smoothing_length"]["h"] * (n / LARGE_N) ** (1 / config["sph"]["dimension"])
+        h = config["smoothing_length"]["h"] * (n / LARGE_N) ** (1 / dim)
         small = {"initial.n_particles": LARGE_N, "smoothing_length.h": h}
+    side = max(10, int(LARGE_N ** (1 / dim)))
+    for key in ("n", "n_x"):
+        along = config["initial"].get(key, 0)
+        if along > side:
+            h = config["smoothing_length"]["h"] * along / side
+            small = {f"initial.{key}": side, "smoothing_length.h": h}
     if "star_snapshot" in config["initial"]:
         small["initial.star_snapshot"] = str(star)
     return scene(name, **small, **changes)
