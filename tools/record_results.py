@@ -414,7 +414,7 @@ def sedov_blast_2d(ctx: Context) -> dict:
 
 @measurement("sedov_blast_3d", expensive=True)
 def sedov_blast_3d(ctx: Context) -> dict:
-    """The Sedov-Taylor blast in 3D: scenes/sedov_blast.toml at 32^3 particles (the scene has 64^3)
+    """The Sedov-Taylor blast in 3D: scenes/sedov_blast.toml at 32^3 particles (the scene has 96^3)
     to t = 0.08 (about 20 minutes on a 2-core CPU)."""
     from warpsph.analysis.sedov_blast import measure
 
