@@ -28,6 +28,10 @@ CASES = {
                                                           "smoothing_length.rule": "per_particle"}),
     "pressureless-gravitational-h-SI": ("pressureless_collapse_paper", {**CLOUD, "run.sort_interval": 1}),
     "pressureless-adaptive-h": ("pressureless_collapse", {**CLOUD, "run.sort_interval": 1}),
+    # a sink from step 1 taking in gas (and its spin) in 11 more joins over 24 steps and 7 snapshots
+    "pressureless-rotating-sink": ("pressureless_collapse", {
+        **CLOUD, "run.end_time": 9e11, "run.output_interval": 1.5e11, "initial.angular_velocity": 4.3e-13,
+        "sinks.accretion_radius": 8e13, "sinks.density_threshold": 4e-15}),
     "pressureless-sinks": ("pressureless_collapse", {**CLOUD, "run.sort_interval": 3, "run.end_time": 1.3e12,
                                                      "run.output_interval": 2.6e11, "sinks.accretion_radius": 6e13,
                                                      "sinks.density_threshold": 8.8e-14}),

@@ -10,7 +10,8 @@ from warpsph.config import ConfigError, resolve
 from warpsph.io import load_snapshot
 from warpsph.run_folder import RunFolder, read_log
 from warpsph.simulation import Simulation
-from warpsph.sinks import SinkRule, joined_rows, plan_joins
+from warpsph.sinks import SinkRule, joined_rows, joined_spins, plan_joins
+from warpsph.units import Units
 
 from conftest import device, scene
 
@@ -183,3 +184,60 @@ def test_dust_collapse_with_sink_conserves_energy_and_momentum(tmp_path):
         momentum = np.sqrt(sum(log[f"momentum_{a}"] ** 2 for a in "xyz"))
         assert np.max(momentum) / np.sqrt(2 * total * np.max(log["kinetic"])) < 1e-12
     assert drifts[0] > 3 * drifts[1] and drifts[1] < 1e-3, drifts
+
+
+def angular_momentum(mass, position, velocity):
+    return np.sum(mass[:, None] * np.cross(position, velocity), axis=0)
+
+
+def test_a_join_leaves_its_members_angular_momentum_to_the_sinks_spin():
+    """Two unit masses at x = +-1 moving at y = +-1 form a new sink: its spin is their angular
+    momentum about their centre, 2 z (worked by hand). With random rows, a point mass of spin s
+    already, and a merge: sum m x x v of the rows plus the spins is the same after the join as
+    before, to rounding (1e-14 of the largest term)."""
+    state, gas = rows([[1, 0, 0], [-1, 0, 0], [5, 5, 5]], [[0, 1, 0], [0, -1, 0], [0, 0, 0]], [1.0, 1.0, 1.0],
+                      np.ones(3), points=1)
+    spins = joined_spins(state, np.array([1, 1, 0]), gas, np.zeros((1, 3)))
+    assert spins.tolist() == [[0.0, 0.0, 0.0], [0.0, 0.0, 2.0]]
+    rng = np.random.default_rng(7)
+    n = 9
+    state, gas = rows(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.uniform(0.5, 2, n), rng.uniform(1, 2, n), 2)
+    before = rng.normal(size=(2, 3))
+    target = np.array([0, -1, 1, 0, -1, 1, 1, 0, 0])  # the point masses (rows 7, 8) merge as 0
+    out, points = joined_rows(state, target, gas, RULE)
+    after = joined_spins(state, target, gas, before)
+    assert points == 2 and after.shape == (2, 3)
+    total_before = angular_momentum(state["mass"], state["position"], state["velocity"]) + before.sum(axis=0)
+    total_after = angular_momentum(out["mass"], out["position"], out["velocity_half_step"]) + after.sum(axis=0)
+    scale = np.max(np.abs(state["mass"][:, None] * np.cross(state["position"], state["velocity"])))
+    assert np.max(np.abs(total_after - total_before)) < 1e-14 * scale
+
+
+def test_a_rotating_collapse_keeps_its_angular_momentum_in_the_sinks_spin(tmp_path, capsys):
+    """The dust cloud of N = 300 in solid-body rotation (Omega = 4.3e-13 /s, E_rot/|W| = 0.11) to
+    1.1 t_ff with a sink: the sink takes in 9% of the mass and with it angular momentum, which its
+    spin keeps, so the log's L_z (sum m x x v plus the spins) stays at its start to rounding
+    (measured 3e-16 of L_z(0); asked 1e-12: the leapfrog and the direct sum of central forces keep
+    it exactly), while the spin holds 8.3e-3 of L_z(0) (asked at least 1e-3: a spin lost would
+    show 8e12 times over). The snapshot's rows' sum m x x v plus its sink_spin is the log's last L
+    (measured 5e-16 of L_z(0)). A rotating cloud has no reference: `warpsph compare` says so in
+    one line."""
+    config = scene("pressureless_collapse", **{"initial.n_particles": 300, "smoothing_length.h": 1.5e14,
+                                              "initial.angular_velocity": 4.3e-13, "run.end_time": 1.1e12,
+                                              "run.output_interval": 5.5e11, "sinks.accretion_radius": 6e13,
+                                              "sinks.density_threshold": 8.8e-14})
+    Simulation(config, device=device(), out=tmp_path).run(figure=False)
+    log = read_log(tmp_path)
+    last = load_snapshot(RunFolder(tmp_path).snapshot_paths()[-1])
+    spin = np.reshape(last.integrator["sink_spin"], (-1, 3)) * Units.from_config(config).factor("angular_momentum")
+    assert len(spin) == 1 and log["sink_mass"][-1] > 0
+    lz0 = log["angular_z"][0]
+    assert np.max(np.abs(log["angular_z"] - lz0)) < 1e-12 * abs(lz0), np.max(np.abs(log["angular_z"] - lz0)) / lz0
+    assert spin[0, 2] > 1e-3 * lz0, spin[0, 2] / lz0
+    p = last.particles
+    rows_l = angular_momentum(p["mass"], p["position"], p["velocity"])
+    assert np.allclose(rows_l + spin[0], [log[f"angular_{a}"][-1] for a in "xyz"], rtol=0, atol=1e-12 * abs(lz0))
+    assert main(["compare", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "the collapses' references are of a cloud at rest: [initial] angular_velocity = 0" in err
+    assert err.count("\n") == 1

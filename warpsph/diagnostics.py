@@ -11,7 +11,7 @@ leapfrog without damping). The sums are
     energy           kinetic + internal + gravitational  (conserved by (2.23) with constant h); the
                      run's log adds the energy sinks have taken in (warpsph/sinks.py, `accreted`)
     momentum_x/y/z   sum m v
-    angular_x/y/z    sum m r x v
+    angular_x/y/z    sum m r x v; the run's log adds the sinks' spins (warpsph/sinks.py)
     shock_invariant  sum (v^2/2 + c^2 ln rho)     Sec. 5a's invariant, per unit particle mass.
 
 The paper prints the last as (1/2) sum (xdot^2 + c^2 ln rho); the factor 1/2 on the logarithm is a
@@ -37,7 +37,7 @@ DESCRIPTIONS = {
     "gravitational": "gravitational energy, 1/2 sum over pairs of the pair energies (0 without gravity)",
     "energy": "kinetic + internal + gravitational (+ accreted, in the log)",
     **{f"momentum_{a}": f"momentum, sum m v_{a}" for a in "xyz"},
-    **{f"angular_{a}": f"angular momentum, sum m (r x v)_{a}" for a in "xyz"},
+    **{f"angular_{a}": f"angular momentum, sum m (r x v)_{a} (+ the sinks' spins, in the log)" for a in "xyz"},
     "shock_invariant": "Sec. 5a's invariant per unit particle mass, sum (v^2/2 + c^2 ln rho)",
     "point_mass_potential": "sum over point masses of m phi (the gas's own W is W less this plus W_pp)",
 }

@@ -36,6 +36,11 @@ class Experiment:
     whole_run: bool = False
 
 
+def at_rest(config: dict) -> bool:
+    """Whether a spherical cloud starts at rest, as the paper's references of it do."""
+    return config["initial"].get("angular_velocity", 0.0) == 0.0
+
+
 EXPERIMENTS = {
     "isothermal_shock": Experiment(
         "Sec. 5a, Fig. 4: the isothermal shock against the exact Riemann solution",
@@ -47,14 +52,14 @@ EXPERIMENTS = {
     "pressureless_collapse": Experiment(
         "Sec. 5b, Fig. 5: the pressureless collapse against the exact free fall of shells",
         builder="spherical_cloud",
-        when=lambda config: config["eos"]["type"] == "pressureless",
+        when=lambda config: config["eos"]["type"] == "pressureless" and at_rest(config),
         reference="warpsph.reference.free_fall:FreeFallCloud",
         compare="warpsph.analysis.spherical_collapse:report",
         figure="warpsph.analysis.spherical_collapse:figure"),
     "isothermal_collapse": Experiment(
         "Sec. 5c, Fig. 6: the isothermal collapse against the 1D Lagrangian code, 50 and 300 shells",
         builder="spherical_cloud",
-        when=lambda config: config["eos"]["type"] == "isothermal",
+        when=lambda config: config["eos"]["type"] == "isothermal" and at_rest(config),
         reference="warpsph.reference.lagrangian_collapse:run_collapse",
         compare="warpsph.analysis.isothermal_collapse:report",
         figure="warpsph.analysis.isothermal_collapse:figure"),

@@ -92,6 +92,8 @@ INTEGRATOR_DESCRIPTIONS = {
     "w_last": "the gravitational h rule's W that set the present h", "h_initial": "the gravitational h rule's h0",
     "shortest_step": "individual time steps: the last block's shortest step (the log's dt)",
     "accreted": "the energy the sinks have taken in (the log's `accreted`, part of its energy)",
+    "sink_spin": "each point mass's spin, the angular momentum its joins took in (x, y, z for each in row order; "
+                 "part of the log's angular momentum)",
 }
 
 

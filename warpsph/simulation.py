@@ -23,7 +23,7 @@ from .memory import check_fits
 from .progress import Progress
 from .run_folder import RunFolder
 from .scenes import build_initial
-from .sinks import SinkRule, joined_rows, plan_joins
+from .sinks import SinkRule, joined_rows, joined_spins, plan_joins
 from .state import Particles
 from .step import Step
 from .step_graph import StepGraph, graph_blocker
@@ -111,6 +111,8 @@ class Simulation:
                                    grid_shape, grid_radius)
         p = self.particles  # the log's sink_mass, from the point masses' rows alone
         self.point_mass_total = float(p.mass[p.gas_count:].numpy().sum()) if p.count > p.gas_count else 0.0
+        spins = integ.get("sink_spin") if snapshot is not None else None  # none in a snapshot written before spins
+        self.sink_spin = np.zeros((p.count - p.gas_count, 3)) if spins is None else np.reshape(spins, (-1, 3))
         sph = code["sph"]
         self.sinks = SinkRule.from_config(code["sinks"], kernel_spec(sph["kernel"], sph["dimension"],
                                                                      sph["gaussian_cutoff"]).q_max)
@@ -179,8 +181,10 @@ class Simulation:
 
     def snapshot_integrator(self) -> dict:
         """What a snapshot keeps beside the particles: the step's restart state, the next output
-        index and the energy the sinks have booked."""
-        return {**self.step.restart_state(), "next_output_index": self.next_output + 1, "accreted": self.accreted}
+        index, the energy the sinks have booked and, in a run with sinks, their spins."""
+        spins = {"sink_spin": self.sink_spin.ravel()} if self.sinks.enabled else {}
+        return {**self.step.restart_state(), "next_output_index": self.next_output + 1, "accreted": self.accreted,
+                **spins}
 
     def snapshot_image(self) -> bytes:
         """The present state as the bytes of a snapshot file (warpsph.io)."""
@@ -244,8 +248,11 @@ class Simulation:
         return self.booked(self.step.diagnostics.measure(self.step.integrator.clock))
 
     def booked(self, diag: dict) -> dict:
-        """`diag` with the energy the sinks have taken in so far added to its total (warpsph/sinks.py)."""
-        return {**diag, "energy": diag["energy"] + self.accreted}
+        """`diag` with the energy the sinks have taken in so far added to its total, and their spins to
+        its angular momentum (warpsph/sinks.py)."""
+        spin = self.sink_spin.sum(axis=0)
+        return {**diag, "energy": diag["energy"] + self.accreted,
+                **{f"angular_{a}": diag[f"angular_{a}"] + float(spin[i]) for i, a in enumerate("xyz")}}
 
     def accrete(self, diag: dict) -> dict:
         """The sinks' formation and accretion after a step (warpsph/sinks.py): where gas joins a
@@ -257,6 +264,7 @@ class Simulation:
         target = plan_joins({**state, "potential": self.step.potential.numpy()}, p.gas_count, self.sinks)
         if target is None:
             return diag
+        self.sink_spin = joined_spins(state, target, p.gas_count, self.sink_spin)
         rows = {name: state[name] for name in (*p.carried, "fixed", "id")}  # one read back for both
         rows, points = joined_rows(rows, target, p.gas_count, self.sinks)
         integ = self.step.restart_state()

@@ -23,9 +23,12 @@ step, at the new positions x^(n+1),
               |v_j - v_s|^2 / 2 < G m_s / |x_j - x_s| (v at the positions' time), joins s.
 
 Joining conserves mass, momentum and the centre of mass: the sink's mass is the sum, its position
-and its (half-step, the leapfrog's) velocity the mass-weighted means; its angular momentum about
-the origin is not kept exactly (the members' spin about their centre of mass is lost, as in every
-sink scheme without a spin vector). A new sink's softening length is r_acc / q_max: its kernel
+and its (half-step, the leapfrog's) velocity the mass-weighted means. Angular momentum: the
+members' motion about their centre of mass, sum m (x - X) x (v - V), would be lost with the
+rows; each sink keeps it as its spin (Bate et al. 1995 keep a sink's spin the same way), the sum
+of its members' and of the spins of the point masses it merges (joined_spins), and the log's
+angular momentum adds the spins to sum m x x v, so that the total is kept through every join. A
+spin acts on nothing. A new sink's softening length is r_acc / q_max: its kernel
 ends at r_acc, so that outside it the gas feels the sink's exact Newtonian pull. Fixed (wall)
 particles are never taken in. A new sink's id is one above the largest id of the run, so that ids
 stay unique and point masses come last in id order; the gas a sink takes in leaves its ids unused.
@@ -146,3 +149,23 @@ def joined_rows(rows: dict, target: np.ndarray, gas_count: int, rule: SinkRule) 
                 out[name][row] = 0
         out["fixed"][row] = 0
     return out, sinks
+
+
+def joined_spins(rows: dict, target: np.ndarray, gas_count: int, spins: np.ndarray) -> np.ndarray:
+    """The spins (point masses after the joins of `target` x 3) that the rows' angular momentum
+    leaves to the point masses (module notes): for each, the spins of the point masses it joins
+    (`spins`, one row per point mass before, in row order) plus its members' sum m (x - X) x (v - V)
+    about their centre of mass X, V, with v the half-step velocity that joined_rows averages. The
+    log's v at the positions' time adds dt/2 times the accelerations, whose torques sum to zero
+    before the join and after it (central pair forces), so the log's sum m x x v plus the spins is
+    the same on either side. `rows`: mass, position and velocity_half_step."""
+    m, x, v = rows["mass"], rows["position"], rows["velocity_half_step"]
+    out = np.zeros((int(target.max()) + 1, 3))
+    for k in range(len(out)):
+        members = np.flatnonzero(target == k)
+        weights = m[members] / m[members].sum()
+        about = x[members] - weights @ x[members]
+        relative = v[members] - weights @ v[members]
+        out[k] = spins[members[members >= gas_count] - gas_count].sum(axis=0) + \
+            np.sum(m[members, None] * np.cross(about, relative), axis=0)
+    return out

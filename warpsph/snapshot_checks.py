@@ -52,7 +52,8 @@ def restart_arrays(config: dict) -> tuple:
 POSITIVE = ("mass", "smoothing_length")
 NON_NEGATIVE = ("density", "pressure", "sound_speed", "alpha")
 INTEGRATOR_KEYS = ("time_code", "dt_previous", "next_output_index", "grid_shape", "grid_radius", "grid_cell_radius",
-                   "gamma", "sigma", "h_start", "w_initial", "w_last", "h_initial", "shortest_step", "accreted")
+                   "gamma", "sigma", "h_start", "w_initial", "w_last", "h_initial", "shortest_step", "accreted",
+                   "sink_spin")
 _FLOATS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 
 
@@ -180,6 +181,18 @@ def _real(state: dict, key: str, low: float, high: float, optional: bool = False
     return float(value)
 
 
+def _spins(state: dict, points: int) -> None:
+    """The sinks' spins: 3 finite numbers for each point mass (none in a snapshot written before them)."""
+    spin = state.get("sink_spin")
+    if spin is None:
+        return
+    if not (isinstance(spin, list) and len(spin) == 3 * points
+            and all(isinstance(s, float) and math.isfinite(s) for s in spin)):
+        held = f"{len(spin)} values" if isinstance(spin, list) else repr(spin)
+        raise ConfigError(f"/integrator sink_spin holds {held}; allowed: 3 finite numbers for each of the "
+                          f"{points} point masses")
+
+
 def check_snapshot(snap, has_restart: bool) -> None:
     """Check a snapshot's arrays and integrator state against its configuration (module docstring);
     `has_restart`: whether the file has a /restart group (SI scenes must, code-unit ones must not)."""
@@ -227,6 +240,7 @@ def check_snapshot(snap, has_restart: bool) -> None:
         _real(state, key, 0.0, math.inf, optional=True, positive=True)
     _real(state, "shortest_step", 0.0, run["end_time"], optional=True)
     _real(state, "accreted", -math.inf, math.inf, optional=True)
+    _spins(state, int(np.sum(snap.particles["point_mass"])))
     for key in ("w_initial", "w_last"):
         if _real(state, key, -math.inf, math.inf, optional=True) == 0.0:
             raise ConfigError(f"/integrator {key} = 0.0; allowed: a non-zero gravitational energy")

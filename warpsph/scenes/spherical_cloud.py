@@ -23,11 +23,17 @@ placement = "relaxed": that lattice, then settled by the relaxation (3.6) of Sec
 n = 1, the (2.19) form, at most `relax_steps` steps) onto the profile smoothed with the run's
 initial h, D_s (Appendix b: "the initial positions ... fixed by using equations analogous to
 (3.7)"). It removes the lattice's anisotropy; settling pulls sparse outer layers in a little.
+
+angular_velocity = Omega (default 0, beyond the paper): the cloud starts in solid-body rotation
+about the z axis, v = Omega (-y, x, 0). The paper's references (the exact free fall, the 1D
+Lagrangian code) are of a cloud at rest, so a rotating cloud is no experiment of theirs
+(warpsph/experiments.py): `warpsph compare` says so, and the run's log keeps its conservation
+laws, the angular momentum among them (with sinks, their spins: warpsph/sinks.py).
 """
 
 import numpy as np
 
-from ..config import ConfigError, choice, integer, positive
+from ..config import ConfigError, choice, integer, number, positive
 from ..reference.free_fall import FreeFallCloud, enclosed_mass
 
 KEYS = [
@@ -39,6 +45,7 @@ KEYS = [
     choice("placement", ("lattice", "matched", "relaxed"), "lattice"),
     integer("relax_steps", 1, 2000, doc="relaxed placement: the most steps of (3.6)"),
     integer("match_passes", 1, 5, doc="matched placement: the passes of the density's correction", high=20),
+    number("angular_velocity", 0.0, doc="solid-body rotation about z, v = Omega (-y, x, 0)", unit="rate"),
 ]
 MATCHED_RADIUS = 0.8  # the matched placement corrects the profile inside this fraction of R
 
@@ -127,4 +134,5 @@ def build(initial: dict, config: dict) -> dict:
         target = smoothed_profile(profile.enclosed_mass, profile.R, h)
         position = settle(position, mass, h, target, steps=initial["relax_steps"],
                           device=config["run"]["device"]).positions
-    return {"position": position, "velocity": np.zeros_like(position), "mass": mass}
+    velocity = initial["angular_velocity"] * np.stack([-position[:, 1], position[:, 0], np.zeros(n)], axis=1)
+    return {"position": position, "velocity": velocity, "mass": mass}
