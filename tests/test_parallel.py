@@ -193,6 +193,35 @@ def test_self_gravitating_collapse_on_ranks_agrees_with_one_rank(evrard_one_rank
             <= 1e-12 * momentum
 
 
+# The paper's h rules on a split: scene -> (its changes, the tolerance of every field and log column)
+PAPER_H_RULES = {
+    # h = h0 W0/W (the log's W, summed over the ranks; a re-share passes on the W observed last)
+    "pressureless_collapse_paper": ({"n_particles": "250", "end_time": "9e11", "output_interval": "1.5e11"}, 1e-12),
+    # (4.1)/(A4) by Newton's method, its sums over the ranks: the iteration stops at a residual of
+    # 1e-10 (smoothing_length._TOLERANCE), and the sums' rounding can move where, so h agrees to that
+    "isothermal_collapse_paper": ({"n_particles": "250", "end_time": "6e11", "output_interval": "2e11"}, 1e-9),
+    # (4.4), each particle's own h, sigma the median of every rank's neighbour counts
+    "isothermal_collapse_per_particle_h": ({"n_particles": "250", "end_time": "6e11", "output_interval": "2e11"},
+                                           1e-12),
+}
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+@pytest.mark.parametrize("name", PAPER_H_RULES)
+def test_the_papers_h_rules_on_ranks_agree_with_one_rank(tmp_path, name, ranks):
+    """The collapses with the paper's h rules (250 particles, 10-16 steps to 0.6-0.9 t_ff) on 2 and
+    3 ranks against the unsplit run: the steps the same, every field of every snapshot, dt, h_max
+    and the energies within the rule's tolerance (PAPER_H_RULES; measured: the gravitational rule
+    1.6e-15, the global 1.3e-11 (h 8.8e-11), the per-particle 3.8e-15)."""
+    changes, tolerance = PAPER_H_RULES[name]
+    scene = small_scene(tmp_path, SCENES / f"{name}.toml", "small", changes)
+    Simulation.from_scene(scene, device="cpu", out=tmp_path / "one").run(figure=False)
+    split_run(ranks, tmp_path / "split", scene)
+    assert largest_difference(tmp_path / "split", tmp_path / "one") <= tolerance
+    compare_logs(tmp_path / "split", tmp_path / "one", ("kinetic", "internal", "gravitational", "energy", "h_max"),
+                 tolerance)
+
+
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_essential_trees_against_the_direct_sum(ranks):
     """The tree across ranks (essential_trees.py) for the Evrard sphere of 3000 particles shared by
@@ -329,13 +358,12 @@ def test_a_rank_file_that_cannot_be_written_ends_the_run_with_one_line(shock_one
 
 
 def test_bad_input_is_one_line_from_rank_zero(tmp_path):
-    """A scene the split cannot run (h per particle by (4.4)): one line, status 2, nothing written."""
-    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse_per_particle_h.toml", "--out",
+    """A scene the split cannot run (the isothermal collapse's sink): one line, status 2, nothing written."""
+    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse.toml", "--out",
                   tmp_path / "x", "--quiet", "--device", "cpu", timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "warpsph: error: [smoothing_length] rule 'per_particle' is not split; allowed: 'fixed', 'adaptive', or "
-        "this scene on one rank"]
+        "warpsph: error: [sinks] are not split; allowed: accretion_radius = 0, or this scene on one rank"]
     assert not (tmp_path / "x").exists()
 
 
@@ -368,6 +396,19 @@ def test_settings_not_split_are_one_line(tmp_path, scene, section, line, message
                   timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [f"warpsph: error: {message}"]
+
+
+def test_grad_h_terms_are_not_split_in_one_line(tmp_path):
+    """The global rule's grad-h terms (their sums are not split) are refused with one line (status 2)."""
+    text = (SCENES / "isothermal_collapse_paper.toml").read_text()
+    assert "grad_h_terms = false" in text
+    path = tmp_path / "scene.toml"
+    path.write_text(text.replace("grad_h_terms = false", "grad_h_terms = true"))
+    done = launch(2, "-m", "warpsph.parallel.run", path, "--out", tmp_path / "x", "--quiet", "--device", "cpu",
+                  timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "warpsph: error: [smoothing_length] grad_h_terms are not split; allowed: false, or this scene on one rank"]
 
 
 def test_one_rank_runs_import_no_mpi():

@@ -48,10 +48,11 @@ class Step:
 
     `integ` is the integrator's restart state (dt_previous, and the h rules' constants; empty for
     a new run), `grid_shape` and `grid_radius` the interrupted run's neighbour grid (None for a
-    new run), `time` and `steps` where the clock starts."""
+    new run), `time` and `steps` where the clock starts; `share` a domain split's share of this
+    process (SmoothingLength)."""
 
     def __init__(self, code: dict, particles: Particles, domain, integ: dict, time: float, steps: int,
-                 grid_shape=None, grid_radius=None):
+                 grid_shape=None, grid_radius=None, share=None):
         run, sph, hcfg, gravity = code["run"], code["sph"], code["smoothing_length"], code["gravity"]
         set_cpu_threads(run["cpu_threads"] if not wp.get_device(particles.device).is_cuda else 1)
         self.code, self.particles, self.domain = code, particles, domain
@@ -89,7 +90,7 @@ class Step:
             except ValueError as e:
                 raise ConfigError(str(e)) from None
         self.smoothing = SmoothingLength(hcfg["rule"], hcfg["method"], sph["gaussian_cutoff"], particles, self.grid,
-                                         integ, adaptive)
+                                         integ, adaptive, share)
         self.integrator = Leapfrog(particles, run["courant"], integ["dt_previous"], run["damping"], time, steps,
                                    domain, code["viscosity"] if self.eos.evolves_energy else None)
         self.grad_h = GradH(particles) if hcfg["rule"] == "global" and hcfg["grad_h_terms"] else None
@@ -137,7 +138,7 @@ class Step:
         # (not the active ones alone, nor without the ghosts of a domain split)
         solved_reach = gather and self.reach is not None and receivers is None and self.ghosts is None
         h_max = self.smoothing.solve(receivers, self.reach if solved_reach else None)
-        if gather:
+        if self.smoothing.rule != "fixed":
             self.refresh_ghosts("h")
             h_max = self.smoothing.h_max  # the split's: the largest over every rank
         self.grid.build(k.q_max * h_max, self.cell_radius())
@@ -176,7 +177,7 @@ class Step:
         self.refresh_ghosts("forces")
 
     def refresh_ghosts(self, stage: str) -> None:
-        """The ghosts' copies of what `stage` ("h": the adaptive solve's, "density", "gradient": div v
+        """The ghosts' copies of what `stage` ("h": the h solve's, "density", "gradient": div v
         and curl v, "forces") computed, from the ranks that own them (nothing on one rank)."""
         if self.ghosts is not None:
             self.ghosts.refresh(stage)

@@ -6,7 +6,9 @@ rule 'adaptive''s solve, the adiabatic gas's passes, gravity) run over the owned
 the others over the whole set; the ghosts' own sums would be incomplete (their neighbours lie
 partly outside the halo), but the ghosts' values are replaced by their owners' after each stage
 (Step.refresh_ghosts; after the h solve the largest h of every rank becomes the step's h_max),
-and the log's sums and the snapshots take the owned particles only. Gravity is the direct sum
+and the log's sums and the snapshots take the owned particles only. The h rules of one h for all
+sum the owned rows and add the ranks' sums (the Step's `share`, this object: sum_over_ranks,
+all_values), so that every rank solves for the same h. Gravity is the direct sum
 over every rank's owned particles, passed round a ring (ring.py), or the tree: each rank's own,
 and the parts of the other ranks' trees that its particles need (essential_trees.py). The (A12) bound is reduced over
 the ranks before dt is chosen (Leapfrog.reduce_step), so every rank's clock steps alike; the
@@ -36,7 +38,7 @@ from ..step import Step
 from . import decomposition
 from .halo import Halo, displacement
 from .migrate import exchange
-from .reduce import GlobalDiagnostics, global_minimum
+from .reduce import GlobalDiagnostics, global_minimum, rank_order_sum
 from .essential_trees import EssentialTrees
 from .ring import Ring
 
@@ -122,6 +124,15 @@ class RankStep:
             if self._halo_too_thin():
                 raise HaloTooThin(self.step.smoothing.h_max)
 
+    def sum_over_ranks(self, values: list) -> list:
+        """The hook of SmoothingLength: each of `values` (this rank's sums over its owned rows) summed
+        over the ranks in rank order, the same on every rank (reduce.py)."""
+        return [float(v) for v in rank_order_sum(self.comm, np.asarray(values, np.float64))]
+
+    def all_values(self, values: np.ndarray) -> np.ndarray:
+        """The hook of SmoothingLength: every rank's `values` (of its owned rows), in rank order."""
+        return np.concatenate(self.comm.allgather(np.asarray(values)))
+
     def restart_state(self) -> dict:
         return self.step.restart_state()
 
@@ -155,9 +166,11 @@ class RankStep:
         return {name: values[: self.owned].copy() for name, values in self.step.particles.numpy().items()}
 
     def _integ(self) -> dict:
-        """What a Step rebuilt at the present state needs beyond the particles (as a restart)."""
+        """What a Step rebuilt at the present state needs beyond the particles (as a restart, but
+        with the gravitational h rule's W observed last, which the coming solve takes: a restart's
+        constants() keep the W that set the present h, for the forces of the state it starts from)."""
         return {"dt_previous": self.integrator.dt_previous, "grid_cell_radius": self.step.grid.cell_radius,
-                **self.smoothing.constants()}
+                **self.smoothing.constants(), "w_last": self.smoothing.w_last}
 
     def _cost(self, count: int) -> np.ndarray:
         """Each owned particle's cost for the balance: 1, or the measured seconds of the forces per
@@ -195,7 +208,8 @@ class RankStep:
                          self.buffers)
         ghosts = self.halo.gather(owned)
         local = {name: np.concatenate([owned[name], ghosts[name]]) for name in owned}
-        self.step = Step(code, self._particles(local), self.domain, integ, time, steps, self.grid_shape, grid_radius)
+        self.step = Step(code, self._particles(local), self.domain, integ, time, steps, self.grid_shape, grid_radius,
+                         share=self)
         self.step.ordering = None
         self.step.ghosts, self.halo.particles = self, self.step.particles
         self._receivers = wp.array(np.arange(self.halo.owned, dtype=np.int32), dtype=wp.int32, device=device)

@@ -48,14 +48,10 @@ SNAPSHOT_FILES = ("one", "ranks")  # a snapshot gathered into one file, or a fil
 ABORT_PAUSE = 1.0  # s between a failing rank's line and the Abort: without it a loaded machine lost the line
 
 
-SPLIT_H_RULES = ("fixed", "adaptive")
-
-
 def split_blocker(config: dict) -> str | None:
     """Why the split cannot run this configuration (None if it can)."""
-    rule = config["smoothing_length"]["rule"]
-    if rule not in SPLIT_H_RULES:
-        return f"[smoothing_length] rule {rule!r} is not split; allowed: {', '.join(map(repr, SPLIT_H_RULES))}"
+    if config["smoothing_length"]["grad_h_terms"]:
+        return "[smoothing_length] grad_h_terms are not split; allowed: false"
     if config["run"]["time_steps"] == "individual":
         return "[run] time_steps 'individual' is not split; allowed: 'global'"
     if config["sinks"]["accretion_radius"] > 0.0:

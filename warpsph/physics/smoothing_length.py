@@ -160,10 +160,13 @@ class SmoothingLength:
     """Applies one rule of Sec. 4 to a Particles set; `h_max` is the largest h, for search radii."""
 
     def __init__(self, rule: str, method: str, gaussian_cutoff: float, particles, grid, state: dict | None = None,
-                 adaptive=None):
+                 adaptive=None, share=None):
         """`state` is what constants() returned for the interrupted run (restarts), or holds only
         a given sigma; gamma (A4) and sigma (4.4) default to their values for the present h.
-        `adaptive`: the AdaptiveH solver of rule 'adaptive'."""
+        `adaptive`: the AdaptiveH solver of rule 'adaptive'. `share`: on a domain split, this
+        process's share (warpsph.parallel.rank_step.RankStep): its first `owned` gas rows are its
+        own, the rest ghosts, and the rules' sums over the whole set are the owned rows' summed over
+        the ranks (share.sum_over_ranks) and their values gathered from every rank (share.all_values)."""
         state = state or {}
         self.rule = rule
         self.adaptive = adaptive
@@ -171,7 +174,9 @@ class SmoothingLength:
         self.q_max = gaussian_cutoff
         self.particles = particles
         self.grid = grid
-        self._sums = ColumnSums(4, particles.gas_count, particles.device) if rule == "global" else None
+        self.share = share
+        self.rows = particles.gas_count if share is None else share.owned  # the rows this process sums
+        self._sums = ColumnSums(4, self.rows, particles.device) if rule == "global" else None
         h_present = float(np.max(particles.smoothing_length.numpy()))
         self.h_max = state.get("h_start") or h_present
         self.h_start = self.h_max
@@ -202,8 +207,9 @@ class SmoothingLength:
         p = self.particles
         self.grid.build(self.q_max * h)
         launch(global_h_sums_kernel, dim=self._sums.threads, device=p.device,
-               inputs=[self.grid.cells, p.position, self._pairs(), p.scalar(h), p.gas_count, self._sums.parts])
-        return [float(v) for v in self._sums.totals()]
+               inputs=[self.grid.cells, p.position, self._pairs(), p.scalar(h), self.rows, self._sums.parts])
+        totals = [float(v) for v in self._sums.totals()]
+        return totals if self.share is None else self.share.sum_over_ranks(totals)
 
     def _pairs(self):
         """What the rules' pair sums read: the half-step velocities and the Gaussian's cut."""
@@ -215,13 +221,15 @@ class SmoothingLength:
         return self._global_sums(self.h_max)[1]
 
     def _neighbour_counts(self) -> np.ndarray:
-        """sum_i exp(-r_ij^2/h_j^2) for each j at the current h (the left side of (4.4))."""
+        """sum_i exp(-r_ij^2/h_j^2) for each j at the current h (the left side of (4.4)), of every
+        rank's owned rows on a split."""
         p = self.particles
         self.grid.build(self.q_max * self.h_max)
         count = wp.zeros_like(p.smoothing_length)
         launch(neighbour_count_kernel, dim=p.gas_count, device=p.device,
                inputs=[self.grid.cells, p.position, p.smoothing_length, self._pairs(), count])
-        return count.numpy()[: p.gas_count]
+        counts = count.numpy()[: self.rows]
+        return counts if self.share is None else self.share.all_values(counts)
 
     def solve(self, receivers=None, reach=None) -> float:
         """Set h for the current positions (rules global/newton, gravitational, per_particle,
