@@ -213,15 +213,14 @@ def test_a_join_leaves_its_members_angular_momentum_to_the_sinks_spin():
     assert np.max(np.abs(total_after - total_before)) < 1e-14 * scale
 
 
-def test_a_rotating_collapse_keeps_its_angular_momentum_in_the_sinks_spin(tmp_path, capsys):
+def test_a_rotating_collapse_keeps_its_angular_momentum_in_the_sinks_spin(tmp_path):
     """The dust cloud of N = 300 in solid-body rotation (Omega = 4.3e-13 /s, E_rot/|W| = 0.11) to
     1.1 t_ff with a sink: the sink takes in 9% of the mass and with it angular momentum, which its
     spin keeps, so the log's L_z (sum m x x v plus the spins) stays at its start to rounding
     (measured 3e-16 of L_z(0); asked 1e-12: the leapfrog and the direct sum of central forces keep
     it exactly), while the spin holds 8.3e-3 of L_z(0) (asked at least 1e-3: a spin lost would
     show 8e12 times over). The snapshot's rows' sum m x x v plus its sink_spin is the log's last L
-    (measured 5e-16 of L_z(0)). A rotating cloud has no reference: `warpsph compare` says so in
-    one line."""
+    (measured 5e-16 of L_z(0))."""
     config = scene("pressureless_collapse", **{"initial.n_particles": 300, "smoothing_length.h": 1.5e14,
                                               "initial.angular_velocity": 4.3e-13, "run.end_time": 1.1e12,
                                               "run.output_interval": 5.5e11, "sinks.accretion_radius": 6e13,
@@ -237,7 +236,3 @@ def test_a_rotating_collapse_keeps_its_angular_momentum_in_the_sinks_spin(tmp_pa
     p = last.particles
     rows_l = angular_momentum(p["mass"], p["position"], p["velocity"])
     assert np.allclose(rows_l + spin[0], [log[f"angular_{a}"][-1] for a in "xyz"], rtol=0, atol=1e-12 * abs(lz0))
-    assert main(["compare", str(tmp_path)]) == 2
-    err = capsys.readouterr().err
-    assert "the collapses' references are of a cloud at rest: [initial] angular_velocity = 0" in err
-    assert err.count("\n") == 1

@@ -37,7 +37,8 @@ class Experiment:
 
 
 def at_rest(config: dict) -> bool:
-    """Whether a spherical cloud starts at rest, as the paper's references of it do."""
+    """Whether a spherical cloud starts at rest, as the paper's references of it do (else it is a
+    rotating_collapse)."""
     return config["initial"].get("angular_velocity", 0.0) == 0.0
 
 
@@ -63,6 +64,12 @@ EXPERIMENTS = {
         reference="warpsph.reference.lagrangian_collapse:run_collapse",
         compare="warpsph.analysis.isothermal_collapse:report",
         figure="warpsph.analysis.isothermal_collapse:figure"),
+    "rotating_collapse": Experiment(
+        "beyond the paper: a cloud in solid-body rotation collapsing, its angular momentum through the sinks' spins",
+        builder="spherical_cloud",
+        when=lambda config: not at_rest(config),
+        compare="warpsph.analysis.rotating_collapse:report",
+        figure="warpsph.analysis.rotating_collapse:figure"),
     "polytrope_relax": Experiment(
         "Sec. 5d: the n = 1.5 polytrope relaxed to equilibrium against Lane-Emden",
         builder="polytrope_star",

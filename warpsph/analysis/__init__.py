@@ -58,10 +58,7 @@ def compare(run_dir) -> str:
         raise ConfigError(f"{run_dir}: not a run folder (no config.toml)")
     name, config = _experiment(run_dir)
     if name is None or EXPERIMENTS[name].compare is None:
-        builder = config["initial"]["builder"]
-        why = " (the collapses' references are of a cloud at rest: [initial] angular_velocity = 0)" \
-            if builder == "spherical_cloud" else ""
-        raise ConfigError(f"{run_dir}: builder {builder!r} has no reference to compare with{why}")
+        raise ConfigError(f"{run_dir}: builder {config['initial']['builder']!r} has no reference to compare with")
     from ..run_folder import RunFolder
 
     folder = RunFolder(run_dir)

@@ -26,9 +26,9 @@ initial h, D_s (Appendix b: "the initial positions ... fixed by using equations 
 
 angular_velocity = Omega (default 0, beyond the paper): the cloud starts in solid-body rotation
 about the z axis, v = Omega (-y, x, 0). The paper's references (the exact free fall, the 1D
-Lagrangian code) are of a cloud at rest, so a rotating cloud is no experiment of theirs
-(warpsph/experiments.py): `warpsph compare` says so, and the run's log keeps its conservation
-laws, the angular momentum among them (with sinks, their spins: warpsph/sinks.py).
+Lagrangian code) are of a cloud at rest; a rotating cloud is the experiment rotating_collapse
+(warpsph/experiments.py), compared with the conservation laws, the angular momentum among them
+(with sinks, their spins: warpsph/sinks.py; warpsph/analysis/rotating_collapse.py).
 """
 
 import numpy as np
