@@ -32,3 +32,21 @@ def test_help_cites_no_issue_numbers(command):
 ])
 def test_particle_count(kinds, text):
     assert particle_count(kinds) == text
+
+
+def test_the_last_line_names_a_figure_only_where_one_is_drawn(tmp_path, capsys):
+    """The random blob's experiment draws no figure (the shock's does): the run's last line says
+    what its folder holds, and the folder holds no PNG."""
+    from conftest import SCENES, device
+
+    scene = tmp_path / "blob.toml"  # to t = 0.4, inside the scene's limit of 37 steps
+    scene.write_text((SCENES / "random_blob_cloud.toml").read_text().replace("end_time = 1.5", "end_time = 0.4"))
+    out_dir = tmp_path / "run"
+    assert main(["run", str(scene), "--out", str(out_dir), "--quiet", "--device", device()]) == 0
+    out = capsys.readouterr().out
+    assert f"; snapshots and diagnostics.csv are in {out_dir}\n" in out
+    assert not list(out_dir.glob("*.png"))
+    shock = tmp_path / "shock"
+    assert main(["run", str(SCENES / "isothermal_shock.toml"), "--out", str(shock), "--quiet", "--device", device()]) == 0
+    assert f"; snapshots, diagnostics.csv and the figure are in {shock}\n" in capsys.readouterr().out
+    assert (shock / "isothermal_shock.png").is_file()

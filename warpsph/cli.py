@@ -75,8 +75,11 @@ def _run(args) -> int:
     blocks = sim.step.blocks
     steps = f"{sim.step_count} steps" if blocks is None else (
         f"{sim.step_count} blocks of individual time steps ({blocks.particle_steps} particle steps)")
-    say(f"warpsph: done in {steps}; snapshots, diagnostics.csv and the figure are in {sim.out.path}")
-    from .analysis import compare, has_comparison
+    from .analysis import compare, has_comparison, has_figure
+
+    written = "snapshots, diagnostics.csv and the figure are" if has_figure(sim.config) else \
+        "snapshots and diagnostics.csv are"
+    say(f"warpsph: done in {steps}; {written} in {sim.out.path}")
 
     if has_comparison(sim.config):
         try:

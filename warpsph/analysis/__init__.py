@@ -20,6 +20,12 @@ def has_comparison(config: dict) -> bool:
     return name is not None and EXPERIMENTS[name].compare is not None
 
 
+def has_figure(config: dict) -> bool:
+    """Whether runs of this resolved configuration draw a figure (their experiment's)."""
+    name = experiment_of(config)
+    return name is not None and EXPERIMENTS[name].figure is not None
+
+
 def conservation(run_dir) -> str:
     """Drifts of the conserved sums over the run's log: energy against the largest of its kinetic,
     internal and gravitational parts; momentum against sqrt(2 M K_max), the momentum scale of the
