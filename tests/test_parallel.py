@@ -19,7 +19,7 @@ from warpsph.io import load_snapshot
 from warpsph.run_folder import read_log
 from warpsph.simulation import Simulation
 
-from conftest import SCENES
+from conftest import SCENES, scene as scene_config
 
 ROOT = Path(__file__).resolve().parent.parent
 MPIEXEC = shutil.which("mpiexec", path=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
@@ -222,6 +222,58 @@ def test_the_papers_h_rules_on_ranks_agree_with_one_rank(tmp_path, name, ranks):
                  tolerance)
 
 
+@pytest.fixture(scope="module")
+def tidal_one_rank(tmp_path_factory) -> tuple[Path, Path]:
+    """The tidal encounter (scenes/tidal_capture.toml: a polytrope of 30 particles relaxed to t = 6,
+    the global h rule, a point mass on the parabola, the single-h softening, direct gravity) to
+    t = 40, 64 steps, on one rank: the scene file and the run folder."""
+    folder = tmp_path_factory.mktemp("tidal")
+    star = {"initial.n_particles": 30, "smoothing_length.h": 1.2, "run.end_time": 6.0, "run.output_interval": 1.5}
+    Simulation(scene_config("polytrope_relax", **star), device="cpu", out=folder / "star").run(figure=False)
+    path = small_scene(folder, SCENES / "tidal_capture.toml", "tidal_small",
+                       {"star_snapshot": f'"{folder / "star"}"', "end_time": "40.0", "output_interval": "10.0"})
+    Simulation.from_scene(path, device="cpu", out=folder / "one").run(figure=False)
+    return path, folder / "one"
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_point_masses_on_ranks_agree_with_one_rank(tidal_one_rank, tmp_path, ranks):
+    """The point mass on a split: rank 0 keeps it, last in its rows as on one rank; it receives
+    gravity from every rank's gas and is a source for all after the gas blocks (ring.py), the log
+    sums it once, the snapshot writes it last. Against the unsplit run on 2 and 3 ranks: the steps
+    the same, every field of every snapshot to 1e-9 (the global h rule's Newton stop; measured
+    1.5e-11), dt, h_max and the energies, W_pm among them, to 1e-9 (measured 1.4e-11 at most), the
+    momentum and angular momentum to 1e-12 of their scale sqrt(2 M K_max) (times the star's orbit,
+    40, for L; measured 2.3e-16 and 1.7e-16)."""
+    scene_file, reference = tidal_one_rank
+    out = tmp_path / f"ranks{ranks}"
+    split_run(ranks, out, scene_file)
+    assert largest_difference(out, reference) <= 1e-9
+    compare_logs(out, reference, ("kinetic", "internal", "gravitational", "energy", "h_max", "point_mass_potential"),
+                 1e-9)
+    log, log_reference = read_log(out), read_log(reference)
+    momentum = np.sqrt(2.0 * 2.0 * np.max(log_reference["kinetic"]))  # M = 2: the star and its partner
+    for axis in "xyz":
+        assert np.max(np.abs(log[f"momentum_{axis}"] - log_reference[f"momentum_{axis}"])) <= 1e-12 * momentum
+        assert np.max(np.abs(log[f"angular_{axis}"] - log_reference[f"angular_{axis}"])) <= 1e-12 * 40 * momentum
+
+
+def test_point_masses_need_the_direct_sum_and_one_snapshot_file(tidal_one_rank, tmp_path):
+    """The tree across ranks and the rank files do not carry point masses: one line each, status 2."""
+    scene_file, _reference = tidal_one_rank
+    tree = tmp_path / "tree.toml"
+    tree.write_text(with_line(scene_file.read_text(), "[gravity]", 'method = "tree"'))
+    for path, options, message in [
+            (tree, [], "point masses are split with gravity by the direct sum only; allowed: [gravity] method = "
+                       "'direct', or this scene on one rank"),
+            (scene_file, ["--snapshot-files", "ranks"], "point masses are written in one snapshot file only; "
+                                                         "allowed: snapshot files 'one', or this scene on one rank")]:
+        done = launch(2, "-m", "warpsph.parallel.run", path, *options, "--out", tmp_path / "x", "--quiet",
+                      "--device", "cpu", timeout=120)
+        assert done.returncode == 2
+        assert done.stderr.strip().splitlines() == [f"warpsph: error: {message}"]
+
+
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_essential_trees_against_the_direct_sum(ranks):
     """The tree across ranks (essential_trees.py) for the Evrard sphere of 3000 particles shared by
@@ -279,9 +331,9 @@ def test_isothermal_collapse_from_a_guess_of_h_on_three_ranks(tmp_path):
 
 
 def test_ring_gravity_against_the_whole_sum():
-    """The ring's sum (ring.py) for 130 particles of unequal masses and h over 3 ranks, the last
-    holding none, each softening: accelerations and potentials against compute_gravity over the
-    whole set to 1e-13 of their largest value (measured 1.1e-15 and 8e-16)."""
+    """The ring's sum (ring.py) for 130 particles of unequal masses and h, 3 of them point masses
+    (rank 0's), over 3 ranks, the last holding none, each softening: accelerations and potentials
+    against compute_gravity over the whole set to 1e-13 of their largest value (measured 9.3e-16 and 8.2e-16)."""
     done = launch(3, ROOT / "tests" / "mpi" / "ring.py")
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("ring 3 ") and done.stdout.strip().endswith("ok")

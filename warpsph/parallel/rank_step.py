@@ -6,7 +6,9 @@ rule 'adaptive''s solve, the adiabatic gas's passes, gravity) run over the owned
 the others over the whole set; the ghosts' own sums would be incomplete (their neighbours lie
 partly outside the halo), but the ghosts' values are replaced by their owners' after each stage
 (Step.refresh_ghosts; after the h solve the largest h of every rank becomes the step's h_max),
-and the log's sums and the snapshots take the owned particles only. The h rules of one h for all
+and the log's sums and the snapshots take the owned particles only. Point masses are rank 0's:
+last in its local set as on one rank (after the ghosts), never migrating (ring.py says how they
+enter gravity). The h rules of one h for all
 sum the owned rows and add the ranks' sums (the Step's `share`, this object: sum_over_ranks,
 all_values), so that every rank solves for the same h. Gravity is the direct sum
 over every rank's owned particles, passed round a ring (ring.py), or the tree: each rank's own,
@@ -61,10 +63,11 @@ class RankStep:
 
     `owned` is this rank's first share (numpy arrays of Particles.numpy()'s names: any split of
     the particles over the ranks; the first re-share balances it), `grid_shape` the neighbour
-    grid's shape for the whole set (every rank's grid uses it)."""
+    grid's shape for the whole set (every rank's grid uses it), `points` the point masses' rows
+    (rank 0's alone: it keeps them, last in its local set as on one rank; they never migrate)."""
 
     def __init__(self, comm, code: dict, domain, owned: dict, integ: dict, time: float, steps: int, grid_shape,
-                 grid_radius, balance: str = "time", buffers: str = "host"):
+                 grid_radius, balance: str = "time", buffers: str = "host", points: dict | None = None):
         self.comm, self.code, self.domain, self.balance, self.buffers = comm, code, domain, balance, buffers
         self.grid_shape = tuple(grid_shape)
         self.interval = code["run"]["sort_interval"] or DEFAULT_INTERVAL
@@ -73,6 +76,7 @@ class RankStep:
         self._seconds, self._evaluations, self._shared_at = 0.0, 0, None
         self.step = None
         self._growth = 1.0 if code["smoothing_length"]["rule"] == "fixed" else H_GROWTH
+        self._points = points if points is not None else {name: values[:0] for name, values in owned.items()}
         self._share(owned, integ, time, steps, grid_radius)
 
     # ---- the Step interface -------------------------------------------------------------------
@@ -98,6 +102,7 @@ class RankStep:
         """The forces at the present positions, the particles first shared out again when due."""
         steps = self.integrator.steps
         if self._shared_at != steps and (steps % self.interval == 0 or self._halo_too_thin(self._growth)):
+            self._points = self.point_arrays()
             self._share(self.owned_arrays(), self._integ(), self.integrator.time, steps, self.step.grid.radius)
         start = clock_time.perf_counter()
         solve_from = self.step.particles.smoothing_length.numpy()[: self.owned].copy() if self._growth > 1.0 else None
@@ -106,6 +111,7 @@ class RankStep:
         except HaloTooThin as thin:  # the same solve again, from the same h, in a halo as wide as it needs
             owned = self.owned_arrays()
             owned["smoothing_length"] = solve_from
+            self._points = self.point_arrays()
             self._share(owned, self._integ(), self.integrator.time, steps, self.step.grid.radius, thin.h_max)
             self.step.forces(self._receivers)
         self._seconds += clock_time.perf_counter() - start
@@ -137,7 +143,9 @@ class RankStep:
         return self.step.restart_state()
 
     def gas_gravitational_energy(self, gravitational: float, point_mass_potential: float) -> float:
-        return gravitational  # no point masses in a split run (run.py refuses them)
+        """As Step's, from rank 0, which holds the point masses."""
+        value = self.step.gas_gravitational_energy(gravitational, point_mass_potential) if self.comm.rank == 0 else None
+        return self.comm.bcast(value)
 
     blocks = None  # the split refuses individual time steps (run.split_blocker)
 
@@ -162,8 +170,18 @@ class RankStep:
         return p.du_dt.numpy()[: self.owned].copy() if p.evolves_energy else None
 
     def owned_arrays(self) -> dict:
-        """This rank's owned particles as numpy (Particles.numpy()'s names), in local order."""
+        """This rank's owned gas particles as numpy (Particles.numpy()'s names), in local order."""
         return {name: values[: self.owned].copy() for name, values in self.step.particles.numpy().items()}
+
+    def point_arrays(self) -> dict:
+        """The point masses' rows as numpy (rank 0's; none on the others)."""
+        p = self.step.particles
+        return {name: values[p.gas_count:].copy() for name, values in p.numpy().items()}
+
+    def point_rates(self):
+        """du/dt of the point masses (numpy; None unless the gas evolves its energy)."""
+        p = self.step.particles
+        return p.du_dt.numpy()[p.gas_count:].copy() if p.evolves_energy else None
 
     def _integ(self) -> dict:
         """What a Step rebuilt at the present state needs beyond the particles (as a restart, but
@@ -199,7 +217,8 @@ class RankStep:
         order = np.lexsort((owned["id"], owned["key"]))
         owned = {name: values[order] for name, values in owned.items()}
         keys = owned.pop("key")
-        h_max = comm.allreduce(float(np.max(owned["smoothing_length"], initial=0.0)), op=MPI.MAX)
+        h_max = comm.allreduce(float(np.max(np.concatenate([owned["smoothing_length"], self._points["smoothing_length"]]),
+                                            initial=0.0)), op=MPI.MAX)  # the point masses' too, as on one rank
         if code["smoothing_length"]["rule"] == "fixed" or not integ.get("h_start"):
             integ = {**integ, "h_start": h_max}  # every rank's search radius the whole set's, as on one rank
         sph = code["sph"]
@@ -207,7 +226,7 @@ class RankStep:
         self.halo = Halo(comm, owned["position"], keys, (1.0 + HALO_SKIN) * q_max * max(h_max, reach), self.domain,
                          self.buffers)
         ghosts = self.halo.gather(owned)
-        local = {name: np.concatenate([owned[name], ghosts[name]]) for name in owned}
+        local = {name: np.concatenate([owned[name], ghosts[name], self._points[name]]) for name in owned}
         self.step = Step(code, self._particles(local), self.domain, integ, time, steps, self.grid_shape, grid_radius,
                          share=self)
         self.step.ordering = None
@@ -218,7 +237,7 @@ class RankStep:
             self.step.ring = EssentialTrees(comm, self.step.particles, self.halo.owned,
                                             code["gravity"]["opening_angle"])
         elif code["gravity"]["enabled"]:
-            self.step.ring = Ring(comm, self.step.particles, self._receivers)
+            self.step.ring = Ring(comm, self.step.particles, self.halo.owned)
         self.step.integrator.reduce_step = global_minimum(comm)
         self.diagnostics = GlobalDiagnostics(comm, self.step.particles, self.halo.owned, self.step.eos,
                                              self.step.potential)
@@ -230,7 +249,7 @@ class RankStep:
         """A Particles set holding `arrays` bit for bit (Particles.numpy()'s names)."""
         code = self.code
         p = Particles(arrays["position"], arrays["velocity_half_step"], arrays["mass"], arrays["smoothing_length"],
-                      arrays["fixed"], arrays["id"], code["run"]["precision"], code["run"]["device"], 0,
-                      arrays.get("internal_energy_half_step"))
+                      arrays["fixed"], arrays["id"], code["run"]["precision"], code["run"]["device"],
+                      len(self._points["mass"]), arrays.get("internal_energy_half_step"))
         p.set_arrays({name: arrays[name] for name in p.carried})
         return p

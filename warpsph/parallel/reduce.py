@@ -33,26 +33,33 @@ def rank_order_sum(comm, partial: np.ndarray) -> np.ndarray:
     return total
 
 
-class OwnedView:
-    """The first `count` particles of a Particles set (the owned ones), as the passes see a set."""
+class RowsView:
+    """Rows start ... stop - 1 of a Particles set (the owned gas, or the point masses), as the
+    passes see a set: its first `gas` rows gas, the rest point masses."""
 
-    def __init__(self, particles, count: int):
+    def __init__(self, particles, start: int, stop: int, gas: int):
         for name in ("position", "velocity_half_step", "acceleration", "mass", "density", "fixed",
                      "internal_energy_half_step", "du_dt"):
             array = getattr(particles, name)
-            setattr(self, name, array[:count] if len(array) else array)
+            setattr(self, name, array[start:stop] if len(array) else array)
         self.scalar, self.device = particles.scalar, particles.device
-        self.count = self.gas_count = count
+        self.count, self.gas_count = stop - start, gas
 
 
 class GlobalDiagnostics:
-    """The run log's sums (diagnostics.py) over every rank's owned particles, in rank order."""
+    """The run log's sums (diagnostics.py) over every rank's owned particles, in rank order: the
+    owned gas (the first `owned` rows) and the point masses (the rows from the set's gas_count on,
+    on rank 0 alone: the split keeps them there)."""
 
     def __init__(self, comm, particles, owned: int, eos, potential=None):
         self.comm = comm
-        self.local = Diagnostics(OwnedView(particles, owned), eos, None if potential is None else potential[:owned])
+        parts = [(0, owned, owned)] + ([(particles.gas_count, particles.count, 0)]
+                                       if particles.count > particles.gas_count else [])
+        self.local = [Diagnostics(RowsView(particles, start, stop, gas), eos,
+                                  None if potential is None else potential[start:stop]) for start, stop, gas in parts]
 
     def measure(self, clock) -> dict:
-        self.local.sum_on_device(clock)
-        totals = rank_order_sum(self.comm, self.local.folded.numpy().sum(axis=1))
+        for local in self.local:
+            local.sum_on_device(clock)
+        totals = rank_order_sum(self.comm, sum(local.folded.numpy().sum(axis=1) for local in self.local))
         return {name: float(totals[k]) for k, name in enumerate(COLUMNS)}

@@ -14,6 +14,12 @@ The own block's self term is left out of the potential as on one rank (source j 
 the owned particles lead the local set); another rank's block holds no receiver. The partials are
 kept until the last turn (R arrays of the owned count: the direct sum's sizes, not the tree's).
 The blocks and partials go through host memory (numpy, pickled sendrecv).
+
+Point masses (Sec. 5d's star partner) are kept by rank 0 alone, last in its local set as on one
+rank. They receive like the owned gas (rank 0's receivers list them too) and are sources after
+every gas block: rank 0 sends their rows to every rank, each sums its gas receivers over them,
+and rank 0 its point masses over each other (their self terms left out), added last, as their
+rows come last on one rank.
 """
 
 import numpy as np
@@ -24,34 +30,59 @@ from ..state import Particles
 
 
 class Ring:
-    """The hook of Step.ring for one rank: gravity of the owned particles (the first of `particles`)
-    over every rank's owned particles, added to their acceleration, their potential written."""
+    """The hook of Step.ring for one rank: gravity of its receivers (the owned gas, the first of
+    `particles`, and on rank 0 the point masses, its last rows) over every rank's owned gas and the
+    point masses, added to their acceleration, their potential written."""
 
-    def __init__(self, comm, particles, receivers: wp.array):
-        """`receivers`: the int32 indices 0 ... owned - 1 (the owned particles lead the local set)."""
-        self.comm, self.particles, self.receivers, self.owned = comm, particles, receivers, len(receivers)
+    def __init__(self, comm, particles, owned: int):
+        """`owned`: the owned gas particles, which lead the local set."""
+        self.comm, self.particles, self.owned = comm, particles, owned
+        self.points = particles.count - particles.gas_count
+        gas = np.arange(owned, dtype=np.int32)
+        rows = np.concatenate([gas, np.arange(particles.gas_count, particles.count, dtype=np.int32)])
+        self.rows = rows  # every receiver's row
+        self.receivers = wp.array(rows, dtype=wp.int32, device=particles.device)
+        self.gas_receivers = wp.array(gas, dtype=wp.int32, device=particles.device)
 
-    def block(self) -> dict:
-        """This rank's sources: the owned particles' positions, masses and h (numpy)."""
-        p, n = self.particles, self.owned
-        return {"position": p.position.numpy()[:n], "mass": p.mass.numpy()[:n],
-                "smoothing_length": p.smoothing_length.numpy()[:n]}
-
-    def partial(self, block: dict, own: bool, softening: str, h_max: float, kernel) -> tuple:
-        """The receivers' acceleration and potential (numpy, owned rows) due to one block."""
+    def block(self, start: int, stop: int) -> dict:
+        """Sources: rows start ... stop - 1's positions, masses and h (numpy)."""
         p = self.particles
+        return {"position": p.position.numpy()[start:stop], "mass": p.mass.numpy()[start:stop],
+                "smoothing_length": p.smoothing_length.numpy()[start:stop]}
+
+    def partial(self, block: dict, own: bool, softening: str, h_max: float, kernel, receivers=None) -> tuple:
+        """The acceleration and potential (numpy, a row per receiver of `receivers`, default every
+        one) due to one block of sources."""
+        p = self.particles
+        receivers = self.receivers if receivers is None else receivers
         sources = Particles(block["position"], None, block["mass"], block["smoothing_length"],
                             precision=p.precision, device=p.device)
         acc = wp.zeros_like(p.acceleration)
         phi = wp.zeros_like(p.mass)
         compute_gravity(p, acc, 1.0, softening, h=h_max, accumulate=True, potential=phi, include_self=not own,
-                        kernel=kernel, receivers=self.receivers, sources=sources)
-        return acc.numpy()[: self.owned], phi.numpy()[: self.owned]
+                        kernel=kernel, receivers=receivers, sources=sources)
+        rows = receivers.numpy()
+        return acc.numpy()[rows], phi.numpy()[rows]
+
+    def point_partial(self, points: dict, softening: str, h_max: float, kernel) -> tuple:
+        """The receivers' acceleration and potential due to the point masses: the gas receivers'
+        over all of them, and (rank 0) the point masses' over each other, their self terms left out."""
+        acc, phi = self.partial(points, False, softening, h_max, kernel, self.gas_receivers)
+        if self.points:
+            p = self.particles
+            own = Particles(points["position"], None, points["mass"], points["smoothing_length"],
+                            precision=p.precision, device=p.device)
+            own_acc, own_phi = wp.zeros_like(own.acceleration), wp.zeros_like(own.mass)
+            compute_gravity(own, own_acc, 1.0, softening, h=h_max, accumulate=True, potential=own_phi,
+                            include_self=False, kernel=kernel)
+            acc = np.concatenate([acc, own_acc.numpy()])
+            phi = np.concatenate([phi, own_phi.numpy()])
+        return acc, phi
 
     def __call__(self, acceleration, potential, softening: str, h_max: float, kernel) -> None:
         comm = self.comm
         ranks, rank = comm.size, comm.rank
-        block, partials = self.block(), {}
+        block, partials = self.block(0, self.owned), {}
         for turn in range(ranks):
             holder = (rank + turn) % ranks
             partials[holder] = self.partial(block, holder == rank, softening, h_max, kernel)
@@ -60,11 +91,14 @@ class Ring:
         acc, phi = partials[0]
         for holder in range(1, ranks):
             acc, phi = acc + partials[holder][0], phi + partials[holder][1]
-        n = self.owned
-        if n:
+        points = comm.bcast(self.block(self.particles.gas_count, self.particles.count) if rank == 0 else None)
+        if len(points["mass"]):
+            point_acc, point_phi = self.point_partial(points, softening, h_max, kernel)
+            acc, phi = acc + point_acc, phi + point_phi
+        if len(self.rows):
             total = acceleration.numpy()
-            total[:n] = total[:n] + acc
+            total[self.rows] = total[self.rows] + acc
             values = potential.numpy()
-            values[:n] = phi
+            values[self.rows] = phi
             acceleration.assign(wp.array(total, dtype=acceleration.dtype, device=acceleration.device))
             potential.assign(wp.array(values, dtype=potential.dtype, device=potential.device))

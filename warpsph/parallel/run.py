@@ -118,9 +118,13 @@ class RankSimulation(Simulation):
     def make_step(self, code, particles, domain, integ, time, steps, grid_shape, grid_radius):
         """A RankStep over this rank's slice of the whole set, with the whole set's grid shape (a
         new run's viscosity alpha set as a one-rank Step sets it)."""
-        if particles.gas_count != particles.count:
-            raise ConfigError("point masses are not split; allowed: a scene without point masses, or this scene "
-                              "on one rank")
+        points = particles.count - particles.gas_count
+        if points and code["gravity"]["method"] == "tree":
+            raise ConfigError("point masses are split with gravity by the direct sum only; allowed: [gravity] "
+                              "method = 'direct', or this scene on one rank")
+        if points and self.snapshot_files == "ranks":
+            raise ConfigError("point masses are written in one snapshot file only; allowed: snapshot files "
+                              "'one', or this scene on one rank")
         fresh = grid_shape is None
         if grid_shape is None:
             sph, run = code["sph"], code["run"]
@@ -129,13 +133,15 @@ class RankSimulation(Simulation):
                 np.max(particles.smoothing_length.numpy()))
             grid_shape = NeighbourGrid(particles.position, sph["dimension"], radius, None, particles.gas_count,
                                        run["cells_per_radius"], domain).shape
-        n, ranks, rank = particles.count, self.comm.size, self.comm.rank
+        n, ranks, rank = particles.gas_count, self.comm.size, self.comm.rank
         first, last = rank * n // ranks, (rank + 1) * n // ranks
-        owned = {name: values[first:last] for name, values in particles.numpy().items()}
+        arrays = particles.numpy()
+        owned = {name: values[first:last] for name, values in arrays.items()}
+        kept = {name: values[n:] if rank == 0 else values[:0] for name, values in arrays.items()}  # rank 0's
         if fresh and particles.evolves_energy:
             owned["alpha"][:] = code["viscosity"]["alpha"]
         return RankStep(self.comm, code, domain, owned, integ, time, steps, grid_shape, grid_radius, self.balance,
-                        self.buffers)
+                        self.buffers, kept)
 
     def _step_graph(self, setting: str):
         if setting == "on":
@@ -145,16 +151,19 @@ class RankSimulation(Simulation):
     def particle_kinds(self) -> dict:
         p, owned = self.step.particles, self.step.owned
         fixed = self.comm.allreduce(int(np.count_nonzero(p.fixed.numpy()[:owned])))
-        return {"gas": self.comm.allreduce(owned) - fixed, "fixed": fixed, "point masses": 0}
+        return {"gas": self.comm.allreduce(owned) - fixed, "fixed": fixed,
+                "point masses": self.comm.allreduce(p.count - p.gas_count)}
 
     def state(self) -> dict | None:
-        """Every rank's owned particles gathered on rank 0 (rank order, then each rank's order),
-        with v^n; None on the other ranks. Collective."""
+        """Every rank's owned particles gathered on rank 0 (rank order, then each rank's order), the
+        point masses (rank 0's) last, with v^n; None on the other ranks. Collective."""
         parts = self.comm.gather((self.step.owned_arrays(), self.step.owned_rates()), root=0)
         if parts is None:
             return None
+        parts.append((self.step.point_arrays(), self.step.point_rates()))
         arrays = {name: np.concatenate([part[name] for part, _rates in parts]) for name in parts[0][0]}
-        arrays["point_mass"] = np.zeros(len(arrays["id"]), np.int32)
+        points = len(parts[-1][0]["id"])
+        arrays["point_mass"] = (np.arange(len(arrays["id"])) >= len(arrays["id"]) - points).astype(np.int32)
         rates = None if parts[0][1] is None else np.concatenate([r for _part, r in parts])
         self.step.synchronise(arrays, rates)
         return arrays
