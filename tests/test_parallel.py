@@ -238,9 +238,9 @@ def tidal_one_rank(tmp_path_factory) -> tuple[Path, Path]:
 
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_point_masses_on_ranks_agree_with_one_rank(tidal_one_rank, tmp_path, ranks):
-    """The point mass on a split: rank 0 keeps it, last in its rows as on one rank; it receives
+    """The point mass on a split: every rank holds it, last in its rows as on one rank; it receives
     gravity from every rank's gas and is a source for all after the gas blocks (ring.py), the log
-    sums it once, the snapshot writes it last. Against the unsplit run on 2 and 3 ranks: the steps
+    sums rank 0's, the snapshot writes it last. Against the unsplit run on 2 and 3 ranks: the steps
     the same, every field of every snapshot to 1e-9 (the global h rule's Newton stop; measured
     1.5e-11), dt, h_max and the energies, W_pm among them, to 1e-9 (measured 1.4e-11 at most), the
     momentum and angular momentum to 1e-12 of their scale sqrt(2 M K_max) (times the star's orbit,
@@ -272,6 +272,38 @@ def test_point_masses_need_the_direct_sum_and_one_snapshot_file(tidal_one_rank, 
                       "--device", "cpu", timeout=120)
         assert done.returncode == 2
         assert done.stderr.strip().splitlines() == [f"warpsph: error: {message}"]
+
+
+@pytest.fixture(scope="module")
+def sinks_one_rank(tmp_path_factory) -> tuple[Path, Path]:
+    """The dust cloud of 300 particles in solid-body rotation with sinks (scenes/pressureless_collapse.toml
+    with the rotating sink case of tests/test_sinks.py) to 1.1 t_ff, on one rank: the scene file and
+    the run folder."""
+    folder = tmp_path_factory.mktemp("sinks")
+    path = small_scene(folder, SCENES / "pressureless_collapse.toml", "sinks_small",
+                       {"n_particles": "300", "h": "1.5e14", "end_time": "1.1e12", "output_interval": "2.2e11"})
+    text = with_line(path.read_text(), "[initial]", "angular_velocity = 4.3e-13")
+    path.write_text(text + "\n[sinks]\naccretion_radius = 6e13\ndensity_threshold = 8.8e-14\n")
+    Simulation.from_scene(path, device="cpu", out=folder / "one").run(figure=False)
+    return path, folder / "one"
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_sinks_on_ranks_agree_with_one_rank(sinks_one_rank, tmp_path, ranks):
+    """Sinks on a split: rank 0 gathers the whole set each step, plans the joins as one rank would,
+    and every rank starts afresh from the joined rows. Against the unsplit run on 2 and 3 ranks:
+    the same sink (mass and spin), every field of every snapshot to 1e-12 of its largest value
+    (measured 2.1e-15), the steps the same, dt, the energies (the accreted part included) and the
+    angular momentum with the spin to 1e-12 (measured 5.2e-14, the accreted energy, a difference)."""
+    scene_file, reference = sinks_one_rank
+    out = tmp_path / f"ranks{ranks}"
+    split_run(ranks, out, scene_file)
+    assert largest_difference(out, reference) <= 1e-12
+    compare_logs(out, reference, ("kinetic", "gravitational", "energy", "accreted", "sink_mass", "angular_z"))
+    assert read_log(reference)["sink_mass"][-1] > 0
+    spins = [np.array(load_snapshot(sorted((run / "snapshots").glob("snap_*.h5"))[-1]).integrator["sink_spin"])
+             for run in (out, reference)]
+    assert np.max(np.abs(spins[0] - spins[1])) <= 1e-12 * np.max(np.abs(spins[1])) and np.any(spins[1])
 
 
 @pytest.mark.parametrize("ranks", [2, 3])
@@ -332,7 +364,7 @@ def test_isothermal_collapse_from_a_guess_of_h_on_three_ranks(tmp_path):
 
 def test_ring_gravity_against_the_whole_sum():
     """The ring's sum (ring.py) for 130 particles of unequal masses and h, 3 of them point masses
-    (rank 0's), over 3 ranks, the last holding none, each softening: accelerations and potentials
+    (on every rank), over 3 ranks, the last holding none of the gas, each softening: accelerations and potentials
     against compute_gravity over the whole set to 1e-13 of their largest value (measured 9.3e-16 and 8.2e-16)."""
     done = launch(3, ROOT / "tests" / "mpi" / "ring.py")
     assert done.returncode == 0, done.stderr
@@ -410,12 +442,14 @@ def test_a_rank_file_that_cannot_be_written_ends_the_run_with_one_line(shock_one
 
 
 def test_bad_input_is_one_line_from_rank_zero(tmp_path):
-    """A scene the split cannot run (the isothermal collapse's sink): one line, status 2, nothing written."""
-    done = launch(2, "-m", "warpsph.parallel.run", SCENES / "isothermal_collapse.toml", "--out",
-                  tmp_path / "x", "--quiet", "--device", "cpu", timeout=120)
+    """A scene the split cannot run (individual time steps): one line, status 2, nothing written."""
+    path = tmp_path / "scene.toml"
+    path.write_text(with_line((SCENES / "evrard_collapse.toml").read_text(), "[run]", 'time_steps = "individual"'))
+    done = launch(2, "-m", "warpsph.parallel.run", path, "--out", tmp_path / "x", "--quiet", "--device", "cpu",
+                  timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "warpsph: error: [sinks] are not split; allowed: accretion_radius = 0, or this scene on one rank"]
+        "warpsph: error: [run] time_steps 'individual' is not split; allowed: 'global', or this scene on one rank"]
     assert not (tmp_path / "x").exists()
 
 
@@ -437,11 +471,12 @@ def with_line(scene: str, section: str, line: str) -> str:
 @pytest.mark.parametrize("scene, section, line, message", [
     ("evrard_collapse", "[run]", 'time_steps = "individual"',
      "[run] time_steps 'individual' is not split; allowed: 'global', or this scene on one rank"),
-    ("isothermal_collapse", "[run]", "",
-     "[sinks] are not split; allowed: accretion_radius = 0, or this scene on one rank")])
+    ("isothermal_collapse", "[gravity]", 'method = "tree"',
+     "[sinks] are split with gravity by the direct sum only; allowed: [gravity] method = 'direct', or this scene "
+     "on one rank")])
 def test_settings_not_split_are_one_line(tmp_path, scene, section, line, message):
-    """Individual time steps and sinks (the default isothermal collapse has them) are refused by
-    the split with one line (status 2)."""
+    """Individual time steps, and sinks (the default isothermal collapse has them) with the tree, are
+    refused by the split with one line (status 2)."""
     path = tmp_path / "scene.toml"
     path.write_text(with_line((SCENES / f"{scene}.toml").read_text(), section, line))
     done = launch(2, "-m", "warpsph.parallel.run", path, "--out", tmp_path / "x", "--quiet", "--device", "cpu",

@@ -172,11 +172,14 @@ class Simulation:
         fixed = int(np.count_nonzero(p.fixed.numpy()[:p.gas_count]))
         return {"gas": p.gas_count - fixed, "fixed": fixed, "point masses": p.count - p.gas_count}
 
-    def state(self) -> dict:
-        """Numpy copies of the particle arrays, with the synchronised velocity v^n (and u^n)."""
+    def state(self, potential: bool = False) -> dict:
+        """Numpy copies of the particle arrays, with the synchronised velocity v^n (and u^n), and
+        with `potential` the gravity pass's potential of each row."""
         arrays = self.particles.numpy()
         arrays["point_mass"] = (np.arange(self.particles.count) >= self.particles.gas_count).astype(np.int32)
         self.step.synchronise(arrays)
+        if potential:
+            arrays["potential"] = self.step.potential.numpy()
         return arrays
 
     def snapshot_integrator(self) -> dict:
@@ -259,14 +262,23 @@ class Simulation:
         point mass, the particles and the Step are made afresh from the joined rows (as a restart
         from this state would make them), the forces evaluated again and the energy the join
         removed from the sums booked; the diagnostics of the state the run goes on from."""
-        p = self.particles
-        state = self.state()  # Particles.numpy()'s rows, with v and u at the positions' time added
-        target = plan_joins({**state, "potential": self.step.potential.numpy()}, p.gas_count, self.sinks)
+        joined = self.joins(self.state(potential=True))
+        return diag if joined is None else self.rebuilt(joined, diag)
+
+    def joins(self, state: dict):
+        """(the spins, the rows and the number of point masses) after the joins that `state` (the
+        whole set's rows, with v and u at the positions' time and the potential) calls for, or None."""
+        gas = int(np.count_nonzero(state["point_mass"] == 0))
+        target = plan_joins(state, gas, self.sinks)
         if target is None:
-            return diag
-        self.sink_spin = joined_spins(state, target, p.gas_count, self.sink_spin)
-        rows = {name: state[name] for name in (*p.carried, "fixed", "id")}  # one read back for both
-        rows, points = joined_rows(rows, target, p.gas_count, self.sinks)
+            return None
+        spins = joined_spins(state, target, gas, self.sink_spin)
+        rows = {name: state[name] for name in (*self.step.particles.carried, "fixed", "id")}
+        return (spins, *joined_rows(rows, target, gas, self.sinks))
+
+    def rebuilt(self, joined: tuple, diag: dict) -> dict:
+        """The run made afresh from the joined rows of `joins` (`diag`: the diagnostics before them)."""
+        self.sink_spin, rows, points = joined
         integ = self.step.restart_state()
         self.particles = self.particles_of(rows, points)
         self.point_mass_total = float(rows["mass"][-points:].sum())

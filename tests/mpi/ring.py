@@ -4,8 +4,8 @@
     mpiexec -n 3 python tests/mpi/ring.py
 
 130 particles of unequal masses and h, the last POINTS of them point masses, the gas shared out
-(on 3 ranks or more unevenly: the last holds none) and the point masses kept by rank 0, last in
-its rows, each softening of physics/gravity.py: every rank's accelerations (added to what was
+(on 3 ranks or more unevenly: the last holds none) and the point masses held by every rank, last
+in its rows, each softening of physics/gravity.py: every rank's accelerations (added to what was
 there) and potentials against compute_gravity on all particles. Prints one line on rank 0: the
 largest differences relative to the largest |value|, and "ok", or raises.
 """
@@ -35,7 +35,7 @@ def main() -> None:
     gas = N - POINTS
     ends = np.linspace(0, gas, sharing + 1).astype(int)
     owned = np.arange(ends[comm.rank], ends[comm.rank + 1]) if comm.rank < sharing else np.arange(0)
-    mine = np.concatenate([owned, np.arange(gas, N) if comm.rank == 0 else np.arange(0)])
+    mine = np.concatenate([owned, np.arange(gas, N)])
     kernel = kernel_spec("gaussian", 3, 3.0)
     worst_acc = worst_phi = 0.0
     for softening in ("kernel", "per_particle", "single"):

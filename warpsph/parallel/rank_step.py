@@ -6,11 +6,13 @@ rule 'adaptive''s solve, the adiabatic gas's passes, gravity) run over the owned
 the others over the whole set; the ghosts' own sums would be incomplete (their neighbours lie
 partly outside the halo), but the ghosts' values are replaced by their owners' after each stage
 (Step.refresh_ghosts; after the h solve the largest h of every rank becomes the step's h_max),
-and the log's sums and the snapshots take the owned particles only. Point masses are rank 0's:
-last in its local set as on one rank (after the ghosts), never migrating (ring.py says how they
-enter gravity). The h rules of one h for all
-sum the owned rows and add the ranks' sums (the Step's `share`, this object: sum_over_ranks,
-all_values), so that every rank solves for the same h. Gravity is the direct sum
+and the log's sums and the snapshots take the owned particles only. Point masses (few: a star's
+partner, sinks) are on every rank, last in its local set as on one rank (after the ghosts), never
+migrating: every rank's gas passes find them as one rank's do (the adaptive h's zeta terms pair
+the gas with them), every rank moves them alike (ring.py), and rank 0's enter the log and
+snapshots. The h rules of one h for all sum the owned rows and add the ranks' sums (the Step's
+`share`, this object: sum_over_ranks, all_values), so that every rank solves for the same h.
+Gravity is the direct sum
 over every rank's owned particles, passed round a ring (ring.py), or the tree: each rank's own,
 and the parts of the other ranks' trees that its particles need (essential_trees.py). The (A12) bound is reduced over
 the ranks before dt is chosen (Leapfrog.reduce_step), so every rank's clock steps alike; the
@@ -64,7 +66,7 @@ class RankStep:
     `owned` is this rank's first share (numpy arrays of Particles.numpy()'s names: any split of
     the particles over the ranks; the first re-share balances it), `grid_shape` the neighbour
     grid's shape for the whole set (every rank's grid uses it), `points` the point masses' rows
-    (rank 0's alone: it keeps them, last in its local set as on one rank; they never migrate)."""
+    (every rank holds them all, last in its local set as on one rank; they never migrate)."""
 
     def __init__(self, comm, code: dict, domain, owned: dict, integ: dict, time: float, steps: int, grid_shape,
                  grid_radius, balance: str = "time", buffers: str = "host", points: dict | None = None):
@@ -143,9 +145,8 @@ class RankStep:
         return self.step.restart_state()
 
     def gas_gravitational_energy(self, gravitational: float, point_mass_potential: float) -> float:
-        """As Step's, from rank 0, which holds the point masses."""
-        value = self.step.gas_gravitational_energy(gravitational, point_mass_potential) if self.comm.rank == 0 else None
-        return self.comm.bcast(value)
+        """As Step's (every rank holds the point masses alike, so every rank's is the same)."""
+        return self.step.gas_gravitational_energy(gravitational, point_mass_potential)
 
     blocks = None  # the split refuses individual time steps (run.split_blocker)
 
@@ -169,14 +170,20 @@ class RankStep:
         p = self.step.particles
         return p.du_dt.numpy()[: self.owned].copy() if p.evolves_energy else None
 
-    def owned_arrays(self) -> dict:
-        """This rank's owned gas particles as numpy (Particles.numpy()'s names), in local order."""
-        return {name: values[: self.owned].copy() for name, values in self.step.particles.numpy().items()}
+    def owned_arrays(self, potential: bool = False) -> dict:
+        """This rank's owned gas particles as numpy (Particles.numpy()'s names, and with `potential`
+        the gravity pass's), in local order."""
+        return self._rows(0, self.owned, potential)
 
-    def point_arrays(self) -> dict:
-        """The point masses' rows as numpy (rank 0's; none on the others)."""
-        p = self.step.particles
-        return {name: values[p.gas_count:].copy() for name, values in p.numpy().items()}
+    def point_arrays(self, potential: bool = False) -> dict:
+        """The point masses' rows as numpy (every rank's: the same), as owned_arrays."""
+        return self._rows(self.step.particles.gas_count, self.step.particles.count, potential)
+
+    def _rows(self, start: int, stop: int, potential: bool) -> dict:
+        arrays = self.step.particles.numpy()
+        if potential:
+            arrays["potential"] = self.step.potential.numpy()
+        return {name: values[start:stop].copy() for name, values in arrays.items()}
 
     def point_rates(self):
         """du/dt of the point masses (numpy; None unless the gas evolves its energy)."""

@@ -48,13 +48,13 @@ class RowsView:
 
 class GlobalDiagnostics:
     """The run log's sums (diagnostics.py) over every rank's owned particles, in rank order: the
-    owned gas (the first `owned` rows) and the point masses (the rows from the set's gas_count on,
-    on rank 0 alone: the split keeps them there)."""
+    owned gas (the first `owned` rows) and, on rank 0, the point masses (the rows from the set's
+    gas_count on, which every rank holds alike)."""
 
     def __init__(self, comm, particles, owned: int, eos, potential=None):
         self.comm = comm
         parts = [(0, owned, owned)] + ([(particles.gas_count, particles.count, 0)]
-                                       if particles.count > particles.gas_count else [])
+                                       if particles.count > particles.gas_count and comm.rank == 0 else [])
         self.local = [Diagnostics(RowsView(particles, start, stop, gas), eos,
                                   None if potential is None else potential[start:stop]) for start, stop, gas in parts]
 

@@ -15,11 +15,12 @@ the owned particles lead the local set); another rank's block holds no receiver.
 kept until the last turn (R arrays of the owned count: the direct sum's sizes, not the tree's).
 The blocks and partials go through host memory (numpy, pickled sendrecv).
 
-Point masses (Sec. 5d's star partner) are kept by rank 0 alone, last in its local set as on one
-rank. They receive like the owned gas (rank 0's receivers list them too) and are sources after
-every gas block: rank 0 sends their rows to every rank, each sums its gas receivers over them,
-and rank 0 its point masses over each other (their self terms left out), added last, as their
-rows come last on one rank.
+Point masses (Sec. 5d's star partner, sinks) are held by every rank alike, last in its local set
+as on one rank. They receive like the owned gas (every rank's receivers list them, and each sums
+their forces the same way: a receiver's sum does not depend on the others, so they move alike)
+and are sources after every gas block: each rank sums its gas receivers over them, and its point
+masses over each other (their self terms left out), added last, as their rows come last on one
+rank.
 """
 
 import numpy as np
@@ -31,8 +32,8 @@ from ..state import Particles
 
 class Ring:
     """The hook of Step.ring for one rank: gravity of its receivers (the owned gas, the first of
-    `particles`, and on rank 0 the point masses, its last rows) over every rank's owned gas and the
-    point masses, added to their acceleration, their potential written."""
+    `particles`, and the point masses, its last rows) over every rank's owned gas and the point
+    masses, added to their acceleration, their potential written."""
 
     def __init__(self, comm, particles, owned: int):
         """`owned`: the owned gas particles, which lead the local set."""
@@ -66,17 +67,16 @@ class Ring:
 
     def point_partial(self, points: dict, softening: str, h_max: float, kernel) -> tuple:
         """The receivers' acceleration and potential due to the point masses: the gas receivers'
-        over all of them, and (rank 0) the point masses' over each other, their self terms left out."""
+        over all of them, and the point masses' over each other, their self terms left out."""
         acc, phi = self.partial(points, False, softening, h_max, kernel, self.gas_receivers)
-        if self.points:
-            p = self.particles
-            own = Particles(points["position"], None, points["mass"], points["smoothing_length"],
-                            precision=p.precision, device=p.device)
-            own_acc, own_phi = wp.zeros_like(own.acceleration), wp.zeros_like(own.mass)
-            compute_gravity(own, own_acc, 1.0, softening, h=h_max, accumulate=True, potential=own_phi,
-                            include_self=False, kernel=kernel)
-            acc = np.concatenate([acc, own_acc.numpy()])
-            phi = np.concatenate([phi, own_phi.numpy()])
+        p = self.particles
+        own = Particles(points["position"], None, points["mass"], points["smoothing_length"],
+                        precision=p.precision, device=p.device)
+        own_acc, own_phi = wp.zeros_like(own.acceleration), wp.zeros_like(own.mass)
+        compute_gravity(own, own_acc, 1.0, softening, h=h_max, accumulate=True, potential=own_phi,
+                        include_self=False, kernel=kernel)
+        acc = np.concatenate([acc, own_acc.numpy()])
+        phi = np.concatenate([phi, own_phi.numpy()])
         return acc, phi
 
     def __call__(self, acceleration, potential, softening: str, h_max: float, kernel) -> None:
@@ -91,8 +91,8 @@ class Ring:
         acc, phi = partials[0]
         for holder in range(1, ranks):
             acc, phi = acc + partials[holder][0], phi + partials[holder][1]
-        points = comm.bcast(self.block(self.particles.gas_count, self.particles.count) if rank == 0 else None)
-        if len(points["mass"]):
+        if self.points:
+            points = self.block(self.particles.gas_count, self.particles.count)
             point_acc, point_phi = self.point_partial(points, softening, h_max, kernel)
             acc, phi = acc + point_acc, phi + point_phi
         if len(self.rows):

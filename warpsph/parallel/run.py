@@ -54,8 +54,8 @@ def split_blocker(config: dict) -> str | None:
         return "[smoothing_length] grad_h_terms are not split; allowed: false"
     if config["run"]["time_steps"] == "individual":
         return "[run] time_steps 'individual' is not split; allowed: 'global'"
-    if config["sinks"]["accretion_radius"] > 0.0:
-        return "[sinks] are not split; allowed: accretion_radius = 0"
+    if config["sinks"]["accretion_radius"] > 0.0 and config["gravity"]["method"] == "tree":
+        return "[sinks] are split with gravity by the direct sum only; allowed: [gravity] method = 'direct'"
     return None
 
 
@@ -137,7 +137,7 @@ class RankSimulation(Simulation):
         first, last = rank * n // ranks, (rank + 1) * n // ranks
         arrays = particles.numpy()
         owned = {name: values[first:last] for name, values in arrays.items()}
-        kept = {name: values[n:] if rank == 0 else values[:0] for name, values in arrays.items()}  # rank 0's
+        kept = {name: values[n:] for name, values in arrays.items()}  # every rank holds the point masses
         if fresh and particles.evolves_energy:
             owned["alpha"][:] = code["viscosity"]["alpha"]
         return RankStep(self.comm, code, domain, owned, integ, time, steps, grid_shape, grid_radius, self.balance,
@@ -152,21 +152,34 @@ class RankSimulation(Simulation):
         p, owned = self.step.particles, self.step.owned
         fixed = self.comm.allreduce(int(np.count_nonzero(p.fixed.numpy()[:owned])))
         return {"gas": self.comm.allreduce(owned) - fixed, "fixed": fixed,
-                "point masses": self.comm.allreduce(p.count - p.gas_count)}
+                "point masses": p.count - p.gas_count}  # every rank's: the same
 
-    def state(self) -> dict | None:
+    def state(self, potential: bool = False) -> dict | None:
         """Every rank's owned particles gathered on rank 0 (rank order, then each rank's order), the
-        point masses (rank 0's) last, with v^n; None on the other ranks. Collective."""
-        parts = self.comm.gather((self.step.owned_arrays(), self.step.owned_rates()), root=0)
+        point masses (rank 0's) last, with v^n (and with `potential` each row's potential); None on
+        the other ranks. Collective."""
+        parts = self.comm.gather((self.step.owned_arrays(potential), self.step.owned_rates()), root=0)
         if parts is None:
             return None
-        parts.append((self.step.point_arrays(), self.step.point_rates()))
+        parts.append((self.step.point_arrays(potential), self.step.point_rates()))
         arrays = {name: np.concatenate([part[name] for part, _rates in parts]) for name in parts[0][0]}
         points = len(parts[-1][0]["id"])
         arrays["point_mass"] = (np.arange(len(arrays["id"])) >= len(arrays["id"]) - points).astype(np.int32)
         rates = None if parts[0][1] is None else np.concatenate([r for _part, r in parts])
         self.step.synchronise(arrays, rates)
         return arrays
+
+    def accrete(self, diag: dict) -> dict:
+        """The sinks' joins (Simulation.accrete) over the whole set: rank 0 gathers every rank's
+        rows each step and plans the joins; where there are any, every rank makes the run afresh
+        from the joined rows it sends, and takes its share of them. Collective."""
+        state = self.state(potential=True)
+        joined = self.comm.bcast(self.joins(state) if state is not None else None)
+        if joined is None:
+            return diag
+        diag = self.rebuilt(joined, diag)
+        self.particles = None  # every rank's own share is self.step.particles
+        return diag
 
     def snapshot_image(self) -> bytes:
         """The snapshot's bytes on rank 0 (b"" elsewhere). Collective."""
