@@ -2,6 +2,7 @@
 collapse whose sink takes in the mass the exact free fall brings inside its accretion radius."""
 
 import numpy as np
+import warp as wp
 import pytest
 
 from warpsph.analysis.spherical_collapse import reference_cloud
@@ -236,3 +237,33 @@ def test_a_rotating_collapse_keeps_its_angular_momentum_in_the_sinks_spin(tmp_pa
     p = last.particles
     rows_l = angular_momentum(p["mass"], p["position"], p["velocity"])
     assert np.allclose(rows_l + spin[0], [log[f"angular_{a}"][-1] for a in "xyz"], rtol=0, atol=1e-12 * abs(lz0))
+
+
+def test_may_join_is_false_only_where_nothing_joins():
+    """sinks.may_join, the device's check that lets a step skip the read back, against plan_joins on
+    400 random states (gas and 0-3 point masses in a box of side 4 around r_acc = 1, densities
+    around the threshold, some fixed rows): where plan_joins finds a join, may_join says so (a
+    False there would lose the join), and says False in most of the others (measured 203 of 258;
+    asked a fifth)."""
+    from warpsph.sinks import may_join
+    from warpsph.state import Particles
+
+    rng = np.random.default_rng(11)
+    rule = SinkRule(radius=1.0, threshold=5.0, q_max=3.0)
+    skipped = cases = 0
+    for _ in range(400):
+        points = int(rng.integers(0, 4))
+        n = int(rng.integers(2, 12)) + points
+        x, v = rng.uniform(-2, 2, (n, 3)), rng.normal(0, 1, (n, 3))
+        m = np.concatenate([np.full(n - points, 0.01), rng.uniform(0.1, 2.0, points)])
+        rho = rng.uniform(0.5, 6.0, n) * (rng.random() < 0.5)  # half the cases under the threshold
+        state, gas = rows(x, v, m, np.where(rho > 0, rho, 1.0), points)
+        state["fixed"][: n - points] = rng.random(n - points) < 0.1
+        p = Particles(x, v, m, np.full(n, 0.3), state["fixed"], device=device(), point_masses=points)
+        p.density.assign(wp.array(state["density"], dtype=p.scalar, device=device()))
+        planned = plan_joins(state, gas, rule) is not None
+        maybe = may_join(p, gas, rule)
+        assert maybe or not planned, (points, n)
+        cases += not planned
+        skipped += not maybe
+    assert skipped > 0.2 * cases

@@ -23,7 +23,7 @@ from .memory import check_fits
 from .progress import Progress
 from .run_folder import RunFolder
 from .scenes import build_initial
-from .sinks import SinkRule, joined_rows, joined_spins, plan_joins
+from .sinks import SinkRule, joined_rows, joined_spins, may_join, plan_joins
 from .state import Particles
 from .step import Step
 from .step_graph import StepGraph, graph_blocker
@@ -262,6 +262,8 @@ class Simulation:
         point mass, the particles and the Step are made afresh from the joined rows (as a restart
         from this state would make them), the forces evaluated again and the energy the join
         removed from the sums booked; the diagnostics of the state the run goes on from."""
+        if not may_join(self.particles, self.particles.gas_count, self.sinks):
+            return diag  # nothing can join: the state stays on the device
         joined = self.joins(self.state(potential=True))
         return diag if joined is None else self.rebuilt(joined, diag)
 

@@ -37,12 +37,22 @@ Energy: what a joining removes from the sums of the log (the members' kinetic en
 their centre of mass, their internal energy, their mutual and softened binding) is booked, in the
 log's `accreted` column, so that `energy` = kinetic + internal + gravitational + accreted stays
 the conserved total (the reference books its accretions the same way).
+
+Most steps nothing joins. may_join tells so on the device, without reading the state back: a
+join needs a free gas particle denser than the threshold, or one within r_acc of a point mass,
+or two point masses within r_acc of each other (plan_joins asks for these and more), so where
+none holds there is no join to plan.
 """
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import warp as wp
 
+from .launch import launch
+
+MARGIN = 1e-4  # may_join's radius and threshold widened by this (relative), past any rounding of plan_joins
 # Rows a point mass made here holds where the gas holds its kernel estimates
 POINT_ZERO = ("acceleration", "density", "pressure", "sound_speed", "internal_energy_half_step",
               "internal_energy_predicted", "alpha")
@@ -169,3 +179,37 @@ def joined_spins(rows: dict, target: np.ndarray, gas_count: int, spins: np.ndarr
         out[k] = spins[members[members >= gas_count] - gas_count].sum(axis=0) + \
             np.sum(m[members, None] * np.cross(about, relative), axis=0)
     return out
+
+
+@wp.kernel
+def may_join_kernel(x: wp.array(dtype=Any), rho: wp.array(dtype=Any), fixed: wp.array(dtype=wp.int32),
+                    points: int, count: int, r2: wp.float64, threshold: wp.float64, flag: wp.array(dtype=wp.int32)):
+    """flag[0] = 1 where gas row i (free) is denser than `threshold` (> 0) or within sqrt(r2) of a
+    point mass (rows points ... count - 1)."""
+    i = wp.tid()
+    if fixed[i] == 0:
+        if threshold > wp.float64(0.0) and wp.float64(rho[i]) > threshold:
+            wp.atomic_max(flag, 0, 1)
+        for k in range(points, count):
+            d = x[i] - x[k]
+            if wp.float64(wp.dot(d, d)) < r2:
+                wp.atomic_max(flag, 0, 1)
+
+
+def may_join(particles, rows: int, rule: SinkRule) -> bool:
+    """Whether gas rows 0 ... rows - 1 of `particles` or its point masses could join this step (the
+    module notes: False means plan_joins finds nothing); one flag read back, and the point masses'
+    positions (few)."""
+    p = particles
+    r2 = rule.radius ** 2 * (1.0 + MARGIN)
+    flag = wp.zeros(1, dtype=wp.int32, device=p.device)
+    if rows:
+        launch(may_join_kernel, dim=rows, device=p.device,
+               inputs=[p.position, p.density, p.fixed, p.gas_count, p.count, wp.float64(r2),
+                       wp.float64(rule.threshold * (1.0 - MARGIN)), flag])
+    if p.count - p.gas_count > 1:
+        x = p.position[p.gas_count:].numpy().astype(np.float64)
+        d2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2)
+        if np.any(d2[np.triu_indices(len(x), 1)] < r2):
+            return True
+    return bool(flag.numpy()[0])

@@ -40,6 +40,7 @@ from ..neighbors import NeighbourGrid
 from ..files import OutputError, write_atomic
 from ..io import index_image, load_snapshot, rank_file_image
 from ..simulation import Simulation, SimulationError, snapshot_folder
+from ..sinks import may_join
 from ..snapshot_index import rank_file_name
 from .halo import BUFFERS
 from .rank_step import BALANCES, RankStep
@@ -170,9 +171,12 @@ class RankSimulation(Simulation):
         return arrays
 
     def accrete(self, diag: dict) -> dict:
-        """The sinks' joins (Simulation.accrete) over the whole set: rank 0 gathers every rank's
-        rows each step and plans the joins; where there are any, every rank makes the run afresh
-        from the joined rows it sends, and takes its share of them. Collective."""
+        """The sinks' joins (Simulation.accrete) over the whole set: where a join may come (each
+        rank's owned gas asked, sinks.may_join), rank 0 gathers every rank's rows and plans the
+        joins; where there are any, every rank makes the run afresh from the joined rows it sends,
+        and takes its share of them. Collective."""
+        if not self.comm.allreduce(may_join(self.step.particles, self.step.owned, self.sinks), op=MPI.LOR):
+            return diag
         state = self.state(potential=True)
         joined = self.comm.bcast(self.joins(state) if state is not None else None)
         if joined is None:
