@@ -78,8 +78,8 @@ class RankStep:
         self._seconds, self._evaluations, self._shared_at = 0.0, 0, None
         self.step = None
         self._growth = 1.0 if code["smoothing_length"]["rule"] == "fixed" else H_GROWTH
-        self._points = points if points is not None else {name: values[:0] for name, values in owned.items()}
-        self._share(owned, integ, time, steps, grid_radius)
+        points = points if points is not None else {name: values[:0] for name, values in owned.items()}
+        self._share(owned, points, integ, time, steps, grid_radius)
 
     # ---- the Step interface -------------------------------------------------------------------
     @property
@@ -104,17 +104,15 @@ class RankStep:
         """The forces at the present positions, the particles first shared out again when due."""
         steps = self.integrator.steps
         if self._shared_at != steps and (steps % self.interval == 0 or self._halo_too_thin(self._growth)):
-            self._points = self.point_arrays()
-            self._share(self.owned_arrays(), self._integ(), self.integrator.time, steps, self.step.grid.radius)
+            self._share(*self.rows(), self._integ(), self.integrator.time, steps, self.step.grid.radius)
         start = clock_time.perf_counter()
         solve_from = self.step.particles.smoothing_length.numpy()[: self.owned].copy() if self._growth > 1.0 else None
         try:
             self.step.forces(self._receivers)
         except HaloTooThin as thin:  # the same solve again, from the same h, in a halo as wide as it needs
-            owned = self.owned_arrays()
+            owned, points = self.rows()
             owned["smoothing_length"] = solve_from
-            self._points = self.point_arrays()
-            self._share(owned, self._integ(), self.integrator.time, steps, self.step.grid.radius, thin.h_max)
+            self._share(owned, points, self._integ(), self.integrator.time, steps, self.step.grid.radius, thin.h_max)
             self.step.forces(self._receivers)
         self._seconds += clock_time.perf_counter() - start
         self._evaluations += 1
@@ -165,30 +163,24 @@ class RankStep:
     def owned(self) -> int:
         return self.halo.owned
 
-    def owned_rates(self):
-        """du/dt of the owned particles (numpy; None unless the gas evolves its energy)."""
+    def rates(self) -> tuple:
+        """du/dt of the owned gas and of the point masses (numpy; (None, None) unless the gas
+        evolves its energy)."""
         p = self.step.particles
-        return p.du_dt.numpy()[: self.owned].copy() if p.evolves_energy else None
+        if not p.evolves_energy:
+            return None, None
+        du = p.du_dt.numpy()
+        return du[: self.owned].copy(), du[p.gas_count:].copy()
 
-    def owned_arrays(self, potential: bool = False) -> dict:
-        """This rank's owned gas particles as numpy (Particles.numpy()'s names, and with `potential`
-        the gravity pass's), in local order."""
-        return self._rows(0, self.owned, potential)
-
-    def point_arrays(self, potential: bool = False) -> dict:
-        """The point masses' rows as numpy (every rank's: the same), as owned_arrays."""
-        return self._rows(self.step.particles.gas_count, self.step.particles.count, potential)
-
-    def _rows(self, start: int, stop: int, potential: bool) -> dict:
-        arrays = self.step.particles.numpy()
+    def rows(self, potential: bool = False) -> tuple:
+        """(this rank's owned gas, the point masses: every rank's the same) as numpy, in local order,
+        Particles.numpy()'s names (and with `potential` the gravity pass's); one read of the set."""
+        p = self.step.particles
+        arrays = p.numpy()
         if potential:
             arrays["potential"] = self.step.potential.numpy()
-        return {name: values[start:stop].copy() for name, values in arrays.items()}
-
-    def point_rates(self):
-        """du/dt of the point masses (numpy; None unless the gas evolves its energy)."""
-        p = self.step.particles
-        return p.du_dt.numpy()[p.gas_count:].copy() if p.evolves_energy else None
+        return ({name: values[: self.owned].copy() for name, values in arrays.items()},
+                {name: values[p.gas_count:].copy() for name, values in arrays.items()})
 
     def _integ(self) -> dict:
         """What a Step rebuilt at the present state needs beyond the particles (as a restart, but
@@ -212,9 +204,11 @@ class RankStep:
         largest = self.comm.allreduce(largest, op=MPI.MAX)
         return 2.0 * largest + self.step.kernel.q_max * self.smoothing.h_max * growth >= self.halo.width
 
-    def _share(self, owned: dict, integ: dict, time: float, steps: int, grid_radius, reach: float = 0.0) -> None:
+    def _share(self, owned: dict, points: dict, integ: dict, time: float, steps: int, grid_radius,
+               reach: float = 0.0) -> None:
         """Share the particles out by key range, select the ghosts (for a search radius of q_max
-        times the larger of `reach` and the largest h) and rebuild the local Step."""
+        times the larger of `reach` and the largest h) and rebuild the local Step, the point masses
+        (`points`, every rank's alike) last."""
         comm, code = self.comm, self.code
         device = code["run"]["device"]
         lo, box = decomposition.global_cube(comm, owned["position"])
@@ -224,7 +218,7 @@ class RankStep:
         order = np.lexsort((owned["id"], owned["key"]))
         owned = {name: values[order] for name, values in owned.items()}
         keys = owned.pop("key")
-        h_max = comm.allreduce(float(np.max(np.concatenate([owned["smoothing_length"], self._points["smoothing_length"]]),
+        h_max = comm.allreduce(float(np.max(np.concatenate([owned["smoothing_length"], points["smoothing_length"]]),
                                             initial=0.0)), op=MPI.MAX)  # the point masses' too, as on one rank
         if code["smoothing_length"]["rule"] == "fixed" or not integ.get("h_start"):
             integ = {**integ, "h_start": h_max}  # every rank's search radius the whole set's, as on one rank
@@ -233,9 +227,9 @@ class RankStep:
         self.halo = Halo(comm, owned["position"], keys, (1.0 + HALO_SKIN) * q_max * max(h_max, reach), self.domain,
                          self.buffers)
         ghosts = self.halo.gather(owned)
-        local = {name: np.concatenate([owned[name], ghosts[name], self._points[name]]) for name in owned}
-        self.step = Step(code, self._particles(local), self.domain, integ, time, steps, self.grid_shape, grid_radius,
-                         share=self)
+        local = {name: np.concatenate([owned[name], ghosts[name], points[name]]) for name in owned}
+        self.step = Step(code, self._particles(local, len(points["mass"])), self.domain, integ, time, steps,
+                         self.grid_shape, grid_radius, share=self)
         self.step.ordering = None
         self.step.ghosts, self.halo.particles = self, self.step.particles
         self._receivers = wp.array(np.arange(self.halo.owned, dtype=np.int32), dtype=wp.int32, device=device)
@@ -252,11 +246,11 @@ class RankStep:
         self._seconds, self._evaluations, self._shared_at = 0.0, 0, steps
         self.shares += 1
 
-    def _particles(self, arrays: dict) -> Particles:
+    def _particles(self, arrays: dict, point_masses: int) -> Particles:
         """A Particles set holding `arrays` bit for bit (Particles.numpy()'s names)."""
         code = self.code
         p = Particles(arrays["position"], arrays["velocity_half_step"], arrays["mass"], arrays["smoothing_length"],
                       arrays["fixed"], arrays["id"], code["run"]["precision"], code["run"]["device"],
-                      len(self._points["mass"]), arrays.get("internal_energy_half_step"))
+                      point_masses, arrays.get("internal_energy_half_step"))
         p.set_arrays({name: arrays[name] for name in p.carried})
         return p

@@ -159,10 +159,11 @@ class RankSimulation(Simulation):
         """Every rank's owned particles gathered on rank 0 (rank order, then each rank's order), the
         point masses (rank 0's) last, with v^n (and with `potential` each row's potential); None on
         the other ranks. Collective."""
-        parts = self.comm.gather((self.step.owned_arrays(potential), self.step.owned_rates()), root=0)
+        (owned, points), (owned_rates, point_rates) = self.step.rows(potential), self.step.rates()
+        parts = self.comm.gather((owned, owned_rates), root=0)
         if parts is None:
             return None
-        parts.append((self.step.point_arrays(potential), self.step.point_rates()))
+        parts.append((points, point_rates))
         arrays = {name: np.concatenate([part[name] for part, _rates in parts]) for name in parts[0][0]}
         points = len(parts[-1][0]["id"])
         arrays["point_mass"] = (np.arange(len(arrays["id"])) >= len(arrays["id"]) - points).astype(np.int32)
@@ -202,7 +203,7 @@ class RankSimulation(Simulation):
         comm = self.comm
         folder, name = self._together(lambda: (self.out.start_rank_files(index), self.out.snapshot_path(index).name),
                                       root_only=True)
-        arrays, rates = self.step.owned_arrays(), self.step.owned_rates()
+        arrays, rates = self.step.rows()[0], self.step.rates()[0]
         arrays["point_mass"] = np.zeros(len(arrays["id"]), np.int32)
         self.step.synchronise(arrays, rates)
         counts = comm.allgather(len(arrays["id"]))
