@@ -14,16 +14,20 @@ def _experiment(run_dir):
     return experiment_of(config), config
 
 
+def _experiment_has(config: dict, field: str) -> bool:
+    """Whether runs of this resolved configuration have an experiment that names `field`."""
+    name = experiment_of(config)
+    return name is not None and getattr(EXPERIMENTS[name], field) is not None
+
+
 def has_comparison(config: dict) -> bool:
     """Whether runs of this resolved configuration have a reference to compare with."""
-    name = experiment_of(config)
-    return name is not None and EXPERIMENTS[name].compare is not None
+    return _experiment_has(config, "compare")
 
 
 def has_figure(config: dict) -> bool:
     """Whether runs of this resolved configuration draw a figure (their experiment's)."""
-    name = experiment_of(config)
-    return name is not None and EXPERIMENTS[name].figure is not None
+    return _experiment_has(config, "figure")
 
 
 def conservation(run_dir) -> str:
