@@ -43,8 +43,10 @@ def measure(run_dir, config: dict) -> dict:
     if start == 0.0:
         raise ConfigError(f"{run_dir}: the run's angular momentum is 0 at the start; the rotating collapse's "
                           f"comparison needs a cloud that turns ([initial] angular_velocity != 0)")
-    budgets = [budget(load_snapshot(path), config) for path in RunFolder(run_dir).snapshot_paths()]
-    first = load_snapshot(RunFolder(run_dir).snapshot_paths()[0]).particles
+    paths = RunFolder(run_dir).snapshot_paths()
+    start_snap = load_snapshot(paths[0])
+    budgets = [budget(start_snap, config)] + [budget(load_snapshot(path), config) for path in paths[1:]]
+    first = start_snap.particles
     mass_speed = np.sum(first["mass"] * np.linalg.norm(first["velocity"], axis=1))
     energy = log["energy"]
     return {"n_particles": len(first["mass"]), "steps": int(log["step"][-1]), "end_time": float(log["time"][-1]),
